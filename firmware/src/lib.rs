@@ -1,0 +1,5 @@
+//! `fringe-firmware`: the DLP4500 pattern-sequence planner (24-bit composites, LUTs,
+//! exposure/period rules, trigger sync, offline validation) and the firmware-image format.
+//!
+//! `no_std`, no USB; works on caller-supplied buffers.
+#![cfg_attr(not(feature = "std"), no_std)]

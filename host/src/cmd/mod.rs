@@ -1,0 +1,11 @@
+//! One module per subcommand; each has a `Cmd` (clap args) and `Cmd::run`.
+
+pub mod bench;
+pub mod demo;
+pub mod dlp;
+pub mod dlp_sequence;
+pub mod firmware;
+pub mod patterns;
+pub mod reconstruct;
+pub mod report;
+pub mod simulate;

@@ -1,0 +1,67 @@
+//! `fringe`: structured-light 3D measurement with a DLP LightCrafter 4500, a camera and a
+//! turntable. A thin binary over the libraries: each subcommand lives in `cmd/<verb>.rs`.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// fringe: fringe-projection 3D scanning toolchain (patterns, projector, simulator, reconstruction).
+#[derive(Debug, Parser)]
+#[command(name = "fringe", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Generate fringe patterns (PNG) and their capture.toml.
+    Patterns(cmd::patterns::Cmd),
+    /// Render a capture on the virtual rig, with ground truth.
+    Simulate(cmd::simulate::Cmd),
+    /// Decode a capture folder to phase, modulation, mask, depth and a point cloud.
+    Reconstruct(cmd::reconstruct::Cmd),
+    /// The main job on the built-in simulated rig: simulate, reconstruct, report errors.
+    Demo(cmd::demo::Cmd),
+    /// Benchmarks of the decoders.
+    Bench(cmd::bench::Cmd),
+    /// Write the teaching report (HTML + PNG panels) of a reconstruction.
+    Report(cmd::report::Cmd),
+    /// Talk to the DLPC350 projector (or its emulator).
+    Dlp(cmd::dlp::Cmd),
+    /// Build, inspect and flash DLP4500 firmware images.
+    Firmware(cmd::firmware::Cmd),
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Patterns(c) => c.run(),
+        Command::Simulate(c) => c.run(),
+        Command::Reconstruct(c) => c.run(),
+        Command::Demo(c) => c.run(),
+        Command::Bench(c) => c.run(),
+        Command::Report(c) => c.run(),
+        Command::Dlp(c) => c.run(),
+        Command::Firmware(c) => c.run(),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            // A closed pipe (e.g. `fringe dlp decode x | head`) is not an error.
+            if err.chain().any(|e| {
+                e.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            }) {
+                return ExitCode::SUCCESS;
+            }
+            eprintln!("error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}
