@@ -11,6 +11,7 @@
 
 pub mod capture;
 pub mod grid;
+pub mod io;
 pub mod rig;
 
 pub use capture::{CaptureSpec, Orientation, PatternSpec};

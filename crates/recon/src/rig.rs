@@ -106,10 +106,14 @@ impl Intrinsics {
         }
         for (field, v) in [("fx", self.fx), ("fy", self.fy)] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name}.{field} must be a positive number of pixels (got {v})"));
+                return Err(format!(
+                    "{name}.{field} must be a positive number of pixels (got {v})"
+                ));
             }
         }
-        if !(self.cx.is_finite() && self.cy.is_finite()) || self.distortion.iter().any(|d| !d.is_finite()) {
+        if !(self.cx.is_finite() && self.cy.is_finite())
+            || self.distortion.iter().any(|d| !d.is_finite())
+        {
             return Err(format!("{name}: principal point and distortion must be finite"));
         }
         Ok(())
@@ -159,7 +163,10 @@ impl Intrinsics {
 impl Pose {
     /// The identity pose.
     pub fn identity() -> Self {
-        Self { rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], translation: [0.0; 3] }
+        Self {
+            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            translation: [0.0; 3],
+        }
     }
 
     /// `R · p + T`: a camera-frame point in the projector frame.
@@ -176,7 +183,8 @@ impl Pose {
     /// `Rᵀ · (q − T)`: a projector-frame point in the camera frame.
     pub fn apply_inverse(&self, q: [f64; 3]) -> [f64; 3] {
         let r = &self.rotation;
-        let d = [q[0] - self.translation[0], q[1] - self.translation[1], q[2] - self.translation[2]];
+        let d =
+            [q[0] - self.translation[0], q[1] - self.translation[1], q[2] - self.translation[2]];
         [
             r[0][0] * d[0] + r[1][0] * d[1] + r[2][0] * d[2],
             r[0][1] * d[0] + r[1][1] * d[1] + r[2][1] * d[2],
@@ -252,7 +260,15 @@ mod tests {
     use super::*;
 
     fn intr() -> Intrinsics {
-        Intrinsics { width: 100, height: 80, fx: 120.0, fy: 110.0, cx: 49.5, cy: 39.5, distortion: [-0.1, 0.02, 0.001, -0.002, 0.0] }
+        Intrinsics {
+            width: 100,
+            height: 80,
+            fx: 120.0,
+            fy: 110.0,
+            cx: 49.5,
+            cy: 39.5,
+            distortion: [-0.1, 0.02, 0.001, -0.002, 0.0],
+        }
     }
 
     #[test]
