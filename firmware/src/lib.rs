@@ -3,3 +3,10 @@
 //!
 //! `no_std`, no USB; works on caller-supplied buffers.
 #![cfg_attr(not(feature = "std"), no_std)]
+
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
+pub mod i2c;
+pub mod image;
+pub mod sequence;

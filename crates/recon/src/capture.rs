@@ -93,7 +93,8 @@ pub struct PatternSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ImagesSpec {
-    /// Image paths relative to the capture folder.
+    /// Image paths relative to the capture folder (they may go up with `..`); an absolute path
+    /// is used as it is, so a capture description can point at images stored elsewhere.
     pub files: Vec<String>,
 }
 

@@ -10,10 +10,29 @@
 //! `I_k = A + B*cos(Phi + offset + shift*2*pi*k/N)` (see [`capture::PatternSpec`]).
 
 pub mod capture;
+pub mod decode;
+pub mod error;
+pub mod fastmath;
+pub mod filters;
+pub mod frames;
+pub mod ftp;
+pub mod fused;
+pub mod gamma;
+pub mod graycode;
 pub mod grid;
 pub mod io;
+pub mod number_theory;
+pub mod patterns;
+pub mod pipeline;
+pub mod refplane;
 pub mod rig;
+pub mod spatial;
+pub mod suite;
+pub mod triangulate;
+pub mod unwrap;
+pub mod viz;
 
 pub use capture::{CaptureSpec, Orientation, PatternSpec};
+pub use error::ReconError;
 pub use grid::Grid;
 pub use rig::{CameraModel, Pose, ProjectorModel, Rig};

@@ -1,12 +1,385 @@
-//! `fringe reconstruct` (not yet implemented).
+//! `fringe reconstruct DIR --out OUT`: decode a capture folder to phase, modulation, mask, and
+//! with a `rig.toml` depth and a point cloud (folder layout: `fringe_recon::pipeline`).
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use fringe_recon::ftp::{WindowShape, ZeroOrder};
+use fringe_recon::pipeline::{self, Progress, ReconstructOptions, ReconstructSummary};
+use fringe_recon::suite::{Spatial, SuiteOptions, Temporal};
+use fringe_recon::unwrap::UnwrapMethod;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+/// Temporal unwrapping method on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum UnwrapArg {
+    /// Hierarchical when the set contains frequency 1, else heterodyne.
+    Auto,
+    /// Multi-frequency heterodyne (paper eqs. 16–25), e.g. 73/64/56.
+    Heterodyne,
+    /// Hierarchical from a unit frequency, e.g. 1/4/16/64.
+    Hierarchical,
+    /// Fused maximum likelihood over every frequency, with per-pixel order confidence.
+    Fused,
+    /// Number-theoretic (CRT lookup) for frequencies coprime with the highest.
+    NumberTheoretic,
+    /// Gray code + phase shift (needs the `[gray]` table of `fringe patterns --gray`).
+    Gray,
+    /// Spatial least squares (FTP): DCT Poisson solver, modulation-weighted PCG with a mask.
+    LeastSquares,
+    /// Spatial quality-guided reliability sorting (FTP).
+    Quality,
+}
+
+/// Phase retrieval method on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// FTP when the capture has one step, else phase shifting.
+    Auto,
+    /// N-step phase shifting (paper eq. 10).
+    PhaseShift,
+    /// Fourier transform profilometry on one frame (paper §2.2.1).
+    Ftp,
+}
+
+/// How a second FTP frame cancels the zero order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SecondKind {
+    /// The same fringes shifted by π.
+    Pi,
+    /// A uniformly lit background frame.
+    Background,
+}
+
+/// FTP window shape.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WindowArg {
+    /// Rectangular (flat) window.
+    Rectangular,
+    /// Raised cosine.
+    Hann,
+    /// Truncated Gaussian.
+    Gaussian,
+}
+
+impl From<UnwrapArg> for UnwrapMethod {
+    fn from(u: UnwrapArg) -> Self {
+        match u {
+            UnwrapArg::Auto => UnwrapMethod::Auto,
+            UnwrapArg::Heterodyne => UnwrapMethod::Heterodyne,
+            UnwrapArg::Hierarchical => UnwrapMethod::Hierarchical,
+            // The suite's methods go through `fringe_recon::suite`.
+            _ => UnwrapMethod::Auto,
+        }
+    }
+}
 
 /// Arguments of `fringe reconstruct`.
 #[derive(Debug, clap::Args)]
-pub struct Cmd {}
+pub struct Cmd {
+    /// Capture folder (capture.toml, images, optional rig.toml and truth/).
+    pub dir: PathBuf,
+    /// Output folder (created; existing files of the same names are replaced).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Phase retrieval method.
+    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
+    pub method: MethodArg,
+    /// Unwrapping method (temporal for phase shifting, spatial for FTP).
+    #[arg(long, value_enum, default_value_t = UnwrapArg::Auto)]
+    pub unwrap: UnwrapArg,
+    /// FTP: the frame (index into images.files) to use [default: 0].
+    #[arg(long)]
+    pub frame: Option<usize>,
+    /// FTP: a second frame that cancels the zero order (see --second-kind).
+    #[arg(long)]
+    pub second_frame: Option<usize>,
+    /// FTP: what the second frame is.
+    #[arg(long, value_enum, default_value_t = SecondKind::Pi)]
+    pub second_kind: SecondKind,
+    /// FTP: filter window shape.
+    #[arg(long, value_enum, default_value_t = WindowArg::Hann)]
+    pub window: WindowArg,
+    /// FTP: window centre U,V in FFT bins from DC [default: detected +1 order lobe].
+    #[arg(long, value_parser = fringe_recon::suite::parse_pair)]
+    pub window_center: Option<[f32; 2]>,
+    /// FTP: window semi-axes RX,RY in bins [default: from the lobe's distance to DC].
+    #[arg(long, value_parser = fringe_recon::suite::parse_pair)]
+    pub window_radius: Option<[f32; 2]>,
+    /// Fused: camera noise sigma in grey levels [default: estimated from the residuals].
+    #[arg(long)]
+    pub noise_sigma: Option<f32>,
+    /// Minimum fringe-order confidence (fused: log-likelihood ratio, default 12; number-theoretic
+    /// and gray: 0..1, default 0.3); lower pixels are masked.
+    #[arg(long)]
+    pub min_confidence: Option<f32>,
+    /// Estimate the projector-camera gamma from the harmonics (N >= 4) and remove the ripple.
+    #[arg(long)]
+    pub gamma_correct: bool,
+    /// Noise filter on the phase via sin/cos: gaussian:SIGMA, median:RADIUS or
+    /// bilateral:SIGMA_S:SIGMA_R.
+    #[arg(long, value_parser = clap::value_parser!(fringe_recon::filters::Filter))]
+    pub filter: Option<fringe_recon::filters::Filter>,
+    /// Noise filter on reference-plane heights (same syntax as --filter).
+    #[arg(long, value_parser = clap::value_parser!(fringe_recon::filters::Filter))]
+    pub height_filter: Option<fringe_recon::filters::Filter>,
+    /// Heights above the reference plane with rig.toml's [reference_plane] model (paper Fig. 4).
+    #[arg(long)]
+    pub reference_plane: bool,
+    /// Minimum modulation B (grey levels) at every frequency for a valid pixel.
+    #[arg(long, default_value_t = 5.0)]
+    pub min_modulation: f32,
+    /// Saturation level: pixels with any sample at or above it are invalid
+    /// [default: full scale, 255 for 8-bit or 65535 for 16-bit input].
+    #[arg(long)]
+    pub saturation: Option<f32>,
+    /// Minimum background A (grey levels) for a valid pixel (shadow test; 0 = off).
+    #[arg(long, default_value_t = 0.0)]
+    pub min_background: f32,
+    /// Calibration to use instead of DIR/rig.toml.
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
+    /// Do not write intermediate/ maps.
+    #[arg(long)]
+    pub no_intermediates: bool,
+    /// Do not triangulate even when a rig is available.
+    #[arg(long)]
+    pub no_triangulate: bool,
+}
 
 impl Cmd {
+    /// The library options these arguments ask for.
+    pub fn options(&self) -> ReconstructOptions {
+        let mut o = ReconstructOptions::default();
+        o.unwrap = self.unwrap.into();
+        o.min_modulation = self.min_modulation;
+        o.saturation = self.saturation;
+        o.min_background = self.min_background;
+        o.intermediates = !self.no_intermediates;
+        o.triangulate = !self.no_triangulate;
+        o.rig = self.rig.clone();
+        o
+    }
+
+    /// True when a method or option of the reconstruction suite is asked for.
+    fn uses_suite(&self) -> bool {
+        !matches!(self.method, MethodArg::Auto | MethodArg::PhaseShift)
+            || !matches!(
+                self.unwrap,
+                UnwrapArg::Auto | UnwrapArg::Heterodyne | UnwrapArg::Hierarchical
+            )
+            || self.gamma_correct
+            || self.filter.is_some()
+            || self.reference_plane
+            || self.frame.is_some()
+            || fringe_recon::suite::has_gray(&self.dir)
+            || fringe_recon::CaptureSpec::load(&self.dir).is_ok_and(|c| {
+                c.pattern.steps == 1
+                    || fringe_recon::unwrap::Scheme::plan(
+                        &c.pattern.frequencies,
+                        UnwrapMethod::Auto,
+                    )
+                    .is_err()
+            })
+    }
+
+    /// The suite's options these arguments ask for.
+    pub fn suite_options(&self) -> SuiteOptions {
+        let mut s = SuiteOptions::default();
+        s.frame = self.frame;
+        s.second_frame = self.second_frame.map(|k| {
+            (
+                k,
+                match self.second_kind {
+                    SecondKind::Pi => ZeroOrder::PiShifted,
+                    SecondKind::Background => ZeroOrder::Background,
+                },
+            )
+        });
+        s.ftp.window = match self.window {
+            WindowArg::Rectangular => WindowShape::Rectangular,
+            WindowArg::Hann => WindowShape::Hann,
+            WindowArg::Gaussian => WindowShape::Gaussian,
+        };
+        s.ftp.center = self.window_center;
+        s.ftp.radius = self.window_radius;
+        s.spatial = if self.unwrap == UnwrapArg::Quality {
+            Spatial::Quality
+        } else {
+            Spatial::LeastSquares
+        };
+        s.noise_sigma = self.noise_sigma;
+        s.min_confidence = self.min_confidence;
+        s.gamma_correct = self.gamma_correct;
+        s.phase_filter = self.filter;
+        s.height_filter = self.height_filter;
+        s.reference_plane = self.reference_plane;
+        s
+    }
+
+    /// FTP or a suite temporal method: load, decode, finish.
+    fn run_suite(
+        &self,
+        opts: &ReconstructOptions,
+        bar: &mut Bar,
+    ) -> Result<ReconstructSummary, fringe_recon::ReconError> {
+        use fringe_recon::ReconError;
+        let capture = pipeline::load_capture(&self.dir, opts.rig.as_deref(), bar)?;
+        let suite = self.suite_options();
+        let steps = capture.spec.pattern.steps;
+        let ftp = match self.method {
+            MethodArg::Ftp => true,
+            MethodArg::PhaseShift => false,
+            MethodArg::Auto => steps == 1 || self.frame.is_some(),
+        };
+        bar.stage("decoding", 1);
+        let result = if ftp {
+            if matches!(
+                self.unwrap,
+                UnwrapArg::Heterodyne
+                    | UnwrapArg::Hierarchical
+                    | UnwrapArg::Fused
+                    | UnwrapArg::NumberTheoretic
+                    | UnwrapArg::Gray
+            ) {
+                return Err(ReconError::Option(format!(
+                    "--method ftp decodes one frame, so it needs spatial unwrapping \
+                     (--unwrap least-squares or quality), not {:?}",
+                    self.unwrap
+                )));
+            }
+            fringe_recon::suite::decode_ftp(&capture, opts, &suite)?
+        } else {
+            if steps < 3 {
+                return Err(ReconError::Option(format!(
+                    "phase shifting needs steps >= 3 (the capture has {steps}); use --method ftp"
+                )));
+            }
+            let freqs = &capture.spec.pattern.frequencies;
+            let method = match self.unwrap {
+                UnwrapArg::Fused => Temporal::Fused,
+                UnwrapArg::NumberTheoretic => Temporal::NumberTheoretic,
+                UnwrapArg::Gray => Temporal::Gray,
+                UnwrapArg::Heterodyne => Temporal::Foundation(UnwrapMethod::Heterodyne),
+                UnwrapArg::Hierarchical => Temporal::Foundation(UnwrapMethod::Hierarchical),
+                UnwrapArg::LeastSquares | UnwrapArg::Quality => {
+                    return Err(ReconError::Option(
+                        "--unwrap least-squares/quality are spatial: use them with --method ftp"
+                            .into(),
+                    ));
+                }
+                UnwrapArg::Auto => {
+                    if fringe_recon::suite::has_gray(&self.dir) {
+                        Temporal::Gray
+                    } else if fringe_recon::unwrap::Scheme::plan(freqs, UnwrapMethod::Auto).is_ok()
+                    {
+                        Temporal::Foundation(UnwrapMethod::Auto)
+                    } else {
+                        Temporal::Fused
+                    }
+                }
+            };
+            fringe_recon::suite::decode_temporal(&capture, opts, &suite, method)?
+        };
+        bar.set(1);
+        pipeline::finish(&capture, result, &self.out, opts, bar)
+    }
+
     /// Runs the subcommand.
     pub fn run(self) -> anyhow::Result<()> {
-        anyhow::bail!("`fringe reconstruct` is not implemented yet")
+        let opts = self.options();
+        let mut bar = Bar::new();
+        let summary = if self.uses_suite() {
+            self.run_suite(&opts, &mut bar)
+        } else {
+            pipeline::reconstruct_capture(&self.dir, &self.out, &opts, &mut bar)
+        }
+        .with_context(|| format!("reconstructing {}", self.dir.display()))?;
+        bar.finish();
+        print_summary(&self.out, &summary);
+        Ok(())
+    }
+}
+
+/// Prints the short human summary of a reconstruction.
+pub fn print_summary(out: &std::path::Path, s: &ReconstructSummary) {
+    println!(
+        "{}: {}x{} {} ({} unwrapping), {:.1}% valid{}",
+        out.display(),
+        s.width,
+        s.height,
+        s.method,
+        s.unwrap,
+        100.0 * s.valid_fraction,
+        if s.points > 0 { format!(", {} points", s.points) } else { String::new() }
+    );
+    if let Some(t) = &s.truth {
+        let theory =
+            t.theory_rms_phase_rad.map(|v| format!(" (theory {v:.5})")).unwrap_or_default();
+        let depth = t
+            .rms_depth_error_mm
+            .map(|v| format!(", RMS depth error {v:.4} mm"))
+            .unwrap_or_default();
+        println!(
+            "truth: RMS phase error {:.5} rad{theory}{depth}, wrong fringe orders {:.4}%",
+            t.rms_phase_error_rad,
+            100.0 * t.wrong_order_fraction
+        );
+    }
+    for w in &s.warnings {
+        println!("warning: {w}");
+    }
+}
+
+/// An indicatif bar on stderr, shown only on a terminal and only once work has taken > 1 s.
+pub struct Bar {
+    bar: ProgressBar,
+    start: Instant,
+    terminal: bool,
+    shown: bool,
+}
+
+impl Bar {
+    /// A hidden bar that appears when needed.
+    pub fn new() -> Self {
+        let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} {msg:<18} [{bar:30}] {pos}/{len} {elapsed}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        Self { bar, start: Instant::now(), terminal: std::io::stderr().is_terminal(), shown: false }
+    }
+
+    fn maybe_show(&mut self) {
+        if self.terminal && !self.shown && self.start.elapsed() > Duration::from_secs(1) {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.bar.enable_steady_tick(Duration::from_millis(120));
+            self.shown = true;
+        }
+    }
+}
+
+impl Default for Bar {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Progress for Bar {
+    fn stage(&mut self, name: &str, total: u64) {
+        self.maybe_show();
+        self.bar.set_message(name.to_owned());
+        self.bar.set_length(total);
+        self.bar.set_position(0);
+    }
+    fn set(&mut self, done: u64) {
+        self.maybe_show();
+        self.bar.set_position(done);
+    }
+    fn finish(&mut self) {
+        self.bar.finish_and_clear();
     }
 }

@@ -1,12 +1,191 @@
-//! `fringe simulate` (not yet implemented).
+//! `fringe simulate`: render a capture on the virtual rig, with ground truth.
+//!
+//! Writes `OUT/capture.toml`, the frames `f{f}_s{k}.png`, `OUT/rig.toml` and
+//! `OUT/truth/{depth.npy, projector_x.npy, modulation.npy, points.ply, truth.toml}`
+//! (see `fringe_sim::capture`).
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use fringe_recon::rig::Rig;
+use fringe_sim::{Sampling, SceneKind, SimOptions, Simulator, Written};
+
+use super::patterns::{PatternArgs, orientation_name};
+
+/// A camera size `WIDTHxHEIGHT`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CameraSize {
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+}
+
+impl std::str::FromStr for CameraSize {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || format!("camera size must be WIDTHxHEIGHT, e.g. 1280x1024 (got '{s}')");
+        let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+        let (width, height): (u32, u32) =
+            (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
+        if !(8..=16384).contains(&width) || !(8..=16384).contains(&height) {
+            return Err(format!(
+                "camera size {width}x{height} is out of range: 8..=16384 per side"
+            ));
+        }
+        Ok(Self { width, height })
+    }
+}
+
+impl std::fmt::Display for CameraSize {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}x{}", self.width, self.height)
+    }
+}
+
+/// Radiometry and noise flags shared by `fringe simulate` and `fringe demo`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SimArgs {
+    /// Gaussian camera noise σ, grey levels.
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+    pub noise: f64,
+    /// Noise seed (the same seed gives identical output).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Camera size WIDTHxHEIGHT (the default camera's focal length scales with the width).
+    #[arg(long, default_value = "1280x1024")]
+    pub camera: CameraSize,
+}
 
 /// Arguments of `fringe simulate`.
 #[derive(Debug, clap::Args)]
-pub struct Cmd {}
+pub struct Cmd {
+    /// Scene: plane, sphere, steps (box with steps) or demo (smooth bust-like relief).
+    #[arg(long)]
+    pub scene: SceneKind,
+    /// Output capture folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub sim: SimArgs,
+    /// Projector gamma: emitted light = (value/255)^gamma.
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    pub gamma: f64,
+    /// Pre-compensate the displayed patterns for this projector gamma (recorded in capture.toml).
+    #[arg(long, allow_hyphen_values = true)]
+    pub pattern_gamma: Option<f64>,
+    /// Add shot noise (variance = signal · 255 / full well).
+    #[arg(long)]
+    pub shot_noise: bool,
+    /// Electrons at grey level 255, for --shot-noise.
+    #[arg(long, default_value_t = 10_000.0, allow_hyphen_values = true)]
+    pub full_well: f64,
+    /// Defocus blur σ, camera pixels (0: none).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub blur: f64,
+    /// Ambient light as a fraction of full projector light.
+    #[arg(long, default_value_t = 0.03, allow_hyphen_values = true)]
+    pub ambient: f64,
+    /// Camera gain: grey levels for full projector light on a white surface at normal incidence.
+    #[arg(long, default_value_t = 200.0, allow_hyphen_values = true)]
+    pub gain: f64,
+    /// Uniform albedo 0–1 instead of the scene's own.
+    #[arg(long, allow_hyphen_values = true)]
+    pub albedo: Option<f64>,
+    /// `analytic` (continuous sinusoid at the sub-pixel projector coordinate) or `pixels`
+    /// (the actual pattern images at --bit-depth, DMD pixels piecewise constant).
+    #[arg(long, default_value = "analytic")]
+    pub sampling: Sampling,
+    /// Simulate this rig (rig.toml) instead of the default DLP4500 rig; --camera is then ignored.
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
+    #[command(flatten)]
+    pub pattern: PatternArgs,
+}
 
 impl Cmd {
+    /// The simulator these flags describe.
+    pub fn simulator(&self) -> anyhow::Result<Simulator> {
+        let rig = match &self.rig {
+            Some(path) => Rig::load(path)?,
+            None => fringe_sim::setup::default_rig(self.sim.camera.width, self.sim.camera.height),
+        };
+        let set = self.pattern.set(rig.projector.width, rig.projector.height, self.pattern_gamma);
+        set.check()?;
+        let options = SimOptions {
+            noise_sigma: self.sim.noise,
+            shot_noise: self.shot_noise,
+            full_well: self.full_well,
+            gamma: self.gamma,
+            gain: self.gain,
+            ambient: self.ambient,
+            albedo: self.albedo,
+            blur_sigma: self.blur,
+            seed: self.sim.seed,
+            sampling: self.sampling,
+        };
+        options.check()?;
+        let scene =
+            fringe_sim::Scene::builtin(self.scene, fringe_sim::setup::REFERENCE_DISTANCE_MM);
+        Ok(Simulator::new(scene, rig, set, options)?)
+    }
+
     /// Runs the subcommand.
     pub fn run(self) -> anyhow::Result<()> {
-        anyhow::bail!("`fringe simulate` is not implemented yet")
+        let (written, [trace, write]) = simulate(|| self.simulator(), &self.out)?;
+        let i = &written.info;
+        println!(
+            "simulated scene '{}' on a {}x{} camera: {} frames ({} fringes, frequencies {:?}, {} steps), noise σ {} grey, seed {}",
+            i.scene,
+            i.camera[0],
+            i.camera[1],
+            written.spec.images.files.len(),
+            orientation_name(written.spec.pattern.orientation),
+            written.spec.pattern.frequencies,
+            written.spec.pattern.steps,
+            i.noise_sigma,
+            i.seed
+        );
+        println!(
+            "lit {:.1}% of pixels, true modulation B median {:.0} (5–95%: {:.0}–{:.0}) grey levels; traced in {:.2} s, rendered and written in {:.2} s",
+            100.0 * i.lit_fraction,
+            i.modulation.median,
+            i.modulation.p05,
+            i.modulation.p95,
+            trace.as_secs_f64(),
+            write.as_secs_f64()
+        );
+        println!("capture folder: {} (ground truth in truth/)", self.out.display());
+        Ok(())
     }
+}
+
+/// Runs `f` with a spinner showing `message` on a terminal; returns its result and duration.
+pub fn with_spinner<T>(message: String, f: impl FnOnce() -> T) -> (T, Duration) {
+    let spinner = indicatif::ProgressBar::new_spinner();
+    spinner.set_message(message);
+    spinner.enable_steady_tick(Duration::from_millis(120));
+    let t = Instant::now();
+    let out = f();
+    let elapsed = t.elapsed();
+    spinner.finish_and_clear();
+    (out, elapsed)
+}
+
+/// Traces the scene (`make`), then renders and writes the capture to `out`, with spinners.
+/// Returns what was written and the tracing and writing durations.
+pub fn simulate(
+    make: impl FnOnce() -> anyhow::Result<Simulator>,
+    out: &std::path::Path,
+) -> anyhow::Result<(Written, [Duration; 2])> {
+    let (sim, trace) = with_spinner("tracing the scene".into(), make);
+    let sim = sim?;
+    let (written, write) = with_spinner(
+        format!("rendering {} frames and writing {}", sim.frame_count(), out.display()),
+        || sim.write_capture(out),
+    );
+    let written =
+        written.with_context(|| format!("writing the simulated capture to {}", out.display()))?;
+    Ok((written, [trace, write]))
 }

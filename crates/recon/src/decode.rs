@@ -1,0 +1,985 @@
+//! The fast N-step phase-shift decoder with temporal unwrapping.
+//!
+//! Plan, then execute: [`DecodePlan::new`] fixes the steps, per-step `cos`/`sin` weights, the
+//! unwrapping [`Scheme`] and the validity thresholds; [`DecodePlan::decode`] turns the raw
+//! frames (`u8` or `u16`, read directly) into absolute phase, modulation and mask.
+//!
+//! How it is fast:
+//! * rows are streamed: rayon splits the image into bands of rows, each band walks its rows in
+//!   blocks of [`BLOCK`] pixels, and every intermediate lives in a few KiB of stack per block;
+//!   no float copy of a frame is ever made, so peak memory is the input plus the outputs;
+//! * steps are accumulated four frames per pass, so the `cos`/`sin` sums stay in registers;
+//! * `atan2` and rounding are branch-free polynomials ([`crate::fastmath`]) that auto-vectorise;
+//! * the same generic code is compiled twice: once with AVX2 enabled (picked at run time with
+//!   `is_x86_feature_detected!`) and once for the baseline target. Both are plain IEEE
+//!   arithmetic in the same order, so they agree bit for bit (tested).
+//!
+//! Intermediates (wrapped phases, beats, orders, background) are only written when the caller
+//! passes an [`Intermediates`] to fill.
+
+use std::f64::consts::TAU as TAU64;
+
+use rayon::prelude::*;
+
+use crate::capture::PatternSpec;
+use crate::error::ReconError;
+use crate::fastmath::{TAU, atan2, round, wrap_positive};
+use crate::unwrap::{Scheme, UnwrapMethod};
+
+/// Pixels per block of the inner loops.
+pub const BLOCK: usize = 64;
+/// Most frequencies one capture may have.
+pub const MAX_FREQUENCIES: usize = 8;
+/// Rows per parallel work item.
+const BAND_ROWS: usize = 8;
+
+/// A camera sample type the decoder reads directly (`u8` or `u16`; sealed).
+pub trait Sample: Copy + Send + Sync + private::Sealed {
+    /// The sample as `f32`.
+    fn to_f32(self) -> f32;
+}
+impl Sample for u8 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        f32::from(self)
+    }
+}
+impl Sample for u16 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        f32::from(self)
+    }
+}
+mod private {
+    use super::{Band, DecodePlan, SimdPath};
+    /// Seals [`super::Sample`], and holds the kernel entry as a non-generic method per type so
+    /// the kernel is compiled (and optimised) in this crate, never re-instantiated in callers
+    /// built at a lower optimisation level.
+    #[allow(private_interfaces)]
+    pub trait Sealed: Sized {
+        fn run_bands(plan: &DecodePlan, path: SimdPath, frames: &[&[Self]], bands: Vec<Band<'_>>);
+    }
+    #[allow(private_interfaces)]
+    impl Sealed for u8 {
+        fn run_bands(plan: &DecodePlan, path: SimdPath, frames: &[&[u8]], bands: Vec<Band<'_>>) {
+            super::run_bands(plan, path, frames, bands);
+        }
+    }
+    #[allow(private_interfaces)]
+    impl Sealed for u16 {
+        fn run_bands(plan: &DecodePlan, path: SimdPath, frames: &[&[u16]], bands: Vec<Band<'_>>) {
+            super::run_bands(plan, path, frames, bands);
+        }
+    }
+}
+
+fn run_bands<T: Sample>(plan: &DecodePlan, path: SimdPath, frames: &[&[T]], bands: Vec<Band<'_>>) {
+    bands.into_par_iter().for_each(|mut band| match path {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `decode_with` asserted that this CPU supports AVX2 and FMA.
+        SimdPath::Avx2 => unsafe { band_avx2(plan, frames, &mut band) },
+        _ => band_portable(plan, frames, &mut band),
+    });
+}
+
+/// Which compiled version of the kernel runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SimdPath {
+    /// The baseline target (SSE2 on x86-64), portable everywhere.
+    Portable,
+    /// AVX2 + FMA instructions enabled (x86-64 only, chosen when the CPU has them).
+    Avx2,
+}
+
+impl SimdPath {
+    /// The best path this CPU supports.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return SimdPath::Avx2;
+            }
+        }
+        SimdPath::Portable
+    }
+
+    /// True when this CPU can run the path.
+    pub fn is_supported(self) -> bool {
+        match self {
+            SimdPath::Portable => true,
+            SimdPath::Avx2 => SimdPath::detect() == SimdPath::Avx2,
+        }
+    }
+}
+
+/// Validity thresholds of the decoder.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    /// Minimum modulation `B` (grey levels of the input) at every frequency.
+    pub min_modulation: f32,
+    /// A pixel with any sample at or above this level is saturated (invalid).
+    pub saturation: f32,
+    /// Minimum background `A` (grey levels): darker pixels are shadow.
+    pub min_background: f32,
+}
+
+/// The decoder's outputs, each `width × height` row-major.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Decoded {
+    /// Image width.
+    pub width: usize,
+    /// Image height.
+    pub height: usize,
+    /// Absolute phase of the highest frequency, rad; NaN where invalid.
+    pub phase: Vec<f32>,
+    /// Modulation `B` of the highest frequency, grey levels.
+    pub modulation: Vec<f32>,
+    /// 255 valid, 0 invalid.
+    pub mask: Vec<u8>,
+}
+
+impl Decoded {
+    /// Zeroed outputs for a `width × height` image.
+    pub fn new(width: usize, height: usize) -> Self {
+        let n = width * height;
+        Self { width, height, phase: vec![0.0; n], modulation: vec![0.0; n], mask: vec![0; n] }
+    }
+
+    /// Fraction of valid pixels.
+    pub fn valid_fraction(&self) -> f64 {
+        if self.mask.is_empty() {
+            return 0.0;
+        }
+        self.mask.iter().filter(|&&m| m != 0).count() as f64 / self.mask.len() as f64
+    }
+}
+
+/// Optional intermediate maps, each `width × height`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Intermediates {
+    /// Wrapped phase of each frequency (capture order), in `[0, 2π)`.
+    pub wrapped: Vec<Vec<f32>>,
+    /// Beat phases of the heterodyne chain, in [`Scheme::beats`] order, in `[0, 2π)`.
+    pub beats: Vec<Vec<f32>>,
+    /// Fringe order `k` of the highest frequency.
+    pub order: Vec<f32>,
+    /// Background `A` of the highest frequency, grey levels.
+    pub background: Vec<f32>,
+}
+
+/// A decode plan: steps, weights, unwrapping scheme and thresholds for one image size.
+#[derive(Debug, Clone)]
+pub struct DecodePlan {
+    width: usize,
+    height: usize,
+    steps: usize,
+    nfreq: usize,
+    cos_w: Vec<f32>,
+    sin_w: Vec<f32>,
+    /// Pattern offset reduced into `(−π, π]`.
+    offset: f32,
+    scheme: Scheme,
+    hi: usize,
+    /// `(min_modulation · N / 2)²`, compared with `C² + S²`.
+    c2s2_min: f32,
+    saturation: f32,
+    /// `min_background · N`, compared with the sum of the highest frequency's samples.
+    sum_min: f32,
+    b_scale: f32,
+    het: [f32; 2],
+    hier_ratios: Vec<f32>,
+}
+
+impl DecodePlan {
+    /// Plans the decode of a `width × height` capture of `pattern`.
+    ///
+    /// Errors: fewer than 3 steps, more than [`MAX_FREQUENCIES`], an unsolvable frequency set,
+    /// or a threshold that is not a finite non-negative number.
+    pub fn new(
+        pattern: &PatternSpec,
+        width: usize,
+        height: usize,
+        method: UnwrapMethod,
+        thresholds: Thresholds,
+    ) -> Result<Self, ReconError> {
+        let n = pattern.steps as usize;
+        if n < 3 {
+            return Err(ReconError::Option(format!(
+                "N-step phase shifting needs pattern.steps >= 3 (got {n})"
+            )));
+        }
+        if pattern.frequencies.len() > MAX_FREQUENCIES {
+            return Err(ReconError::Option(format!(
+                "at most {MAX_FREQUENCIES} frequencies are supported (got {})",
+                pattern.frequencies.len()
+            )));
+        }
+        for (name, v) in [
+            ("min modulation", thresholds.min_modulation),
+            ("saturation", thresholds.saturation),
+            ("min background", thresholds.min_background),
+        ] {
+            // Saturation may be +inf (never saturated); everything else must be finite.
+            if v.is_nan() || v < 0.0 || (v.is_infinite() && name != "saturation") {
+                return Err(ReconError::Option(format!(
+                    "{name} must be a finite number >= 0 (got {v})"
+                )));
+            }
+        }
+        let scheme = Scheme::plan(&pattern.frequencies, method)?;
+        // φ = atan2(−shift·Σ I_k sin δ_k, Σ I_k cos δ_k) − offset, δ_k = 2πk/N (CONTRACTS.md).
+        let shift = f64::from(pattern.shift);
+        let (cos_w, sin_w) = (0..n)
+            .map(|k| {
+                let d = TAU64 * k as f64 / n as f64;
+                (d.cos() as f32, (-shift * d.sin()) as f32)
+            })
+            .unzip();
+        let mut off = pattern.offset.rem_euclid(TAU64);
+        if off > std::f64::consts::PI {
+            off -= TAU64;
+        }
+        let hi = scheme.highest();
+        let het = match &scheme {
+            Scheme::Heterodyne3 { freqs: [f1, f2, f3], .. } => {
+                let f12 = f64::from(f1 - f2);
+                let f123 = f64::from((f1 - f2).abs_diff(f2 - f3));
+                [(f12 / f123) as f32, (f64::from(*f1) / f12) as f32]
+            }
+            Scheme::Heterodyne2 { freqs: [f1, f2], .. } => {
+                [0.0, (f64::from(*f1) / f64::from(f1 - f2)) as f32]
+            }
+            _ => [0.0; 2],
+        };
+        let hier_ratios = match &scheme {
+            Scheme::Hierarchical { freqs, .. } => std::iter::once(1.0)
+                .chain(freqs.windows(2).map(|w| (f64::from(w[1]) / f64::from(w[0])) as f32))
+                .collect(),
+            _ => Vec::new(),
+        };
+        let half_n = n as f32 / 2.0;
+        Ok(Self {
+            width,
+            height,
+            steps: n,
+            nfreq: pattern.frequencies.len(),
+            cos_w,
+            sin_w,
+            offset: off as f32,
+            scheme,
+            hi,
+            c2s2_min: (thresholds.min_modulation * half_n).powi(2),
+            saturation: thresholds.saturation,
+            sum_min: thresholds.min_background * n as f32,
+            b_scale: 2.0 / n as f32,
+            het,
+            hier_ratios,
+        })
+    }
+
+    /// The unwrapping scheme.
+    pub fn scheme(&self) -> &Scheme {
+        &self.scheme
+    }
+
+    /// Number of frames the plan expects.
+    pub fn frame_count(&self) -> usize {
+        self.steps * self.nfreq
+    }
+
+    /// Empty intermediates of the right shape for this plan.
+    pub fn new_intermediates(&self) -> Intermediates {
+        let n = self.width * self.height;
+        Intermediates {
+            wrapped: vec![vec![0.0; n]; self.nfreq],
+            beats: vec![vec![0.0; n]; self.scheme.beats().len()],
+            order: vec![0.0; n],
+            background: vec![0.0; n],
+        }
+    }
+
+    /// Decodes `frames` (capture order, each `width × height`) on the best SIMD path.
+    ///
+    /// # Panics
+    /// If the number of frames or any buffer's size does not match the plan.
+    pub fn decode<T: Sample>(
+        &self,
+        frames: &[&[T]],
+        out: &mut Decoded,
+        inter: Option<&mut Intermediates>,
+    ) {
+        self.decode_with(SimdPath::detect(), frames, out, inter);
+    }
+
+    /// [`Self::decode`] on a chosen path (for tests and benchmarks).
+    ///
+    /// # Panics
+    /// As [`Self::decode`], and if `path` is not supported by this CPU.
+    pub fn decode_with<T: Sample>(
+        &self,
+        path: SimdPath,
+        frames: &[&[T]],
+        out: &mut Decoded,
+        inter: Option<&mut Intermediates>,
+    ) {
+        assert!(path.is_supported(), "SIMD path {path:?} not supported by this CPU");
+        let (w, h) = (self.width, self.height);
+        let n = w * h;
+        assert_eq!(frames.len(), self.frame_count(), "decode: wrong number of frames");
+        assert!(frames.iter().all(|f| f.len() == n), "decode: frame size does not match plan");
+        assert!(
+            out.phase.len() == n && out.modulation.len() == n && out.mask.len() == n,
+            "decode: output size does not match plan"
+        );
+        out.width = w;
+        out.height = h;
+        let bands = split_bands(self, out, inter);
+        T::run_bands(self, path, frames, bands);
+    }
+}
+
+/// Synthetic 8-bit frames of `pattern` for a `width × height` camera, straight from the formula
+/// `I_k = A + B cos(Phi + offset + shift·2πk/N)` with `A = 128`, `B = 100` and a smooth,
+/// slightly tilted mapping from camera pixels to projector coordinates (for benchmarks and
+/// tests; rendered in parallel).
+pub fn synthetic_frames_u8(pattern: &PatternSpec, width: usize, height: usize) -> Vec<Vec<u8>> {
+    let n = pattern.steps as usize;
+    let mut frames = Vec::with_capacity(pattern.frame_count());
+    for &f in &pattern.frequencies {
+        for k in 0..n {
+            let d = f64::from(pattern.shift) * TAU64 * k as f64 / n as f64 + pattern.offset;
+            let mut frame = vec![0u8; width * height];
+            frame.par_chunks_mut(width.max(1)).enumerate().for_each(|(y, row)| {
+                for (x, v) in row.iter_mut().enumerate() {
+                    // Unit phase in [0.02, 0.98)·2π, bent a little by a smooth "surface".
+                    let t = x as f64 / width as f64;
+                    let bend = 0.01 * (y as f64 / height.max(1) as f64 * 3.0).sin();
+                    let phi1 = TAU64 * (0.02 + 0.96 * t + bend);
+                    *v = (128.0 + 100.0 * (f64::from(f) * phi1 + d).cos()).round() as u8;
+                }
+            });
+            frames.push(frame);
+        }
+    }
+    frames
+}
+
+/// Reads every byte of `frames` once, in parallel bands like the decoder, and returns their
+/// sum: the memory-bandwidth floor of a decode, for benchmarks to measure in the same run.
+pub fn read_all(frames: &[&[u8]]) -> u64 {
+    let len = frames.first().map_or(0, |f| f.len());
+    let band = 64 * 1024;
+    (0..len.div_ceil(band))
+        .into_par_iter()
+        .map(|b| {
+            let r = b * band..((b + 1) * band).min(len);
+            frames
+                .iter()
+                // Wrapping adds: vectorise even with overflow checks on (dev profile).
+                .map(|f| f[r.clone()].iter().fold(0u32, |a, &v| a.wrapping_add(u32::from(v))))
+                .map(u64::from)
+                .sum::<u64>()
+        })
+        .sum()
+}
+
+/// One band of rows of every output.
+pub(crate) struct Band<'a> {
+    y0: usize,
+    rows: usize,
+    phase: &'a mut [f32],
+    modulation: &'a mut [f32],
+    mask: &'a mut [u8],
+    inter: Option<InterBand<'a>>,
+}
+
+struct InterBand<'a> {
+    wrapped: Vec<&'a mut [f32]>,
+    beats: Vec<&'a mut [f32]>,
+    order: &'a mut [f32],
+    background: &'a mut [f32],
+}
+
+fn take<'a, T>(slice: &mut &'a mut [T], n: usize) -> &'a mut [T] {
+    let (head, tail) = std::mem::take(slice).split_at_mut(n);
+    *slice = tail;
+    head
+}
+
+fn split_bands<'a>(
+    plan: &DecodePlan,
+    out: &'a mut Decoded,
+    inter: Option<&'a mut Intermediates>,
+) -> Vec<Band<'a>> {
+    let (w, h) = (plan.width, plan.height);
+    let mut phase = out.phase.as_mut_slice();
+    let mut modulation = out.modulation.as_mut_slice();
+    let mut mask = out.mask.as_mut_slice();
+    let mut inter = inter.map(|i| {
+        assert!(
+            i.wrapped.len() == plan.nfreq
+                && i.beats.len() == plan.scheme.beats().len()
+                && i.wrapped.iter().chain(&i.beats).all(|v| v.len() == w * h)
+                && i.order.len() == w * h
+                && i.background.len() == w * h,
+            "decode: intermediates do not match plan (use DecodePlan::new_intermediates)"
+        );
+        (
+            i.wrapped.iter_mut().map(|v| v.as_mut_slice()).collect::<Vec<_>>(),
+            i.beats.iter_mut().map(|v| v.as_mut_slice()).collect::<Vec<_>>(),
+            i.order.as_mut_slice(),
+            i.background.as_mut_slice(),
+        )
+    });
+    let mut bands = Vec::with_capacity(h.div_ceil(BAND_ROWS));
+    let mut y0 = 0;
+    while y0 < h {
+        let rows = BAND_ROWS.min(h - y0);
+        let len = rows * w;
+        let ib = inter.as_mut().map(|(wr, be, or, bg)| InterBand {
+            wrapped: wr.iter_mut().map(|s| take(s, len)).collect(),
+            beats: be.iter_mut().map(|s| take(s, len)).collect(),
+            order: take(or, len),
+            background: take(bg, len),
+        });
+        bands.push(Band {
+            y0,
+            rows,
+            phase: take(&mut phase, len),
+            modulation: take(&mut modulation, len),
+            mask: take(&mut mask, len),
+            inter: ib,
+        });
+        y0 += rows;
+    }
+    bands
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn band_avx2<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'_>) {
+    band_generic(plan, frames, band);
+}
+
+fn band_portable<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'_>) {
+    band_generic(plan, frames, band);
+}
+
+#[inline(always)]
+fn band_generic<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'_>) {
+    let w = plan.width;
+    let mut rows: Vec<&[T]> = Vec::with_capacity(frames.len());
+    for r in 0..band.rows {
+        let y = band.y0 + r;
+        rows.clear();
+        rows.extend(frames.iter().map(|f| &f[y * w..(y + 1) * w]));
+        let o = r * w..(r + 1) * w;
+        let mut out = RowOut {
+            phase: &mut band.phase[o.clone()],
+            modulation: &mut band.modulation[o.clone()],
+            mask: &mut band.mask[o.clone()],
+            inter: band.inter.as_mut().map(|ib| InterRow {
+                wrapped: ib.wrapped.iter_mut().map(|s| &mut s[o.clone()]).collect(),
+                beats: ib.beats.iter_mut().map(|s| &mut s[o.clone()]).collect(),
+                order: &mut ib.order[o.clone()],
+                background: &mut ib.background[o.clone()],
+            }),
+        };
+        let mut x0 = 0;
+        while x0 + BLOCK <= w {
+            block::<T, BLOCK>(plan, &rows, x0, &mut out);
+            x0 += BLOCK;
+        }
+        while x0 < w {
+            block::<T, 1>(plan, &rows, x0, &mut out);
+            x0 += 1;
+        }
+    }
+}
+
+struct RowOut<'a> {
+    phase: &'a mut [f32],
+    modulation: &'a mut [f32],
+    mask: &'a mut [u8],
+    inter: Option<InterRow<'a>>,
+}
+
+struct InterRow<'a> {
+    wrapped: Vec<&'a mut [f32]>,
+    beats: Vec<&'a mut [f32]>,
+    order: &'a mut [f32],
+    background: &'a mut [f32],
+}
+
+#[inline(always)]
+fn arr<T, const B: usize>(s: &[T], x0: usize) -> &[T; B] {
+    s[x0..x0 + B].try_into().expect("block in range")
+}
+
+#[inline(always)]
+fn arr_mut<T, const B: usize>(s: &mut [T], x0: usize) -> &mut [T; B] {
+    (&mut s[x0..x0 + B]).try_into().expect("block in range")
+}
+
+/// Accumulates `G` frames into the sums of one block.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn accumulate<T: Sample, const B: usize, const G: usize>(
+    rows: [&[T; B]; G],
+    cw: [f32; G],
+    sw: [f32; G],
+    c: &mut [f32; B],
+    s: &mut [f32; B],
+    sum: &mut [f32; B],
+    vmax: &mut [f32; B],
+) {
+    for j in 0..B {
+        let (mut cj, mut sj, mut aj, mut mj) = (c[j], s[j], sum[j], vmax[j]);
+        for g in 0..G {
+            let v = rows[g][j].to_f32();
+            cj += v * cw[g];
+            sj += v * sw[g];
+            aj += v;
+            mj = if v > mj { v } else { mj };
+        }
+        c[j] = cj;
+        s[j] = sj;
+        sum[j] = aj;
+        vmax[j] = mj;
+    }
+}
+
+/// Decodes pixels `x0..x0+B` of one row.
+#[inline(always)]
+fn block<T: Sample, const B: usize>(
+    p: &DecodePlan,
+    rows: &[&[T]],
+    x0: usize,
+    out: &mut RowOut<'_>,
+) {
+    let n = p.steps;
+    let mut wr = [[0.0f32; B]; MAX_FREQUENCIES];
+    let mut ok = [true; B];
+    let mut vmax = [0.0f32; B];
+    let mut c2s2_hi = [0.0f32; B];
+    let mut sum_hi = [0.0f32; B];
+    for fi in 0..p.nfreq {
+        let mut c = [0.0f32; B];
+        let mut s = [0.0f32; B];
+        let mut sum = [0.0f32; B];
+        let fr = &rows[fi * n..(fi + 1) * n];
+        let mut k = 0;
+        while k + 4 <= n {
+            accumulate::<T, B, 4>(
+                [arr(fr[k], x0), arr(fr[k + 1], x0), arr(fr[k + 2], x0), arr(fr[k + 3], x0)],
+                [p.cos_w[k], p.cos_w[k + 1], p.cos_w[k + 2], p.cos_w[k + 3]],
+                [p.sin_w[k], p.sin_w[k + 1], p.sin_w[k + 2], p.sin_w[k + 3]],
+                &mut c,
+                &mut s,
+                &mut sum,
+                &mut vmax,
+            );
+            k += 4;
+        }
+        match n - k {
+            3 => accumulate::<T, B, 3>(
+                [arr(fr[k], x0), arr(fr[k + 1], x0), arr(fr[k + 2], x0)],
+                [p.cos_w[k], p.cos_w[k + 1], p.cos_w[k + 2]],
+                [p.sin_w[k], p.sin_w[k + 1], p.sin_w[k + 2]],
+                &mut c,
+                &mut s,
+                &mut sum,
+                &mut vmax,
+            ),
+            2 => accumulate::<T, B, 2>(
+                [arr(fr[k], x0), arr(fr[k + 1], x0)],
+                [p.cos_w[k], p.cos_w[k + 1]],
+                [p.sin_w[k], p.sin_w[k + 1]],
+                &mut c,
+                &mut s,
+                &mut sum,
+                &mut vmax,
+            ),
+            1 => accumulate::<T, B, 1>(
+                [arr(fr[k], x0)],
+                [p.cos_w[k]],
+                [p.sin_w[k]],
+                &mut c,
+                &mut s,
+                &mut sum,
+                &mut vmax,
+            ),
+            _ => {}
+        }
+        let w = &mut wr[fi];
+        let mut c2s2 = [0.0f32; B];
+        for j in 0..B {
+            c2s2[j] = c[j] * c[j] + s[j] * s[j];
+            ok[j] &= c2s2[j] >= p.c2s2_min;
+            let ph = atan2(s[j], c[j]) - p.offset;
+            let ph = wrap_positive(ph);
+            w[j] = if ph >= TAU { ph - TAU } else { ph };
+        }
+        // Outside the loop: a conditional store inside it became masked stores.
+        if fi == p.hi {
+            c2s2_hi = c2s2;
+            sum_hi = sum;
+        }
+    }
+
+    // Temporal unwrapping.
+    let mut abs = [0.0f32; B];
+    let mut order = [0.0f32; B];
+    let mut beats = [[0.0f32; B]; 3];
+    const INV_TAU: f32 = 1.0 / TAU;
+    match &p.scheme {
+        Scheme::Heterodyne3 { idx, swap, .. } => {
+            let [r12, r1] = p.het;
+            let (w1, w2, w3) = (&wr[idx[0]], &wr[idx[1]], &wr[idx[2]]);
+            let swap = *swap;
+            let [b12, b23, b123] = &mut beats;
+            for j in 0..B {
+                let p12 = wrap_positive(w1[j] - w2[j]); // eq. 16
+                let p23 = wrap_positive(w2[j] - w3[j]); // eq. 17
+                let d = if swap { p23 - p12 } else { p12 - p23 };
+                let p123 = wrap_positive(d); // eq. 18
+                let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
+                let u12 = p12 + TAU * k12; // eq. 23
+                let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
+                abs[j] = w1[j] + TAU * k1; // eq. 25
+                order[j] = k1;
+                b12[j] = p12;
+                b23[j] = p23;
+                b123[j] = p123;
+            }
+        }
+        Scheme::Heterodyne2 { idx, .. } => {
+            let r1 = p.het[1];
+            let (w1, w2) = (&wr[idx[0]], &wr[idx[1]]);
+            let b12 = &mut beats[0];
+            for j in 0..B {
+                let p12 = wrap_positive(w1[j] - w2[j]);
+                let k1 = round((r1 * p12 - w1[j]) * INV_TAU);
+                abs[j] = w1[j] + TAU * k1;
+                order[j] = k1;
+                b12[j] = p12;
+            }
+        }
+        Scheme::Hierarchical { levels, .. } => {
+            abs = wr[levels[0]];
+            for (l, &li) in levels.iter().enumerate().skip(1) {
+                let ratio = p.hier_ratios[l];
+                let wl = &wr[li];
+                for j in 0..B {
+                    let k = round((ratio * abs[j] - wl[j]) * INV_TAU);
+                    abs[j] = wl[j] + TAU * k;
+                    order[j] = k;
+                }
+            }
+        }
+    }
+
+    let phase: &mut [f32; B] = arr_mut(out.phase, x0);
+    let modulation: &mut [f32; B] = arr_mut(out.modulation, x0);
+    let mask: &mut [u8; B] = arr_mut(out.mask, x0);
+    for j in 0..B {
+        let valid = ok[j] && vmax[j] < p.saturation && sum_hi[j] >= p.sum_min;
+        phase[j] = if valid { abs[j] } else { f32::NAN };
+        modulation[j] = c2s2_hi[j].sqrt() * p.b_scale;
+        mask[j] = if valid { 255 } else { 0 };
+    }
+    if let Some(ir) = out.inter.as_mut() {
+        for (fi, dst) in ir.wrapped.iter_mut().enumerate() {
+            *arr_mut::<f32, B>(dst, x0) = wr[fi];
+        }
+        for (bi, dst) in ir.beats.iter_mut().enumerate() {
+            *arr_mut::<f32, B>(dst, x0) = beats[bi];
+        }
+        *arr_mut::<f32, B>(ir.order, x0) = order;
+        let bg: &mut [f32; B] = arr_mut(ir.background, x0);
+        let inv_n = 1.0 / n as f32;
+        for j in 0..B {
+            bg[j] = sum_hi[j] * inv_n;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::capture::Orientation;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn pattern(freqs: &[u32], steps: u32, shift: i8, offset: f64) -> PatternSpec {
+        PatternSpec {
+            width: 912,
+            height: 1140,
+            orientation: Orientation::Vertical,
+            steps,
+            frequencies: freqs.to_vec(),
+            shift,
+            offset,
+            gamma: None,
+        }
+    }
+
+    const LOOSE: Thresholds =
+        Thresholds { min_modulation: 1.0, saturation: f32::INFINITY, min_background: 0.0 };
+
+    /// Frames of `I_k = A + B cos(Phi_f + offset + shift 2πk/N)`, with `Phi_f = f · phi1[p]`
+    /// (`phi1` = unit-frequency phase per pixel), optional Gaussian-ish noise, as `f32` before
+    /// quantisation by the caller.
+    fn render(
+        p: &PatternSpec,
+        phi1: &[f64],
+        a: &[f64],
+        b: &[f64],
+        noise: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<Vec<f64>> {
+        let n = p.steps as usize;
+        let mut frames = Vec::new();
+        for &f in &p.frequencies {
+            for k in 0..n {
+                let d = f64::from(p.shift) * TAU64 * k as f64 / n as f64;
+                frames.push(
+                    (0..phi1.len())
+                        .map(|i| {
+                            let e: f64 = (0..4).map(|_| rng.random::<f64>() - 0.5).sum::<f64>();
+                            a[i] + b[i] * (f64::from(f) * phi1[i] + p.offset + d).cos()
+                                + noise * e * 1.732
+                        })
+                        .collect(),
+                );
+            }
+        }
+        frames
+    }
+
+    fn to_u16(frames: &[Vec<f64>]) -> Vec<Vec<u16>> {
+        frames
+            .iter()
+            .map(|f| f.iter().map(|&v| v.round().clamp(0.0, 65535.0) as u16).collect())
+            .collect()
+    }
+
+    fn to_u8(frames: &[Vec<f64>]) -> Vec<Vec<u8>> {
+        frames
+            .iter()
+            .map(|f| f.iter().map(|&v| v.round().clamp(0.0, 255.0) as u8).collect())
+            .collect()
+    }
+
+    fn run<T: Sample>(
+        plan: &DecodePlan,
+        path: SimdPath,
+        frames: &[Vec<T>],
+        w: usize,
+        h: usize,
+    ) -> (Decoded, Intermediates) {
+        let refs: Vec<&[T]> = frames.iter().map(Vec::as_slice).collect();
+        let mut out = Decoded::new(w, h);
+        let mut inter = plan.new_intermediates();
+        plan.decode_with(path, &refs, &mut out, Some(&mut inter));
+        (out, inter)
+    }
+
+    /// Ideal (noise-free, 16-bit) patterns decode to the true absolute phase within 1e-4 rad,
+    /// for heterodyne and hierarchical sets, both shift signs, offsets, N = 3, 4, 5, 12.
+    #[test]
+    fn ideal_patterns_recover_phi() {
+        let (w, h) = (203, 3); // 203 = 3 blocks + a tail of 11
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        // Pixel i sees projector column x_i spread across [0, W).
+        let phi1: Vec<f64> =
+            (0..w * h).map(|i| TAU64 * ((i as f64 * 4.41 + 0.3) % 912.0) / 912.0).collect();
+        let a = vec![30000.0; w * h];
+        let b = vec![20000.0; w * h];
+        for (freqs, steps, shift, offset) in [
+            (&[73u32, 64, 56][..], 4, 1, 0.0),
+            (&[73, 64, 56], 3, -1, 1.0),
+            (&[56, 73, 64], 5, 1, -2.5),
+            (&[1, 4, 16, 64], 12, 1, std::f64::consts::PI),
+            (&[16, 1], 3, -1, 0.0),
+            (&[16, 15], 4, 1, 0.3),
+            (&[70, 64, 57], 4, 1, 0.0), // f23 > f12: last beat is φ23 − φ12
+        ] {
+            let p = pattern(freqs, steps, shift, offset);
+            let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Auto, LOOSE).unwrap();
+            let frames = to_u16(&render(&p, &phi1, &a, &b, 0.0, &mut rng));
+            let hf = f64::from(*freqs.iter().max().unwrap());
+            for path in [SimdPath::Portable, SimdPath::detect()] {
+                let (out, _) = run(&plan, path, &frames, w, h);
+                let worst = (0..w * h)
+                    .map(|i| (f64::from(out.phase[i]) - hf * phi1[i]).abs())
+                    .fold(0.0, f64::max);
+                assert!(worst < 1e-4, "{freqs:?} N={steps} shift={shift}: max error {worst}");
+                assert!(out.mask.iter().all(|&m| m == 255));
+                let bmax = out.modulation.iter().map(|&m| (f64::from(m) - 20000.0).abs());
+                assert!(bmax.fold(0.0, f64::max) < 2.0);
+            }
+        }
+    }
+
+    /// The straightforward per-pixel heterodyne of the paper, in f64, written from eqs. 10 and
+    /// 16–25 with no shared code.
+    fn oracle_heterodyne(i: &[[f64; 4]; 3], f: [f64; 3]) -> (f64, f64) {
+        let wrapped = |x: &[f64; 4]| {
+            let s: f64 = (0..4).map(|k| x[k] * (TAU64 * k as f64 / 4.0).sin()).sum();
+            let c: f64 = (0..4).map(|k| x[k] * (TAU64 * k as f64 / 4.0).cos()).sum();
+            let p = (-s).atan2(c); // eq. 10
+            if p < 0.0 { p + TAU64 } else { p }
+        };
+        let (p1, p2, p3) = (wrapped(&i[0]), wrapped(&i[1]), wrapped(&i[2]));
+        let p12 = if p1 >= p2 { p1 - p2 } else { p1 - p2 + TAU64 }; // eq. 16
+        let p23 = if p2 >= p3 { p2 - p3 } else { p2 - p3 + TAU64 }; // eq. 17
+        let p123 = if p12 >= p23 { p12 - p23 } else { p12 - p23 + TAU64 }; // eq. 18
+        let (f12, f23) = (f[0] - f[1], f[1] - f[2]); // eqs. 19-20
+        let f123 = f12 - f23; // eq. 21
+        let k12 = ((f12 / f123 * p123 - p12) / TAU64).round(); // eq. 22
+        let u12 = p12 + TAU64 * k12; // eq. 23
+        let k1 = ((f[0] / f12 * u12 - p1) / TAU64).round(); // eq. 24
+        (p1 + TAU64 * k1, k1) // eq. 25
+    }
+
+    /// Fast heterodyne decode = slow oracle on seeded random scenes (random phase, A, B, noise).
+    #[test]
+    fn heterodyne_matches_slow_oracle() {
+        let mut rng = ChaCha8Rng::seed_from_u64(42);
+        let (w, h) = (157, 13);
+        let n = w * h;
+        // Away from the pattern edges, where the unit beat itself wraps under noise.
+        let phi1: Vec<f64> = (0..n).map(|_| rng.random_range(0.05..0.95) * TAU64).collect();
+        let a: Vec<f64> = (0..n).map(|_| rng.random_range(60.0..140.0)).collect();
+        let b: Vec<f64> = (0..n).map(|_| rng.random_range(40.0..100.0)).collect();
+        let p = pattern(&[73, 64, 56], 4, 1, 0.0);
+        let frames = to_u8(&render(&p, &phi1, &a, &b, 2.0, &mut rng));
+        let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Heterodyne, LOOSE).unwrap();
+        let (out, inter) = run(&plan, SimdPath::detect(), &frames, w, h);
+        let mut checked = 0;
+        for i in 0..n {
+            let px: [[f64; 4]; 3] =
+                std::array::from_fn(|fi| std::array::from_fn(|k| f64::from(frames[fi * 4 + k][i])));
+            let (want, k1) = oracle_heterodyne(&px, [73.0, 64.0, 56.0]);
+            // Skip pixels where a rounding argument sits within 1e-3 of a tie (f32 vs f64 may
+            // legitimately round differently there); none should exist at this noise level.
+            assert_eq!(inter.order[i], k1 as f32, "pixel {i}");
+            assert!((f64::from(out.phase[i]) - want).abs() < 2e-4, "pixel {i}");
+            checked += 1;
+        }
+        assert_eq!(checked, n);
+        // And the decode is the truth: zero wrong orders at sigma = 2, B >= 40.
+        let wrong: Vec<_> = (0..n)
+            .filter(|&i| (f64::from(out.phase[i]) - 73.0 * phi1[i]).abs() > 1.0)
+            .map(|i| (phi1[i], b[i], out.phase[i]))
+            .collect();
+        assert!(wrong.is_empty(), "{wrong:?}");
+    }
+
+    /// Slow hierarchical oracle: unwrap each level from the previous, in f64.
+    #[test]
+    fn hierarchical_matches_slow_oracle() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (w, h) = (131, 7);
+        let n = w * h;
+        let freqs = [1u32, 4, 16, 64];
+        let phi1: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * TAU64 * 0.99 + 0.01).collect();
+        let a: Vec<f64> = (0..n).map(|_| rng.random_range(80.0..140.0)).collect();
+        let b: Vec<f64> = (0..n).map(|_| rng.random_range(30.0..100.0)).collect();
+        let p = pattern(&freqs, 6, -1, 0.4);
+        let frames = to_u8(&render(&p, &phi1, &a, &b, 1.5, &mut rng));
+        let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Hierarchical, LOOSE).unwrap();
+        let (out, inter) = run(&plan, SimdPath::detect(), &frames, w, h);
+        for i in 0..n {
+            let wrapped: Vec<f64> = (0..4)
+                .map(|fi| {
+                    let (mut s, mut c) = (0.0, 0.0);
+                    for k in 0..6 {
+                        let d = -TAU64 * k as f64 / 6.0;
+                        let v = f64::from(frames[fi * 6 + k][i]);
+                        s += v * d.sin();
+                        c += v * d.cos();
+                    }
+                    ((-s).atan2(c) - 0.4).rem_euclid(TAU64)
+                })
+                .collect();
+            let mut u = wrapped[0];
+            let mut k = 0.0;
+            for l in 1..4 {
+                let r = f64::from(freqs[l]) / f64::from(freqs[l - 1]);
+                k = ((r * u - wrapped[l]) / TAU64).round();
+                u = wrapped[l] + TAU64 * k;
+            }
+            assert_eq!(inter.order[i], k as f32, "pixel {i}");
+            assert!((f64::from(out.phase[i]) - u).abs() < 2e-4, "pixel {i}");
+            // Same result from the library's own f64 per-pixel path.
+            let (u2, k2) = plan.scheme().unwrap_pixel(&wrapped);
+            assert!((u2 - u).abs() < 1e-9 && k2 == k as i64);
+        }
+    }
+
+    /// The SIMD and portable builds agree bit for bit (phase, modulation, mask, intermediates).
+    #[test]
+    fn simd_and_portable_paths_agree() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (w, h) = (300, 17);
+        let n = w * h;
+        let phi1: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * TAU64).collect();
+        let a: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..200.0)).collect();
+        let b: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..120.0)).collect();
+        for freqs in [&[73u32, 64, 56][..], &[1, 16]] {
+            let p = pattern(freqs, 4, 1, 0.0);
+            let frames = to_u8(&render(&p, &phi1, &a, &b, 3.0, &mut rng));
+            let th = Thresholds { min_modulation: 10.0, saturation: 255.0, min_background: 20.0 };
+            let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Auto, th).unwrap();
+            let (o1, i1) = run(&plan, SimdPath::Portable, &frames, w, h);
+            let (o2, i2) = run(&plan, SimdPath::detect(), &frames, w, h);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&o1.phase), bits(&o2.phase));
+            assert_eq!(bits(&o1.modulation), bits(&o2.modulation));
+            assert_eq!(o1.mask, o2.mask);
+            assert_eq!(i1, i2);
+            // The mask really masks something here (dark, low-B and saturated pixels).
+            let f = o1.valid_fraction();
+            assert!(f > 0.2 && f < 0.95, "valid fraction {f}");
+        }
+        // On an x86-64 CI machine we expect the AVX2 path to really be exercised.
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            assert_eq!(SimdPath::detect(), SimdPath::Avx2);
+        }
+    }
+
+    /// Each validity rule masks what it should.
+    #[test]
+    fn mask_rules() {
+        let p = pattern(&[1, 8], 4, 1, 0.0);
+        let (w, h) = (4, 1);
+        // pixel 0 good, 1 low modulation, 2 saturated, 3 dark background.
+        let phi1 = vec![1.0; 4];
+        let a = vec![120.0, 120.0, 200.0, 15.0];
+        let b = vec![60.0, 3.0, 60.0, 10.0];
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let frames = to_u8(&render(&p, &phi1, &a, &b, 0.0, &mut rng));
+        let th = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 20.0 };
+        let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Auto, th).unwrap();
+        let (out, _) = run(&plan, SimdPath::Portable, &frames, w, h);
+        assert_eq!(out.mask, vec![255, 0, 0, 0]);
+        assert!(out.phase[0].is_finite() && out.phase[1..].iter().all(|v| v.is_nan()));
+        assert!((out.modulation[1] - 3.0).abs() < 0.6);
+    }
+
+    #[test]
+    fn plan_rejects_bad_settings() {
+        let p = pattern(&[73, 64, 56], 2, 1, 0.0);
+        let e = DecodePlan::new(&p, 4, 4, UnwrapMethod::Auto, LOOSE).unwrap_err().to_string();
+        assert!(e.contains("steps >= 3"), "{e}");
+        let p = pattern(&[73, 64, 56], 4, 1, 0.0);
+        let th = Thresholds { min_modulation: f32::NAN, ..LOOSE };
+        assert!(DecodePlan::new(&p, 4, 4, UnwrapMethod::Auto, th).is_err());
+    }
+}

@@ -1,0 +1,63 @@
+//! The error type of the decoding pipeline.
+
+use std::path::PathBuf;
+
+use crate::capture::CaptureError;
+use crate::rig::RigError;
+
+/// Everything that can go wrong while loading and decoding a capture.
+///
+/// Every variant's message names the file (or the setting) and what is wrong, on one line.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReconError {
+    /// `capture.toml` is missing, malformed or inconsistent.
+    #[error(transparent)]
+    Capture(#[from] CaptureError),
+    /// `rig.toml` is unreadable or malformed.
+    #[error(transparent)]
+    Rig(#[from] RigError),
+    /// An image file could not be read or decoded.
+    #[error("{path}: cannot read image: {message}")]
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// What the decoder said.
+        message: String,
+    },
+    /// An image does not fit the others (size, bit depth) or the rig.
+    #[error("{path}: {message}")]
+    Mismatch {
+        /// The offending image (or file).
+        path: PathBuf,
+        /// What differs, with both values.
+        message: String,
+    },
+    /// The frequency set cannot be unwrapped by the requested method.
+    #[error("cannot unwrap frequencies {frequencies:?}: {message}")]
+    Unwrap {
+        /// The capture's frequencies.
+        frequencies: Vec<u32>,
+        /// Why, naming the rule.
+        message: String,
+    },
+    /// An option value is outside its limits.
+    #[error("invalid option: {0}")]
+    Option(String),
+    /// Ground truth under `truth/` is unreadable.
+    #[error("{path}: bad ground truth: {message}")]
+    Truth {
+        /// The truth file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// Writing an output failed.
+    #[error("{path}: cannot write: {source}")]
+    Write {
+        /// The output file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}

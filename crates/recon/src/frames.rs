@@ -1,0 +1,223 @@
+//! Loading the frames of a capture folder.
+//!
+//! Images may be PNG or BMP, 8- or 16-bit, grey or colour. Colour is converted to grey with the
+//! Rec. 709 luma weights `Y = 0.2126 R + 0.7152 G + 0.0722 B` (rounded to the nearest integer of
+//! the same bit depth); alpha is ignored. All frames of one capture must have the same size and
+//! bit depth. Paths in `images.files` are relative to the capture folder; absolute paths are used
+//! as they are (so a capture description can point at images stored elsewhere without copying).
+
+use std::path::{Path, PathBuf};
+
+use image::DynamicImage;
+use rayon::prelude::*;
+
+use crate::capture::CaptureSpec;
+use crate::error::ReconError;
+
+/// The pixels of all frames of one capture, frame-major, each `width × height` row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FrameData {
+    /// 8-bit frames.
+    U8(Vec<Vec<u8>>),
+    /// 16-bit frames.
+    U16(Vec<Vec<u16>>),
+}
+
+/// The frames of a capture, in `images.files` order (frequency-major, step-minor).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameSet {
+    /// Image width, pixels.
+    pub width: usize,
+    /// Image height, pixels.
+    pub height: usize,
+    /// The samples.
+    pub data: FrameData,
+}
+
+impl FrameSet {
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        match &self.data {
+            FrameData::U8(f) => f.len(),
+            FrameData::U16(f) => f.len(),
+        }
+    }
+
+    /// True when there are no frames.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Largest representable sample value: 255 or 65535.
+    pub fn full_scale(&self) -> f32 {
+        match &self.data {
+            FrameData::U8(_) => 255.0,
+            FrameData::U16(_) => 65535.0,
+        }
+    }
+
+    /// Bits per sample: 8 or 16.
+    pub fn bit_depth(&self) -> u32 {
+        match &self.data {
+            FrameData::U8(_) => 8,
+            FrameData::U16(_) => 16,
+        }
+    }
+
+    /// Sample of frame `i` at pixel index `p` (row-major), as `f32`.
+    pub fn sample(&self, i: usize, p: usize) -> f32 {
+        match &self.data {
+            FrameData::U8(f) => f32::from(f[i][p]),
+            FrameData::U16(f) => f32::from(f[i][p]),
+        }
+    }
+}
+
+/// One decoded image, converted to grey.
+#[derive(Debug)]
+enum Grey {
+    U8(Vec<u8>),
+    U16(Vec<u16>),
+}
+
+/// Rec. 709 luma of one colour pixel.
+fn luma(r: f32, g: f32, b: f32) -> f32 {
+    0.2126 * r + 0.7152 * g + 0.0722 * b
+}
+
+fn to_grey(img: DynamicImage, path: &Path) -> Result<Grey, ReconError> {
+    let unsupported = |what: &str| ReconError::Image {
+        path: path.to_owned(),
+        message: format!("unsupported pixel format {what} (need 8- or 16-bit grey or colour)"),
+    };
+    Ok(match img {
+        DynamicImage::ImageLuma8(b) => Grey::U8(b.into_raw()),
+        DynamicImage::ImageLumaA8(b) => Grey::U8(b.pixels().map(|p| p.0[0]).collect()),
+        DynamicImage::ImageRgb8(b) => Grey::U8(
+            b.pixels()
+                .map(|p| {
+                    luma(f32::from(p.0[0]), f32::from(p.0[1]), f32::from(p.0[2])).round() as u8
+                })
+                .collect(),
+        ),
+        DynamicImage::ImageRgba8(b) => Grey::U8(
+            b.pixels()
+                .map(|p| {
+                    luma(f32::from(p.0[0]), f32::from(p.0[1]), f32::from(p.0[2])).round() as u8
+                })
+                .collect(),
+        ),
+        DynamicImage::ImageLuma16(b) => Grey::U16(b.into_raw()),
+        DynamicImage::ImageLumaA16(b) => Grey::U16(b.pixels().map(|p| p.0[0]).collect()),
+        DynamicImage::ImageRgb16(b) => Grey::U16(
+            b.pixels()
+                .map(|p| {
+                    luma(f32::from(p.0[0]), f32::from(p.0[1]), f32::from(p.0[2])).round() as u16
+                })
+                .collect(),
+        ),
+        DynamicImage::ImageRgba16(b) => Grey::U16(
+            b.pixels()
+                .map(|p| {
+                    luma(f32::from(p.0[0]), f32::from(p.0[1]), f32::from(p.0[2])).round() as u16
+                })
+                .collect(),
+        ),
+        DynamicImage::ImageRgb32F(_) => return Err(unsupported("RGB float32")),
+        DynamicImage::ImageRgba32F(_) => return Err(unsupported("RGBA float32")),
+        _ => return Err(unsupported("(unknown)")),
+    })
+}
+
+/// Reads one image file and converts it to grey; returns `(width, height, samples)`.
+fn read_grey(path: &Path) -> Result<(usize, usize, Grey), ReconError> {
+    let err = |message: String| ReconError::Image { path: path.to_owned(), message };
+    let reader = image::ImageReader::open(path)
+        .map_err(|e| err(e.to_string()))?
+        .with_guessed_format()
+        .map_err(|e| err(e.to_string()))?;
+    let img = reader.decode().map_err(|e| err(e.to_string()))?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    Ok((w, h, to_grey(img, path)?))
+}
+
+/// Path of image `i` of `spec`, inside capture folder `dir` (absolute paths are kept).
+pub fn image_path(dir: &Path, spec: &CaptureSpec, i: usize) -> PathBuf {
+    dir.join(&spec.images.files[i])
+}
+
+/// Loads all frames listed in `spec` from capture folder `dir`.
+///
+/// `on_frame` is called (on the calling thread) with the number of frames loaded so far.
+/// Errors name the file: unreadable/undecodable images, a size or bit depth different from the
+/// first frame's, and an unsupported pixel format.
+pub fn load_frames(
+    dir: &Path,
+    spec: &CaptureSpec,
+    mut on_frame: impl FnMut(usize),
+) -> Result<FrameSet, ReconError> {
+    let n = spec.images.files.len();
+    let paths: Vec<PathBuf> = (0..n).map(|i| image_path(dir, spec, i)).collect();
+    // Decode in parallel, a few files at a time so progress can be reported between batches.
+    let batch = rayon::current_num_threads().max(1);
+    let mut decoded: Vec<(usize, usize, Grey)> = Vec::with_capacity(n);
+    for chunk in paths.chunks(batch) {
+        let part: Vec<Result<_, ReconError>> = chunk.par_iter().map(|p| read_grey(p)).collect();
+        for r in part {
+            decoded.push(r?);
+        }
+        on_frame(decoded.len());
+    }
+    let Some(&(width, height, ref first)) = decoded.first() else {
+        return Err(ReconError::Mismatch {
+            path: dir.join(crate::capture::CAPTURE_FILE),
+            message: "images.files is empty".into(),
+        });
+    };
+    let first_is_8 = matches!(first, Grey::U8(_));
+    for (i, (w, h, g)) in decoded.iter().enumerate() {
+        if (*w, *h) != (width, height) {
+            return Err(ReconError::Mismatch {
+                path: paths[i].clone(),
+                message: format!(
+                    "image is {w}x{h} but {} is {width}x{height}; all frames must have the same size",
+                    paths[0].display()
+                ),
+            });
+        }
+        if matches!(g, Grey::U8(_)) != first_is_8 {
+            let bits = |e: bool| if e { 8 } else { 16 };
+            return Err(ReconError::Mismatch {
+                path: paths[i].clone(),
+                message: format!(
+                    "image is {}-bit but {} is {}-bit; all frames must have the same bit depth",
+                    bits(matches!(g, Grey::U8(_))),
+                    paths[0].display(),
+                    bits(first_is_8)
+                ),
+            });
+        }
+    }
+    let data = if first_is_8 {
+        FrameData::U8(
+            decoded
+                .into_iter()
+                .map(|(_, _, g)| match g {
+                    Grey::U8(v) => v,
+                    Grey::U16(_) => unreachable!("bit depth checked above"),
+                })
+                .collect(),
+        )
+    } else {
+        FrameData::U16(
+            decoded
+                .into_iter()
+                .map(|(_, _, g)| match g {
+                    Grey::U16(v) => v,
+                    Grey::U8(_) => unreachable!("bit depth checked above"),
+                })
+                .collect(),
+        )
+    };
+    Ok(FrameSet { width, height, data })
+}

@@ -1,0 +1,744 @@
+//! Fused maximum-likelihood temporal unwrapping: every frequency at once.
+//!
+//! # Model
+//! With `t = x / W` the projector coordinate and `u_i = ψ_i / 2π ∈ [0, 1)` the wrapped phase of
+//! frequency `f_i` in cycles, the orders `k_i` satisfy `u_i + k_i = f_i t + n_i` with noise
+//! `n_i` of standard deviation `σ_i = sqrt(2/N)·σ / (2π B_i)` (the N-step phase noise). For equal
+//! noise the maximum-likelihood orders minimise the distance of `u + k` to the line `ℝ·f`, i.e.
+//! `|P (u + k)|²` with `P = I − f fᵀ/|f|²` the projection orthogonal to `f`.
+//!
+//! # Closed form plus a bounded search (not a brute force over orders)
+//! `{P k : k ∈ ℤⁿ}` is an `(n−1)`-dimensional lattice `Λ` (each point is one consistent order
+//! vector, up to adding whole multiples of `f`, which moves `t` by one pattern width). The plan
+//! builds an integer basis of `ℤⁿ` that contains `f` (extended Euclid), projects the other
+//! `n − 1` vectors, and LLL-reduces them, so that the ML decision is *the nearest lattice point*
+//! to `−P u`. Per pixel: the lattice coordinates `c = C u` (one small matrix product), Babai
+//! rounding, and the `3^(n−1)` neighbours of the rounded point (9 for three frequencies) are
+//! compared — in the reduced basis the nearest point is always among them. This is the same
+//! answer as searching all `Σ f_i` order combinations, at a fixed, small cost and with no
+//! branches, so it vectorises like the heterodyne chain.
+//!
+//! The final phase is the **inverse-variance weighted** least-squares fit of all frequencies
+//! with their orders: `t̂ = Σ w_i f_i (u_i + k_i) / Σ w_i f_i²`, `w_i ∝ B_i²`; the output is
+//! `Φ = 2π f_hi t̂` of the highest frequency, whose variance is the Cramér–Rao bound
+//! `σ_Φ² = f_hi² / Σ (f_i² / σ_{φ,i}²)`.
+//!
+//! # Confidence
+//! With `d₁, d₂` the distances of `−P u` to the best and the runner-up lattice point, the
+//! log-likelihood ratio of the chosen orders against the best alternative is
+//! `Λ = (d₂² − d₁²) / (2 σ_u²)`, and the posterior probability that the choice is wrong is
+//! about `e^(−Λ)`. `Λ` (in nats) is the per-pixel confidence; pixels below a threshold (default
+//! 12, i.e. wrong with probability below 1e-5) are masked rather than output wrong. The noise
+//! scale comes from the data: the residual `d₁²` is `σ_u² χ²(n−1)` with `σ_u ∝ 1/B`, so the
+//! median of `d₁² B²` gives `κ² = (sqrt(2/N) σ / 2π)²` (or the caller states σ).
+//!
+//! Frequencies with a common factor `g` cannot be told apart `g`-fold (error), and the smallest
+//! lattice distance says how much noise a set tolerates.
+
+use std::f32::consts::TAU;
+
+use rayon::prelude::*;
+
+use crate::error::ReconError;
+use crate::fastmath::round;
+
+/// Most frequencies the fused decoder handles (3^(n−1) candidates per pixel).
+pub const MAX_FUSED: usize = 6;
+
+/// A planned fused decoder for one frequency set (capture order).
+#[derive(Debug, Clone)]
+pub struct FusedPlan {
+    freqs: Vec<u32>,
+    hi: usize,
+    /// `C` (row-major `(n−1) × n`): lattice coordinates of `−P u`.
+    coord: Vec<f32>,
+    /// Gram matrix of the reduced basis, `(n−1) × (n−1)`.
+    gram: Vec<f32>,
+    /// Integer basis vectors `g_d` (row-major `(n−1) × n`) whose projections span the lattice.
+    basis: Vec<f32>,
+    /// Smallest distance between lattice points, cycles.
+    min_distance: f64,
+    /// `t` is reported in `[−eps, 1 − eps)`, `eps = 0.02 / f_hi` (well below one projector pixel).
+    eps: f32,
+}
+
+/// Per-pixel outputs of the fused kernel (row-major slices of one image or band).
+#[derive(Debug)]
+pub struct FusedOut<'a> {
+    /// Absolute phase of the highest frequency (fused estimate), rad.
+    pub phase: &'a mut [f32],
+    /// Fringe order of the highest frequency.
+    pub order: &'a mut [f32],
+    /// `(d₂² − d₁²)·B²`: squared-distance gap to the runner-up times the smallest weight,
+    /// cycles² × grey² (turned into a log-likelihood ratio by [`finish_confidence`]).
+    pub margin: &'a mut [f32],
+    /// Squared residual times the effective modulation², cycles² × grey².
+    pub resid: &'a mut [f32],
+}
+
+fn set_err(freqs: &[u32], message: String) -> ReconError {
+    ReconError::Unwrap { frequencies: freqs.to_vec(), message }
+}
+
+fn gcd(a: i64, b: i64) -> i64 {
+    if b == 0 { a.abs() } else { gcd(b, a % b) }
+}
+
+impl FusedPlan {
+    /// Plans the fused decoder for `freqs` (capture order).
+    ///
+    /// Errors: fewer than 2 or more than [`MAX_FUSED`] frequencies, repeated frequencies, or a
+    /// common factor (the phase would be ambiguous).
+    pub fn new(freqs: &[u32]) -> Result<Self, ReconError> {
+        let n = freqs.len();
+        if !(2..=MAX_FUSED).contains(&n) {
+            return Err(set_err(
+                freqs,
+                format!("fused decoding needs 2 to {MAX_FUSED} frequencies (got {n})"),
+            ));
+        }
+        let mut s = freqs.to_vec();
+        s.sort_unstable();
+        if s.windows(2).any(|w| w[0] == w[1]) || s[0] == 0 {
+            return Err(set_err(freqs, "frequencies must be distinct and positive".into()));
+        }
+        let f: Vec<i64> = freqs.iter().map(|&x| i64::from(x)).collect();
+        let g = f.iter().fold(0, |a, &b| gcd(a, b));
+        if g != 1 {
+            return Err(set_err(
+                freqs,
+                format!(
+                    "the frequencies share the factor {g}, so every phase is ambiguous {g}-fold \
+                     (no combination has a unit beat)"
+                ),
+            ));
+        }
+        // Unimodular M with first column f (M = U⁻¹ where U f = e₁ by integer row operations).
+        let mut v = f.clone();
+        let mut m: Vec<Vec<i64>> =
+            (0..n).map(|i| (0..n).map(|j| i64::from(i == j)).collect()).collect();
+        // Row op `v_i -= q v_j`  ⇒  M ← M (I + q E_ij): column j of M += q · column i.
+        loop {
+            let nz: Vec<usize> = (0..n).filter(|&i| v[i] != 0).collect();
+            if nz.len() <= 1 {
+                break;
+            }
+            let j = *nz.iter().min_by_key(|&&i| v[i].abs()).expect("nonzero");
+            for &i in &nz {
+                if i != j {
+                    let q = v[i] / v[j];
+                    v[i] -= q * v[j];
+                    for row in m.iter_mut() {
+                        row[j] += q * row[i];
+                    }
+                }
+            }
+        }
+        let p = (0..n).find(|&i| v[i] != 0).expect("gcd 1");
+        if p != 0 {
+            v.swap(0, p);
+            for row in m.iter_mut() {
+                row.swap(0, p);
+            }
+        }
+        if v[0] < 0 {
+            for row in m.iter_mut() {
+                row[0] = -row[0];
+            }
+        }
+        debug_assert!((0..n).all(|i| m[i][0] == f[i]));
+        // Projected basis of the other columns, then LLL.
+        let f2: f64 = f.iter().map(|&x| (x * x) as f64).sum();
+        let project = |g: &[i64]| -> Vec<f64> {
+            let dot: f64 = g.iter().zip(&f).map(|(&a, &b)| (a * b) as f64).sum();
+            g.iter().zip(&f).map(|(&a, &b)| a as f64 - dot / f2 * b as f64).collect()
+        };
+        let mut ints: Vec<Vec<i64>> = (1..n).map(|c| (0..n).map(|r| m[r][c]).collect()).collect();
+        lll(&mut ints, &project);
+        let d = n - 1;
+        let bvec: Vec<Vec<f64>> = ints.iter().map(|g| project(g)).collect();
+        let gram = nalgebra::DMatrix::from_fn(d, d, |a, b| {
+            bvec[a].iter().zip(&bvec[b]).map(|(x, y)| x * y).sum::<f64>()
+        });
+        let ginv = gram.clone().try_inverse().ok_or_else(|| {
+            set_err(freqs, "degenerate lattice (internal error: singular Gram matrix)".into())
+        })?;
+        // C = −G⁻¹ Bᵀ.
+        let mut coord = vec![0f32; d * n];
+        for a in 0..d {
+            for i in 0..n {
+                let s: f64 = (0..d).map(|b| ginv[(a, b)] * bvec[b][i]).sum();
+                coord[a * n + i] = (-s) as f32;
+            }
+        }
+        // Shortest nonzero vector among the 3^d − 1 small combinations of the reduced basis.
+        let mut min_distance = f64::INFINITY;
+        for ci in 1..3usize.pow(d as u32) {
+            let delta: Vec<f64> =
+                (0..d).map(|k| ((ci / 3usize.pow(k as u32)) % 3) as f64 - 1.0).collect();
+            let q: f64 = (0..d)
+                .flat_map(|a| (0..d).map(move |b| (a, b)))
+                .map(|(a, b)| delta[a] * gram[(a, b)] * delta[b])
+                .sum();
+            if q > 1e-12 {
+                min_distance = min_distance.min(q.sqrt());
+            }
+        }
+        let hi = (0..n).max_by_key(|&i| freqs[i]).expect("n >= 2");
+        Ok(Self {
+            freqs: freqs.to_vec(),
+            hi,
+            coord,
+            gram: gram.iter().map(|&x| x as f32).collect::<Vec<_>>(),
+            basis: ints.iter().flatten().map(|&x| x as f32).collect(),
+            min_distance,
+            eps: 0.02 / freqs[hi] as f32,
+        })
+    }
+
+    /// The frequencies, capture order.
+    pub fn frequencies(&self) -> &[u32] {
+        &self.freqs
+    }
+
+    /// Capture index of the highest frequency.
+    pub fn highest(&self) -> usize {
+        self.hi
+    }
+
+    /// Smallest distance between two order hypotheses, in cycles: the set tolerates phase noise
+    /// well below half of it (for 73/64/56 it is about 0.1 cycle, twice the heterodyne chain's
+    /// margin).
+    pub fn min_distance(&self) -> f64 {
+        self.min_distance
+    }
+
+    /// Unwraps one block of `B` pixels.
+    ///
+    /// `wrapped[i]` is the wrapped phase of frequency `i` (capture order) in `[0, 2π)`;
+    /// `weight[i]` its modulation `B_i` (the inverse-variance weight is `B_i²`). Writes the fused phase, the order of the highest frequency, and the raw
+    /// margin and residual (see [`finish_confidence`]).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn unwrap_block<const B: usize>(
+        &self,
+        wrapped: &[[f32; B]],
+        weight: &[[f32; B]],
+        phase: &mut [f32; B],
+        order: &mut [f32; B],
+        margin: &mut [f32; B],
+        resid: &mut [f32; B],
+    ) {
+        match self.freqs.len() {
+            2 => self.block_nd::<2, 1, 3, B>(wrapped, weight, phase, order, margin, resid),
+            3 => self.block_nd::<3, 2, 9, B>(wrapped, weight, phase, order, margin, resid),
+            4 => self.block_nd::<4, 3, 27, B>(wrapped, weight, phase, order, margin, resid),
+            5 => self.block_nd::<5, 4, 81, B>(wrapped, weight, phase, order, margin, resid),
+            _ => self.block_nd::<6, 5, 243, B>(wrapped, weight, phase, order, margin, resid),
+        }
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn block_nd<const N: usize, const D: usize, const K: usize, const B: usize>(
+        &self,
+        wrapped: &[[f32; B]],
+        weight: &[[f32; B]],
+        phase: &mut [f32; B],
+        order: &mut [f32; B],
+        margin: &mut [f32; B],
+        resid: &mut [f32; B],
+    ) {
+        let cm: [[f32; N]; D] =
+            std::array::from_fn(|a| std::array::from_fn(|i| self.coord[a * N + i]));
+        let gm: [[f32; D]; D] =
+            std::array::from_fn(|a| std::array::from_fn(|b| self.gram[a * D + b]));
+        let gb: [[f32; N]; D] =
+            std::array::from_fn(|a| std::array::from_fn(|i| self.basis[a * N + i]));
+        let fr: [f32; N] = std::array::from_fn(|i| self.freqs[i] as f32);
+        let cands: [[f32; D]; K] = std::array::from_fn(|ci| {
+            std::array::from_fn(|d| ((ci / 3usize.pow(d as u32)) % 3) as f32 - 1.0)
+        });
+        // Fixed-size views: no bounds checks in the pixel loop, so it vectorises.
+        let wrapped: &[[f32; B]; N] = wrapped.try_into().expect("one wrapped map per frequency");
+        let weight: &[[f32; B]; N] = weight.try_into().expect("one weight map per frequency");
+        let hi = self.hi.min(N - 1);
+        let f_hi = fr[hi];
+        let eps = self.eps;
+        const INV_TAU: f32 = 1.0 / TAU;
+        for j in 0..B {
+            let u: [f32; N] = std::array::from_fn(|i| wrapped[i][j] * INV_TAU);
+            let mut e0 = [0f32; D];
+            let mut a = [0f32; D];
+            for d in 0..D {
+                let mut c = 0f32;
+                for i in 0..N {
+                    c += cm[d][i] * u[i];
+                }
+                a[d] = round(c);
+                e0[d] = a[d] - c;
+            }
+            let mut best = f32::INFINITY;
+            let mut second = f32::INFINITY;
+            let mut bd = [0f32; D];
+            for cand in &cands {
+                let e: [f32; D] = std::array::from_fn(|d| e0[d] + cand[d]);
+                let mut q = 0f32;
+                for x in 0..D {
+                    let mut r = 0f32;
+                    for y in 0..D {
+                        r += gm[x][y] * e[y];
+                    }
+                    q += e[x] * r;
+                }
+                let better = q < best;
+                for d in 0..D {
+                    bd[d] = if better { cand[d] } else { bd[d] };
+                }
+                second = if better {
+                    best
+                } else if q < second {
+                    q
+                } else {
+                    second
+                };
+                best = if better { q } else { best };
+            }
+            // Orders of every frequency, then the weighted fit.
+            let mut k = [0f32; N];
+            for d in 0..D {
+                let alpha = a[d] + bd[d];
+                for i in 0..N {
+                    k[i] += alpha * gb[d][i];
+                }
+            }
+            let (mut num, mut den, mut wmin) = (0f32, 0f32, f32::INFINITY);
+            for i in 0..N {
+                let w = weight[i][j] * weight[i][j];
+                num += w * fr[i] * (u[i] + k[i]);
+                den += w * fr[i] * fr[i];
+                wmin = if w < wmin { w } else { wmin };
+            }
+            let mut t = if den > 0.0 { num / den } else { 0.0 };
+            let m = round(t + eps - 0.5);
+            t -= m;
+            let k_hi = k[hi] - m * f_hi;
+            let wmin = if wmin > 0.0 { wmin } else { 0.0 };
+            phase[j] = TAU * f_hi * t;
+            order[j] = k_hi;
+            margin[j] = (second - best) * wmin;
+            resid[j] = best * wmin;
+        }
+    }
+
+    /// Decodes whole images: `wrapped[i]` and modulation `weight[i]` per frequency (capture order), each
+    /// `out.*.len()` long. Runs on both cores, AVX2 when the CPU has it.
+    ///
+    /// # Panics
+    /// If the slice counts or lengths disagree.
+    pub fn decode(&self, wrapped: &[&[f32]], weight: &[&[f32]], out: FusedOut<'_>) {
+        let n = self.freqs.len();
+        let len = out.phase.len();
+        assert!(wrapped.len() == n && weight.len() == n, "fused: one map per frequency");
+        assert!(
+            wrapped.iter().chain(weight).all(|s| s.len() == len)
+                && out.order.len() == len
+                && out.margin.len() == len
+                && out.resid.len() == len,
+            "fused: buffer sizes differ"
+        );
+        const CHUNK: usize = 4096;
+        out.phase
+            .par_chunks_mut(CHUNK)
+            .zip(out.order.par_chunks_mut(CHUNK))
+            .zip(out.margin.par_chunks_mut(CHUNK))
+            .zip(out.resid.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(ci, (((ph, or), mg), rs))| {
+                let start = ci * CHUNK;
+                run_chunk(self, wrapped, weight, start, ph, or, mg, rs);
+            });
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_chunk(
+    plan: &FusedPlan,
+    wrapped: &[&[f32]],
+    weight: &[&[f32]],
+    start: usize,
+    ph: &mut [f32],
+    or: &mut [f32],
+    mg: &mut [f32],
+    rs: &mut [f32],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            unsafe { chunk_avx2(plan, wrapped, weight, start, ph, or, mg, rs) };
+            return;
+        }
+    }
+    chunk_generic(plan, wrapped, weight, start, ph, or, mg, rs);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn chunk_avx2(
+    plan: &FusedPlan,
+    wrapped: &[&[f32]],
+    weight: &[&[f32]],
+    start: usize,
+    ph: &mut [f32],
+    or: &mut [f32],
+    mg: &mut [f32],
+    rs: &mut [f32],
+) {
+    chunk_generic(plan, wrapped, weight, start, ph, or, mg, rs);
+}
+
+/// The portable build of the per-chunk loop (also the body of the AVX2 build).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn chunk_generic(
+    plan: &FusedPlan,
+    wrapped: &[&[f32]],
+    weight: &[&[f32]],
+    start: usize,
+    ph: &mut [f32],
+    or: &mut [f32],
+    mg: &mut [f32],
+    rs: &mut [f32],
+) {
+    const B: usize = 32;
+    let n = plan.freqs.len();
+    let len = ph.len();
+    let mut x = 0;
+    let mut wr = [[0f32; B]; MAX_FUSED];
+    let mut wt = [[0f32; B]; MAX_FUSED];
+    while x < len {
+        let m = B.min(len - x);
+        for i in 0..n {
+            wr[i][..m].copy_from_slice(&wrapped[i][start + x..start + x + m]);
+            wt[i][..m].copy_from_slice(&weight[i][start + x..start + x + m]);
+        }
+        let (mut p, mut o, mut g, mut r) = ([0f32; B], [0f32; B], [0f32; B], [0f32; B]);
+        plan.unwrap_block::<B>(&wr[..n], &wt[..n], &mut p, &mut o, &mut g, &mut r);
+        ph[x..x + m].copy_from_slice(&p[..m]);
+        or[x..x + m].copy_from_slice(&o[..m]);
+        mg[x..x + m].copy_from_slice(&g[..m]);
+        rs[x..x + m].copy_from_slice(&r[..m]);
+        x += m;
+    }
+}
+
+/// Summary of the confidence pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConfidenceSummary {
+    /// Phase-noise scale `sqrt(2/N)·σ/2π` (cycles × grey levels) used.
+    pub kappa: f32,
+    /// The camera noise σ (grey levels) this corresponds to.
+    pub sigma: f32,
+    /// Valid pixels before the confidence test.
+    pub valid: usize,
+    /// Pixels masked because their confidence was below the threshold.
+    pub flagged: usize,
+}
+
+/// Median of `χ²` with `k` degrees of freedom (Wilson–Hilferty).
+fn chi2_median(k: usize) -> f32 {
+    let k = k as f32;
+    k * (1.0 - 2.0 / (9.0 * k)).powi(3)
+}
+
+/// Turns the raw margins into confidences `Λ` (log-likelihood ratio, nats), in place, and
+/// clears `valid` where `Λ < min_llr`.
+///
+/// `sigma`: the camera noise in grey levels if known; otherwise it is estimated from the median
+/// residual of the valid pixels (`n_freq − 1` degrees of freedom). `steps` is N of the N-step.
+pub fn finish_confidence(
+    margin: &mut [f32],
+    resid: &[f32],
+    valid: &mut [bool],
+    n_freq: usize,
+    steps: usize,
+    sigma: Option<f32>,
+    min_llr: f32,
+) -> ConfidenceSummary {
+    let phase_factor = (2.0 / steps as f32).sqrt() / TAU;
+    let kappa = match sigma {
+        Some(s) => s * phase_factor,
+        None => {
+            // Median over a subsample of the valid pixels (every 7th is plenty).
+            let mut r: Vec<f32> = resid
+                .iter()
+                .zip(valid.iter())
+                .step_by(7)
+                .filter(|&(x, &v)| v && x.is_finite())
+                .map(|(&x, _)| x)
+                .collect();
+            if r.is_empty() {
+                f32::NAN
+            } else {
+                let mid = r.len() / 2;
+                let med = *r.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+                (med / chi2_median(n_freq - 1)).sqrt()
+            }
+        }
+    };
+    let kappa = if kappa.is_finite() && kappa > 0.0 { kappa } else { 1e-6 };
+    let inv = 1.0 / (2.0 * kappa * kappa);
+    let (v, f) = margin
+        .par_iter_mut()
+        .zip(valid.par_iter_mut())
+        .map(|(m, ok)| {
+            *m *= inv;
+            if *ok {
+                if !(*m >= min_llr) {
+                    *ok = false;
+                    (1usize, 1usize)
+                } else {
+                    (1, 0)
+                }
+            } else {
+                (0, 0)
+            }
+        })
+        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    ConfidenceSummary { kappa, sigma: kappa / phase_factor, valid: v, flagged: f }
+}
+
+/// LLL reduction (δ = 0.99) of integer vectors under the metric of their projections.
+fn lll(ints: &mut [Vec<i64>], project: &dyn Fn(&[i64]) -> Vec<f64>) {
+    let d = ints.len();
+    if d < 2 {
+        return;
+    }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let mut k = 1;
+    let mut guard = 0;
+    while k < d && guard < 10_000 {
+        guard += 1;
+        // Gram–Schmidt of the projected vectors.
+        let b: Vec<Vec<f64>> = ints.iter().map(|g| project(g)).collect();
+        let mut bs: Vec<Vec<f64>> = Vec::with_capacity(d);
+        let mut mu = vec![vec![0f64; d]; d];
+        for i in 0..d {
+            let mut v = b[i].clone();
+            for j in 0..i {
+                mu[i][j] = dot(&b[i], &bs[j]) / dot(&bs[j], &bs[j]).max(1e-300);
+                for (x, y) in v.iter_mut().zip(&bs[j]) {
+                    *x -= mu[i][j] * y;
+                }
+            }
+            bs.push(v);
+        }
+        // Size-reduce b_k.
+        let mut changed = false;
+        for j in (0..k).rev() {
+            let q = mu[k][j].round() as i64;
+            if q != 0 {
+                let (lo, hi) = ints.split_at_mut(k);
+                for (x, y) in hi[0].iter_mut().zip(&lo[j]) {
+                    *x -= q * y;
+                }
+                changed = true;
+            }
+        }
+        if changed {
+            continue;
+        }
+        let lhs = dot(&bs[k], &bs[k]);
+        let rhs = (0.99 - mu[k][k - 1].powi(2)) * dot(&bs[k - 1], &bs[k - 1]);
+        if lhs >= rhs {
+            k += 1;
+        } else {
+            ints.swap(k, k - 1);
+            k = (k - 1).max(1);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute force over every t segment: the order vector minimising |P(u+k)|².
+    fn brute(freqs: &[u32], u: &[f64]) -> i64 {
+        let f: Vec<f64> = freqs.iter().map(|&x| f64::from(x)).collect();
+        let f2: f64 = f.iter().map(|x| x * x).sum();
+        let hi = (0..f.len()).max_by(|&a, &b| f[a].total_cmp(&f[b])).unwrap();
+        let mut best = (f64::INFINITY, 0i64);
+        let n = f.len();
+        for kh in 0..(f[hi] as i64) {
+            // Every order vector within ±2 of the rounding from this order of the highest
+            // frequency (3 frequencies: 25 combinations per kh).
+            let t0 = (u[hi] + kh as f64) / f[hi];
+            let base: Vec<f64> = (0..n).map(|i| (f[i] * t0 - u[i]).round()).collect();
+            let others: Vec<usize> = (0..n).filter(|&i| i != hi).collect();
+            for combo in 0..5usize.pow(others.len() as u32) {
+                let mut k = base.clone();
+                k[hi] = kh as f64;
+                for (j, &i) in others.iter().enumerate() {
+                    k[i] += ((combo / 5usize.pow(j as u32)) % 5) as f64 - 2.0;
+                }
+                let v: Vec<f64> = (0..n).map(|i| u[i] + k[i]).collect();
+                let t = v.iter().zip(&f).map(|(a, b)| a * b).sum::<f64>() / f2;
+                let c: f64 = v.iter().zip(&f).map(|(a, b)| (a - b * t).powi(2)).sum();
+                if c < best.0 - 1e-12 {
+                    best = (c, kh);
+                }
+            }
+        }
+        best.1
+    }
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+    }
+
+    fn normal(seed: &mut u64) -> f64 {
+        let (a, b) = (lcg(seed).max(1e-300), lcg(seed));
+        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+    }
+
+    fn run(
+        plan: &FusedPlan,
+        freqs: &[u32],
+        ts: &[f64],
+        noise: f64,
+        seed: &mut u64,
+    ) -> Vec<(f32, f32, f32, f32)> {
+        let n = freqs.len();
+        let len = ts.len();
+        let mut wr = vec![vec![0f32; len]; n];
+        for (p, &t) in ts.iter().enumerate() {
+            for i in 0..n {
+                let ph = std::f64::consts::TAU * f64::from(freqs[i]) * t + noise * normal(seed);
+                wr[i][p] = ph.rem_euclid(std::f64::consts::TAU) as f32;
+                if wr[i][p] >= TAU {
+                    wr[i][p] = 0.0;
+                }
+            }
+        }
+        let wt = vec![vec![1f32; len]; n];
+        let (mut ph, mut or, mut mg, mut rs) =
+            (vec![0f32; len], vec![0f32; len], vec![0f32; len], vec![0f32; len]);
+        let wrs: Vec<&[f32]> = wr.iter().map(|v| v.as_slice()).collect();
+        let wts: Vec<&[f32]> = wt.iter().map(|v| v.as_slice()).collect();
+        plan.decode(
+            &wrs,
+            &wts,
+            FusedOut { phase: &mut ph, order: &mut or, margin: &mut mg, resid: &mut rs },
+        );
+        (0..len).map(|p| (ph[p], or[p], mg[p], rs[p])).collect()
+    }
+
+    #[test]
+    fn noise_free_decode_is_exact_for_several_sets() {
+        for freqs in [
+            vec![73u32, 64, 56],
+            vec![64, 56, 73],
+            vec![16, 15],
+            vec![64, 16, 4, 1],
+            vec![9, 11, 13],
+            vec![100, 99, 90, 81, 70],
+        ] {
+            let plan = FusedPlan::new(&freqs).unwrap();
+            let ts: Vec<f64> = (0..3000).map(|i| (i as f64 + 0.5) / 3000.0 * 0.998).collect();
+            let mut seed = 1;
+            let out = run(&plan, &freqs, &ts, 0.0, &mut seed);
+            let fh = f64::from(*freqs.iter().max().unwrap());
+            for (p, &t) in ts.iter().enumerate() {
+                let want = std::f64::consts::TAU * fh * t;
+                assert!(
+                    (f64::from(out[p].0) - want).abs() < 2e-3,
+                    "{freqs:?} t={t}: {} vs {want}",
+                    out[p].0
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn matches_brute_force_ml_under_noise() {
+        let freqs = [73u32, 64, 56];
+        let plan = FusedPlan::new(&freqs).unwrap();
+        let mut seed = 42;
+        let ts: Vec<f64> = (0..4000).map(|_| 0.01 + 0.98 * lcg(&mut seed)).collect();
+        // Heavy noise so that many decisions are hard.
+        let mut s2 = 7;
+        let noise = 0.25;
+        let out = run(&plan, &freqs, &ts, noise, &mut s2);
+        // Recreate the same wrapped phases for the brute force.
+        let mut s3 = 7;
+        let mut disagree = 0;
+        for (p, &t) in ts.iter().enumerate() {
+            let u: Vec<f64> = freqs
+                .iter()
+                .map(|&f| {
+                    let ph = std::f64::consts::TAU * f64::from(f) * t + noise * normal(&mut s3);
+                    ph.rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU
+                })
+                .collect();
+            if brute(&freqs, &u) != out[p].1 as i64 {
+                if disagree < 3 {
+                    eprintln!(
+                        "t {t} u {u:?} brute {} kernel {} margin {}",
+                        brute(&freqs, &u),
+                        out[p].1,
+                        out[p].2
+                    );
+                }
+                disagree += 1;
+            }
+        }
+        assert!(disagree <= 4, "{disagree} of {} disagree with the brute force", ts.len());
+    }
+
+    #[test]
+    fn ambiguous_and_bad_sets_are_errors() {
+        let e = FusedPlan::new(&[64, 56, 48]).unwrap_err().to_string();
+        assert!(e.contains("factor 8"), "{e}");
+        assert!(FusedPlan::new(&[64]).is_err());
+        assert!(FusedPlan::new(&[64, 64]).is_err());
+        let p = FusedPlan::new(&[73, 64, 56]).unwrap();
+        assert!(p.min_distance() > 0.08 && p.min_distance() < 0.2, "{}", p.min_distance());
+    }
+
+    #[test]
+    fn confidence_flags_every_wrong_pixel() {
+        let freqs = [73u32, 64, 56];
+        let plan = FusedPlan::new(&freqs).unwrap();
+        let mut seed = 3;
+        let ts: Vec<f64> = (0..60000).map(|_| 0.01 + 0.98 * lcg(&mut seed)).collect();
+        let noise = 0.08; // rad per frequency: some decisions go wrong
+        let out = run(&plan, &freqs, &ts, noise, &mut seed);
+        let mut margin: Vec<f32> = out.iter().map(|o| o.2).collect();
+        let resid: Vec<f32> = out.iter().map(|o| o.3).collect();
+        let mut valid = vec![true; ts.len()];
+        let s = finish_confidence(&mut margin, &resid, &mut valid, 3, 4, None, 12.0);
+        // Estimated kappa ≈ noise / 2π (weights are 1, so B_eff = 1).
+        let want = (noise / std::f64::consts::TAU) as f32;
+        assert!((s.kappa - want).abs() < 0.1 * want, "kappa {} vs {want}", s.kappa);
+        let mut wrong = 0;
+        let mut wrong_unflagged = 0;
+        for (p, &t) in ts.iter().enumerate() {
+            let truth = std::f64::consts::TAU * 73.0 * t;
+            if (f64::from(out[p].0) - truth).abs() > std::f64::consts::PI {
+                wrong += 1;
+                if valid[p] {
+                    wrong_unflagged += 1;
+                }
+            }
+        }
+        eprintln!("wrong {wrong} flagged {} of {}", s.flagged, ts.len());
+        assert!(wrong > 5, "test needs some errors ({wrong})");
+        assert_eq!(wrong_unflagged, 0, "{wrong} wrong, flagged {}", s.flagged);
+        assert!(s.flagged < ts.len() / 10);
+    }
+}

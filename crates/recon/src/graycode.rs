@@ -1,0 +1,273 @@
+//! Gray code + phase shift: binary stripe patterns that number the fringes.
+//!
+//! The code numbers **half periods** of the phase-shifting frequency `f`: projector column `x`
+//! (pixel centre) lies in half period `h = floor(2 f x / W) ∈ [0, 2f)`, sent as the reflected
+//! Gray code `h ^ (h >> 1)` on `bits = ceil(log2(2f))` patterns, most significant bit first,
+//! each followed by its inverse (complementary pattern). Decoding thresholds each bit by
+//! comparing the pattern with its inverse (`I_b > I_b̄`), which is independent of albedo and
+//! ambient light, then converts Gray to binary.
+//!
+//! The half-period code avoids the classic misalignment at the code/phase edges: the middle of
+//! the half period, `c = (h + ½)/2` cycles, is within a quarter period of the true phase, so the
+//! order is `k = round(c − u)` (`u = ψ/2π`) with a quarter period of tolerance for blur and
+//! mis-registration of the stripe edges (the same margin as complementary Gray code).
+//!
+//! Confidence per pixel: the smallest bit contrast `|I_b − I_b̄|` relative to the fringe
+//! modulation, and the rounding margin `½ − |c − (u + k)|` of code against phase (at least ¼ for
+//! a correct code, by construction); a pixel is masked if either is too small.
+//!
+//! In `capture.toml` the code is described by an extra table (ignored by other readers):
+//! ```toml
+//! [gray]
+//! frequency = 64          # the phase-shifting frequency the code numbers
+//! bits = 7
+//! files = ["gray_b0.png", "gray_b0_inv.png", "gray_b1.png", ...]
+//! ```
+
+use std::f32::consts::TAU;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::capture::Orientation;
+
+/// The `[gray]` table of a capture.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraySpec {
+    /// The phase-shifting frequency whose half periods the code numbers.
+    pub frequency: u32,
+    /// Number of bit patterns.
+    pub bits: u32,
+    /// Files, most significant bit first, each pattern followed by its inverse.
+    pub files: Vec<String>,
+}
+
+#[derive(Deserialize)]
+struct GrayOnly {
+    gray: Option<GraySpec>,
+}
+
+impl GraySpec {
+    /// Bits needed for `frequency`: `ceil(log2(2f))`.
+    pub fn bits_for(frequency: u32) -> u32 {
+        let halves = 2 * frequency.max(1);
+        32 - (halves - 1).leading_zeros()
+    }
+
+    /// The spec with the conventional file names `gray_b{b}.png` / `gray_b{b}_inv.png`.
+    pub fn new(frequency: u32) -> Self {
+        let bits = Self::bits_for(frequency);
+        let files = (0..bits)
+            .flat_map(|b| [format!("gray_b{b}.png"), format!("gray_b{b}_inv.png")])
+            .collect();
+        Self { frequency, bits, files }
+    }
+
+    /// Reads the optional `[gray]` table from a `capture.toml` text.
+    pub fn from_capture_toml(text: &str, path: &Path) -> Result<Option<Self>, String> {
+        let g: GrayOnly = toml::from_str(text)
+            .map_err(|e| format!("{}: [gray]: {}", path.display(), e.message()))?;
+        if let Some(spec) = &g.gray {
+            if spec.frequency == 0 || spec.bits == 0 || spec.bits > 16 {
+                return Err(format!(
+                    "{}: [gray] needs frequency > 0 and 1..=16 bits (got {} and {})",
+                    path.display(),
+                    spec.frequency,
+                    spec.bits
+                ));
+            }
+            if spec.bits < Self::bits_for(spec.frequency) {
+                return Err(format!(
+                    "{}: [gray] {} bits cannot number the {} half periods of frequency {} (need {})",
+                    path.display(),
+                    spec.bits,
+                    2 * spec.frequency,
+                    spec.frequency,
+                    Self::bits_for(spec.frequency)
+                ));
+            }
+            if spec.files.len() != 2 * spec.bits as usize {
+                return Err(format!(
+                    "{}: [gray] lists {} files but {} bits need {} (pattern + inverse each)",
+                    path.display(),
+                    spec.files.len(),
+                    spec.bits,
+                    2 * spec.bits
+                ));
+            }
+        }
+        Ok(g.gray)
+    }
+
+    /// Bit pattern `b` (MSB first) as 8-bit grey, `width × height`; `inverse` flips it.
+    pub fn pattern(
+        &self,
+        b: u32,
+        inverse: bool,
+        width: u32,
+        height: u32,
+        orientation: Orientation,
+    ) -> Vec<u8> {
+        let extent = f64::from(orientation.extent(width, height));
+        let shift = self.bits - 1 - b;
+        let value = |pos: u32| -> u8 {
+            let h = ((2.0 * f64::from(self.frequency) * f64::from(pos) / extent).floor() as u32)
+                .min(2 * self.frequency - 1);
+            let g = h ^ (h >> 1);
+            let on = (g >> shift) & 1 == 1;
+            if on != inverse { 255 } else { 0 }
+        };
+        let mut out = vec![0u8; (width * height) as usize];
+        for y in 0..height {
+            for x in 0..width {
+                let pos = match orientation {
+                    Orientation::Vertical => x,
+                    Orientation::Horizontal => y,
+                };
+                out[(y * width + x) as usize] = value(pos);
+            }
+        }
+        out
+    }
+}
+
+/// Converts a reflected Gray code to binary.
+#[inline]
+pub fn gray_to_binary(mut g: u32) -> u32 {
+    let mut b = g;
+    while g > 0 {
+        g >>= 1;
+        b ^= g;
+    }
+    b
+}
+
+/// Result of Gray-code decoding.
+#[derive(Debug, Clone)]
+pub struct GrayDecoded {
+    /// Absolute phase of the code's frequency (NaN where masked).
+    pub phase: Vec<f32>,
+    /// Fringe order.
+    pub order: Vec<f32>,
+    /// Confidence in `[0, 1]`: `min(bit contrast / (2·modulation), 2·(½ − |residual|))`.
+    pub confidence: Vec<f32>,
+    /// Valid after decoding.
+    pub valid: Vec<bool>,
+}
+
+/// Decodes the code frames (`frames[2b]` pattern, `frames[2b+1]` inverse) with the wrapped
+/// phase `wrapped` (`[0, 2π)`) of the code's frequency and its modulation `B`.
+///
+/// A pixel is masked when the confidence is below `min_confidence` or it was invalid before.
+pub fn decode(
+    spec: &GraySpec,
+    frames: &[&[f32]],
+    wrapped: &[f32],
+    modulation: &[f32],
+    valid_in: &[bool],
+    min_confidence: f32,
+) -> GrayDecoded {
+    use rayon::prelude::*;
+    let n = wrapped.len();
+    let bits = spec.bits as usize;
+    let halves = 2 * spec.frequency;
+    let mut phase = vec![f32::NAN; n];
+    let mut order = vec![0f32; n];
+    let mut confidence = vec![0f32; n];
+    let mut valid = vec![false; n];
+    phase
+        .par_iter_mut()
+        .zip(order.par_iter_mut())
+        .zip(confidence.par_iter_mut())
+        .zip(valid.par_iter_mut())
+        .enumerate()
+        .for_each(|(p, (((ph, or), cf), ok))| {
+            let mut g = 0u32;
+            let mut contrast = f32::INFINITY;
+            for b in 0..bits {
+                let d = frames[2 * b][p] - frames[2 * b + 1][p];
+                g = (g << 1) | u32::from(d > 0.0);
+                contrast = contrast.min(d.abs());
+            }
+            let h = gray_to_binary(g);
+            let u = wrapped[p] / TAU;
+            let c = (h as f32 + 0.5) / 2.0;
+            let k = (c - u).round();
+            let resid = (c - (u + k)).abs();
+            let m = modulation[p].max(1e-6);
+            let conf = (contrast / (2.0 * m)).min(2.0 * (0.5 - resid)).clamp(0.0, 1.0);
+            *cf = conf;
+            *or = k;
+            let good = valid_in[p] && h < halves && conf >= min_confidence;
+            *ok = good;
+            *ph = if good { TAU * (u + k) } else { f32::NAN };
+        });
+    GrayDecoded { phase, order, confidence, valid }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bits_and_gray_conversion() {
+        assert_eq!(GraySpec::bits_for(64), 7);
+        assert_eq!(GraySpec::bits_for(73), 8);
+        assert_eq!(GraySpec::bits_for(1), 1);
+        for b in 0..300u32 {
+            assert_eq!(gray_to_binary(b ^ (b >> 1)), b);
+        }
+        let s = GraySpec::new(16);
+        assert_eq!(s.files.len(), 10);
+        assert_eq!(s.files[1], "gray_b0_inv.png");
+    }
+
+    #[test]
+    fn patterns_decode_with_phase_to_absolute_phase() {
+        let (w, h) = (400u32, 4u32);
+        let spec = GraySpec::new(12);
+        let pats: Vec<Vec<f32>> = (0..spec.bits)
+            .flat_map(|b| [false, true].map(|inv| (b, inv)))
+            .map(|(b, inv)| {
+                // A camera that sees the pattern at 30 + 0.6·I (albedo, ambient).
+                spec.pattern(b, inv, w, h, Orientation::Vertical)
+                    .iter()
+                    .map(|&v| 30.0 + 0.6 * f32::from(v))
+                    .collect()
+            })
+            .collect();
+        let refs: Vec<&[f32]> = pats.iter().map(|v| v.as_slice()).collect();
+        let n = (w * h) as usize;
+        let truth: Vec<f32> =
+            (0..n).map(|p| TAU * 12.0 * (p as u32 % w) as f32 / w as f32).collect();
+        // Wrapped phase with a little noise.
+        let wrapped: Vec<f32> = truth
+            .iter()
+            .enumerate()
+            .map(|(i, &t)| (t + 0.05 * ((i * 7919 % 13) as f32 / 13.0 - 0.5)).rem_euclid(TAU))
+            .collect();
+        let modulation = vec![60f32; n];
+        let valid = vec![true; n];
+        let d = decode(&spec, &refs, &wrapped, &modulation, &valid, 0.2);
+        for p in 0..n {
+            assert!(d.valid[p], "pixel {p} conf {}", d.confidence[p]);
+            assert!(
+                (d.phase[p] - truth[p]).abs() < 0.1,
+                "pixel {p}: {} vs {}",
+                d.phase[p],
+                truth[p]
+            );
+        }
+    }
+
+    #[test]
+    fn gray_table_is_checked() {
+        let p = Path::new("capture.toml");
+        let ok = "[pattern]\nx=1\n[gray]\nfrequency = 4\nbits = 3\nfiles = [\"a\",\"b\",\"c\",\"d\",\"e\",\"f\"]\n";
+        assert_eq!(GraySpec::from_capture_toml(ok, p).unwrap().unwrap().bits, 3);
+        let few = ok.replace("bits = 3", "bits = 2");
+        assert!(GraySpec::from_capture_toml(&few, p).unwrap_err().contains("need 3"));
+        assert!(GraySpec::from_capture_toml("[pattern]\n", p).unwrap().is_none());
+    }
+}

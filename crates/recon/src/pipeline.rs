@@ -1,0 +1,756 @@
+//! The whole reconstruction of a capture folder into an output folder.
+//!
+//! [`reconstruct_capture`] = [`load_capture`] → [`decode_phase_shift`] → [`finish`]. The
+//! pieces are public so other decoders (e.g. FTP) can produce a [`DecodeResult`] of their own and
+//! reuse triangulation, ground-truth evaluation and the output folder writer.
+//!
+//! The output folder (`OUT`) follows the contract: `phase.npy`, `modulation.npy`, `mask.png`,
+//! `phase.png`, `modulation.png`, with a `rig.toml` also `depth.npy` and `points.ply`,
+//! `intermediate/*.npy` listed as `panels`, and `reconstruction.json` written last. Every file is
+//! written atomically (temporary name + rename); all inputs are loaded and checked, and all
+//! outputs computed, before the folder is created, so a bad input leaves nothing behind.
+//!
+//! The library stays UI-free: progress is reported through the [`Progress`] trait.
+
+use std::path::{Path, PathBuf};
+
+use serde_json::{Value, json};
+
+use crate::capture::{CAPTURE_FILE, CaptureSpec, RIG_FILE};
+use crate::decode::{DecodePlan, Decoded, Thresholds};
+use crate::error::ReconError;
+use crate::frames::{FrameData, FrameSet, load_frames};
+use crate::io::{self, npy, ply};
+use crate::rig::Rig;
+use crate::triangulate::{Cloud, triangulate};
+use crate::unwrap::UnwrapMethod;
+use crate::viz::{self, Colormap, MapStyle, Range};
+
+/// File name of the manifest in the output folder.
+pub const MANIFEST_FILE: &str = "reconstruction.json";
+/// Sub-folder of the output folder holding intermediate maps.
+pub const INTERMEDIATE_DIR: &str = "intermediate";
+
+/// Options of a reconstruction.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct ReconstructOptions {
+    /// Temporal unwrapping method.
+    pub unwrap: UnwrapMethod,
+    /// Minimum modulation `B` (grey levels) at every frequency for a valid pixel. Default 5.
+    pub min_modulation: f32,
+    /// Saturation level: a pixel with any sample at or above it is invalid. `None` (default)
+    /// means the full scale of the input (255 for 8-bit, 65535 for 16-bit).
+    pub saturation: Option<f32>,
+    /// Minimum background `A` (grey levels) for a valid pixel (shadow test). Default 0 (off:
+    /// shadows are caught by the modulation threshold).
+    pub min_background: f32,
+    /// Write `intermediate/` maps (wrapped phases, beats, order, background, error). Default on.
+    pub intermediates: bool,
+    /// Triangulate when a rig is available. Default on.
+    pub triangulate: bool,
+    /// Calibration to use instead of `DIR/rig.toml`.
+    pub rig: Option<PathBuf>,
+}
+
+impl Default for ReconstructOptions {
+    fn default() -> Self {
+        Self {
+            unwrap: UnwrapMethod::Auto,
+            min_modulation: 5.0,
+            saturation: None,
+            min_background: 0.0,
+            intermediates: true,
+            triangulate: true,
+            rig: None,
+        }
+    }
+}
+
+/// Progress of a long reconstruction, reported by stage. All methods default to doing nothing.
+pub trait Progress {
+    /// A new stage starts with `total` units of work.
+    fn stage(&mut self, _name: &str, _total: u64) {}
+    /// `done` units of the current stage are complete.
+    fn set(&mut self, _done: u64) {}
+    /// Everything is done.
+    fn finish(&mut self) {}
+}
+
+/// A [`Progress`] that ignores everything.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoProgress;
+impl Progress for NoProgress {}
+
+/// A loaded capture folder.
+#[derive(Debug, Clone)]
+pub struct Capture {
+    /// The folder (absolute when it could be resolved).
+    pub dir: PathBuf,
+    /// Its `capture.toml`.
+    pub spec: CaptureSpec,
+    /// The frames.
+    pub frames: FrameSet,
+    /// The calibration, when present.
+    pub rig: Option<Rig>,
+}
+
+/// Ground-truth errors (when the capture has `truth/`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TruthErrors {
+    /// RMS of (decoded − true) absolute phase of the highest frequency, rad, over valid lit
+    /// pixels with the correct fringe order.
+    pub rms_phase_error_rad: f64,
+    /// RMS of (decoded − true) depth, mm, over the same pixels (when both depths exist).
+    pub rms_depth_error_mm: Option<f64>,
+    /// Fraction of valid lit pixels whose phase error exceeds π (wrong fringe order).
+    pub wrong_order_fraction: f64,
+    /// `sqrt(mean(2/N · σ² / B²))` over the same pixels (σ = `noise_sigma` of `truth.toml`,
+    /// `B` the decoded modulation): the theoretical RMS phase error.
+    pub theory_rms_phase_rad: Option<f64>,
+    /// Number of pixels compared.
+    pub pixels: usize,
+}
+
+/// What a reconstruction produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReconstructSummary {
+    /// Image width.
+    pub width: usize,
+    /// Image height.
+    pub height: usize,
+    /// Decoding method (`phase-shift`).
+    pub method: String,
+    /// Unwrapping scheme used (`heterodyne`, `hierarchical`).
+    pub unwrap: String,
+    /// Fraction of valid pixels.
+    pub valid_fraction: f64,
+    /// Number of triangulated points (0 without a rig).
+    pub points: usize,
+    /// Files written, relative to the output folder, manifest last.
+    pub files: Vec<String>,
+    /// Errors against ground truth.
+    pub truth: Option<TruthErrors>,
+    /// Warnings (also in the manifest).
+    pub warnings: Vec<String>,
+}
+
+/// An intermediate map for the report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Panel {
+    /// File relative to the output folder, e.g. `intermediate/wrapped_f73.npy`.
+    pub file: String,
+    /// Contract kind (`wrapped_phase`, `beat_phase`, `fringe_order`, `background`, ...).
+    pub kind: String,
+    /// Human title.
+    pub title: String,
+    /// Paper equation, or empty.
+    pub equation: String,
+    /// The map, `width × height`.
+    pub data: Vec<f32>,
+}
+
+/// The result of a decoder, before triangulation and writing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecodeResult {
+    /// Phase (highest frequency, absolute, NaN invalid), modulation and mask.
+    pub decoded: Decoded,
+    /// Frequency whose absolute phase `decoded.phase` is.
+    pub frequency: u32,
+    /// `method` of the manifest (`phase-shift`).
+    pub method: String,
+    /// `unwrap` of the manifest.
+    pub unwrap: String,
+    /// Intermediate maps to write and list.
+    pub panels: Vec<Panel>,
+    /// Extra top-level manifest entries (e.g. `ftp`).
+    pub extra: serde_json::Map<String, Value>,
+    /// Warnings.
+    pub warnings: Vec<String>,
+}
+
+/// Loads and checks a capture folder: `capture.toml`, every frame, and `rig.toml` (or
+/// `rig_override`) when present.
+pub fn load_capture(
+    dir: &Path,
+    rig_override: Option<&Path>,
+    progress: &mut dyn Progress,
+) -> Result<Capture, ReconError> {
+    let spec = CaptureSpec::load(dir)?;
+    let rig_path = rig_override.map(Path::to_path_buf).unwrap_or_else(|| dir.join(RIG_FILE));
+    let rig = if rig_override.is_some() || rig_path.is_file() {
+        Some(Rig::load(&rig_path)?)
+    } else {
+        None
+    };
+    progress.stage("loading frames", spec.images.files.len() as u64);
+    let frames = load_frames(dir, &spec, |n| progress.set(n as u64))?;
+    if let Some(r) = &rig
+        && (r.camera.width as usize, r.camera.height as usize) != (frames.width, frames.height)
+    {
+        return Err(ReconError::Mismatch {
+            path: rig_path,
+            message: format!(
+                "camera is {}x{} but the frames are {}x{}",
+                r.camera.width, r.camera.height, frames.width, frames.height
+            ),
+        });
+    }
+    let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_owned());
+    Ok(Capture { dir, spec, frames, rig })
+}
+
+/// Decodes a loaded capture with N-step phase shifting and temporal unwrapping.
+pub fn decode_phase_shift(
+    capture: &Capture,
+    opts: &ReconstructOptions,
+    progress: &mut dyn Progress,
+) -> Result<DecodeResult, ReconError> {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let pattern = &capture.spec.pattern;
+    let thresholds = Thresholds {
+        min_modulation: opts.min_modulation,
+        saturation: opts.saturation.unwrap_or(capture.frames.full_scale()),
+        min_background: opts.min_background,
+    };
+    let plan = DecodePlan::new(pattern, w, h, opts.unwrap, thresholds)?;
+    progress.stage("decoding", 1);
+    let mut decoded = Decoded::new(w, h);
+    let mut inter = opts.intermediates.then(|| plan.new_intermediates());
+    match &capture.frames.data {
+        FrameData::U8(f) => {
+            let refs: Vec<&[u8]> = f.iter().map(Vec::as_slice).collect();
+            plan.decode(&refs, &mut decoded, inter.as_mut());
+        }
+        FrameData::U16(f) => {
+            let refs: Vec<&[u16]> = f.iter().map(Vec::as_slice).collect();
+            plan.decode(&refs, &mut decoded, inter.as_mut());
+        }
+    }
+    progress.set(1);
+    let scheme = plan.scheme();
+    let mut panels = Vec::new();
+    if let Some(inter) = inter {
+        for (fi, data) in inter.wrapped.into_iter().enumerate() {
+            let f = pattern.frequencies[fi];
+            panels.push(Panel {
+                file: format!("{INTERMEDIATE_DIR}/wrapped_f{f}.npy"),
+                kind: "wrapped_phase".into(),
+                title: format!("Wrapped phase, f = {f}"),
+                equation: "eq. 10".into(),
+                data,
+            });
+        }
+        for (beat, data) in scheme.beats().into_iter().zip(inter.beats) {
+            panels.push(Panel {
+                file: format!("{INTERMEDIATE_DIR}/beat_{}.npy", beat.name),
+                kind: "beat_phase".into(),
+                title: format!("Beat phase φ{}, f = {}", &beat.name[1..], beat.frequency),
+                equation: beat.equation.into(),
+                data,
+            });
+        }
+        let hf = scheme.highest_frequency();
+        panels.push(Panel {
+            file: format!("{INTERMEDIATE_DIR}/order.npy"),
+            kind: "fringe_order".into(),
+            title: format!("Fringe order k, f = {hf}"),
+            equation: if scheme.method_name() == "heterodyne" { "eq. 24" } else { "" }.into(),
+            data: inter.order,
+        });
+        panels.push(Panel {
+            file: format!("{INTERMEDIATE_DIR}/background.npy"),
+            kind: "background".into(),
+            title: format!("Background A, f = {hf}"),
+            equation: String::new(),
+            data: inter.background,
+        });
+    }
+    let mut warnings = Vec::new();
+    let low = decoded.modulation.iter().filter(|&&b| !(b >= opts.min_modulation)).count();
+    if low > 0 {
+        warnings.push(format!(
+            "{:.1}% of pixels below modulation threshold {}",
+            100.0 * low as f64 / (w * h).max(1) as f64,
+            opts.min_modulation
+        ));
+    }
+    Ok(DecodeResult {
+        frequency: scheme.highest_frequency(),
+        method: "phase-shift".into(),
+        unwrap: scheme.method_name().into(),
+        decoded,
+        panels,
+        extra: serde_json::Map::new(),
+        warnings,
+    })
+}
+
+/// Reconstructs `capture_dir` into `out_dir` (see the module docs for the folder layout).
+pub fn reconstruct_capture(
+    capture_dir: &Path,
+    out_dir: &Path,
+    opts: &ReconstructOptions,
+    progress: &mut dyn Progress,
+) -> Result<ReconstructSummary, ReconError> {
+    let capture = load_capture(capture_dir, opts.rig.as_deref(), progress)?;
+    let result = decode_phase_shift(&capture, opts, progress)?;
+    finish(&capture, result, out_dir, opts, progress)
+}
+
+/// A file to write: name relative to the output folder and its bytes.
+struct OutFile {
+    name: String,
+    bytes: Vec<u8>,
+}
+
+fn npy_f32(name: String, w: usize, h: usize, data: &[f32]) -> OutFile {
+    OutFile { name, bytes: npy::encode(&[h, w], data) }
+}
+
+fn png_map(
+    name: &str,
+    data: &[f32],
+    w: usize,
+    h: usize,
+    style: &MapStyle,
+) -> Result<OutFile, ReconError> {
+    let err = |e: viz::VizError| ReconError::Write {
+        path: PathBuf::from(name),
+        source: std::io::Error::other(e.to_string()),
+    };
+    let img = viz::render_map(data, w, h, style).map_err(err)?;
+    Ok(OutFile { name: name.into(), bytes: viz::encode_png(&img).map_err(err)? })
+}
+
+/// Triangulates (when a rig is present), compares with ground truth (when `truth/` exists) and
+/// writes the output folder, manifest last.
+pub fn finish(
+    capture: &Capture,
+    mut result: DecodeResult,
+    out_dir: &Path,
+    opts: &ReconstructOptions,
+    progress: &mut dyn Progress,
+) -> Result<ReconstructSummary, ReconError> {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let pattern = &capture.spec.pattern;
+    let d = &result.decoded;
+    let cloud: Option<Cloud> = match (&capture.rig, opts.triangulate) {
+        (Some(rig), true) => {
+            progress.stage("triangulating", 1);
+            let c = triangulate(rig, pattern, result.frequency, w, h, &d.phase, &d.modulation);
+            progress.set(1);
+            Some(c)
+        }
+        _ => None,
+    };
+    let truth_dir = capture.dir.join("truth");
+    let truth = if truth_dir.is_dir() {
+        let (errors, error_map) = evaluate_truth(capture, &result, cloud.as_ref(), &truth_dir)?;
+        if opts.intermediates {
+            result.panels.push(Panel {
+                file: format!("{INTERMEDIATE_DIR}/error.npy"),
+                kind: "error".into(),
+                title: format!("Phase error vs truth, f = {}", result.frequency),
+                equation: String::new(),
+                data: error_map,
+            });
+        }
+        Some(errors)
+    } else {
+        None
+    };
+
+    // Compute every output in memory first.
+    progress.stage("encoding outputs", 1);
+    let d = &result.decoded;
+    let mut files = vec![
+        npy_f32("phase.npy".into(), w, h, &d.phase),
+        npy_f32("modulation.npy".into(), w, h, &d.modulation),
+    ];
+    let mask_img = image::GrayImage::from_raw(w as u32, h as u32, d.mask.clone())
+        .expect("mask is width × height");
+    let mut png = std::io::Cursor::new(Vec::new());
+    mask_img.write_to(&mut png, image::ImageFormat::Png).map_err(|e| ReconError::Write {
+        path: out_dir.join("mask.png"),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    files.push(OutFile { name: "mask.png".into(), bytes: png.into_inner() });
+    let f = result.frequency;
+    files.push(png_map(
+        "phase.png",
+        &d.phase,
+        w,
+        h,
+        &MapStyle::new(Colormap::Viridis, "phase", "rad")
+            .with_title(&format!("Absolute phase, f = {f}")),
+    )?);
+    files.push(png_map(
+        "modulation.png",
+        &d.modulation,
+        w,
+        h,
+        &MapStyle::new(Colormap::Inferno, "modulation B", "grey levels")
+            .with_title("Modulation B")
+            .with_range(Range::Robust),
+    )?);
+    if let Some(c) = &cloud {
+        files.push(npy_f32("depth.npy".into(), w, h, &c.depth));
+        let comment = format!(
+            "fringe {} reconstruction of {}\nx y z in mm (camera frame), quality = modulation B",
+            env!("CARGO_PKG_VERSION"),
+            capture.dir.display()
+        );
+        files.push(OutFile { name: "points.ply".into(), bytes: ply::encode(&c.points, &comment) });
+    }
+    for p in &result.panels {
+        files.push(npy_f32(p.file.clone(), w, h, &p.data));
+    }
+
+    // Manifest.
+    let mut names: Vec<String> = files.iter().map(|f| f.name.clone()).collect();
+    names.push(MANIFEST_FILE.into());
+    let valid_fraction = d.valid_fraction();
+    let mut manifest = json!({
+        "tool": "fringe",
+        "version": env!("CARGO_PKG_VERSION"),
+        "capture": capture.dir.display().to_string(),
+        "method": result.method,
+        "unwrap": result.unwrap,
+        "width": w,
+        "height": h,
+        "frequencies": pattern.frequencies,
+        "steps": pattern.steps,
+        "orientation": match pattern.orientation {
+            crate::Orientation::Vertical => "vertical",
+            crate::Orientation::Horizontal => "horizontal",
+        },
+        "phase_frequency": f,
+        "valid_fraction": valid_fraction,
+        "min_modulation": opts.min_modulation,
+        "files": names,
+        "panels": result.panels.iter().map(|p| json!({
+            "file": p.file, "kind": p.kind, "title": p.title, "equation": p.equation,
+        })).collect::<Vec<_>>(),
+        "warnings": result.warnings,
+    });
+    let obj = manifest.as_object_mut().expect("object");
+    if let Some(c) = &cloud {
+        obj.insert("points".into(), json!(c.points.len()));
+    }
+    if let Some(t) = &truth {
+        obj.insert(
+            "truth".into(),
+            json!({
+                "rms_phase_error_rad": t.rms_phase_error_rad,
+                "rms_depth_error_mm": t.rms_depth_error_mm,
+                "wrong_order_fraction": t.wrong_order_fraction,
+                "theory_rms_phase_rad": t.theory_rms_phase_rad,
+                "pixels": t.pixels,
+            }),
+        );
+    }
+    for (k, v) in &result.extra {
+        obj.insert(k.clone(), v.clone());
+    }
+    let manifest_bytes = serde_json::to_vec_pretty(&manifest).expect("json serialises");
+
+    // Write: folder, every file atomically, manifest last.
+    progress.stage("writing", files.len() as u64 + 1);
+    let write_err = |path: PathBuf| move |source| ReconError::Write { path, source };
+    std::fs::create_dir_all(out_dir).map_err(write_err(out_dir.to_owned()))?;
+    if !result.panels.is_empty() {
+        let dir = out_dir.join(INTERMEDIATE_DIR);
+        std::fs::create_dir_all(&dir).map_err(write_err(dir))?;
+    }
+    for (i, file) in files.iter().enumerate() {
+        let path = out_dir.join(&file.name);
+        io::atomic_write(&path, &file.bytes).map_err(write_err(path))?;
+        progress.set(i as u64 + 1);
+    }
+    let path = out_dir.join(MANIFEST_FILE);
+    io::atomic_write(&path, &manifest_bytes).map_err(write_err(path))?;
+    progress.finish();
+
+    Ok(ReconstructSummary {
+        width: w,
+        height: h,
+        method: result.method,
+        unwrap: result.unwrap,
+        valid_fraction,
+        points: cloud.as_ref().map_or(0, |c| c.points.len()),
+        files: names,
+        truth,
+        warnings: result.warnings,
+    })
+}
+
+/// Reads `truth/` and compares; returns the errors and the per-pixel phase error map.
+fn evaluate_truth(
+    capture: &Capture,
+    result: &DecodeResult,
+    cloud: Option<&Cloud>,
+    truth_dir: &Path,
+) -> Result<(TruthErrors, Vec<f32>), ReconError> {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let pattern = &capture.spec.pattern;
+    let load_f64 = |name: &str| -> Result<Option<Vec<f64>>, ReconError> {
+        let path = truth_dir.join(name);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        let bad = |message: String| ReconError::Truth { path: path.clone(), message };
+        let bytes = std::fs::read(&path).map_err(|e| bad(e.to_string()))?;
+        let (shape, data) = match npy::decode::<f64>(&bytes) {
+            Ok(v) => v,
+            Err(_) => {
+                let (s, d) = npy::decode::<f32>(&bytes).map_err(|e| bad(e.to_string()))?;
+                (s, d.into_iter().map(f64::from).collect())
+            }
+        };
+        if shape != [h, w] {
+            return Err(bad(format!("shape {shape:?} but the frames are {h}x{w}")));
+        }
+        Ok(Some(data))
+    };
+    let Some(proj_x) = load_f64("projector_x.npy")? else {
+        return Err(ReconError::Truth {
+            path: truth_dir.join("projector_x.npy"),
+            message: "missing (needed to evaluate phase errors)".into(),
+        });
+    };
+    let true_depth = load_f64("depth.npy")?;
+    let sigma = {
+        let path = truth_dir.join("truth.toml");
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                let v: toml::Value = toml::from_str(&text).map_err(|e| ReconError::Truth {
+                    path: path.clone(),
+                    message: e.message().to_owned(),
+                })?;
+                find_key(&v, "noise_sigma")
+                    .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
+            }
+            Err(_) => None,
+        }
+    };
+    let d = &result.decoded;
+    let f = f64::from(result.frequency);
+    let extent = f64::from(pattern.extent());
+    let n_steps = f64::from(pattern.steps);
+    let mut err_map = vec![f32::NAN; w * h];
+    let (mut n_lit, mut n_wrong, mut n_ok) = (0usize, 0usize, 0usize);
+    let (mut se_phase, mut se_theory) = (0.0f64, 0.0f64);
+    let (mut se_depth, mut n_depth) = (0.0f64, 0usize);
+    for i in 0..w * h {
+        let (ph, tx) = (d.phase[i], proj_x[i]);
+        if !ph.is_finite() || !tx.is_finite() {
+            continue;
+        }
+        let truth_phase = std::f64::consts::TAU * f * tx / extent;
+        let e = f64::from(ph) - truth_phase;
+        err_map[i] = e as f32;
+        n_lit += 1;
+        if e.abs() > std::f64::consts::PI {
+            n_wrong += 1;
+            continue;
+        }
+        n_ok += 1;
+        se_phase += e * e;
+        if let Some(s) = sigma {
+            let b = f64::from(d.modulation[i]);
+            se_theory += 2.0 / n_steps * s * s / (b * b);
+        }
+        if let (Some(td), Some(c)) = (&true_depth, cloud) {
+            let (zt, z) = (td[i], f64::from(c.depth[i]));
+            if zt.is_finite() && z.is_finite() {
+                se_depth += (z - zt).powi(2);
+                n_depth += 1;
+            }
+        }
+    }
+    let rms = |s: f64, n: usize| if n > 0 { (s / n as f64).sqrt() } else { f64::NAN };
+    Ok((
+        TruthErrors {
+            rms_phase_error_rad: rms(se_phase, n_ok),
+            rms_depth_error_mm: (n_depth > 0).then(|| rms(se_depth, n_depth)),
+            wrong_order_fraction: if n_lit > 0 { n_wrong as f64 / n_lit as f64 } else { 0.0 },
+            theory_rms_phase_rad: sigma.map(|_| rms(se_theory, n_ok)),
+            pixels: n_ok,
+        },
+        err_map,
+    ))
+}
+
+/// Finds `key` at the top level or in any table of `v`.
+fn find_key<'a>(v: &'a toml::Value, key: &str) -> Option<&'a toml::Value> {
+    let t = v.as_table()?;
+    t.get(key).or_else(|| t.values().find_map(|x| find_key(x, key)))
+}
+
+/// The name of the capture description, for messages.
+pub fn capture_file(dir: &Path) -> PathBuf {
+    dir.join(CAPTURE_FILE)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::capture::{ImagesSpec, Orientation, PatternSpec};
+    use crate::rig::{Intrinsics, Pose};
+
+    fn rig() -> Rig {
+        Rig {
+            camera: Intrinsics {
+                width: 48,
+                height: 32,
+                fx: 60.0,
+                fy: 60.0,
+                cx: 23.5,
+                cy: 15.5,
+                distortion: [-0.02, 0.0, 0.0, 0.0, 0.0],
+            },
+            projector: Intrinsics {
+                width: 912,
+                height: 1140,
+                fx: 1000.0,
+                fy: 2000.0,
+                cx: 456.0,
+                cy: 570.0,
+                distortion: [0.0; 5],
+            },
+            pose: Pose { rotation: Pose::rotation_y(-0.2), translation: [120.0, 0.0, 10.0] },
+            reference_plane: None,
+        }
+    }
+
+    /// A noise-free 16-bit capture of the plane z = 500 mm, with truth/ and rig.toml.
+    fn write_plane_capture(dir: &Path) -> Vec<f64> {
+        let rig = rig();
+        let (w, h) = (48usize, 32usize);
+        let pattern = PatternSpec {
+            width: 912,
+            height: 1140,
+            orientation: Orientation::Vertical,
+            steps: 4,
+            frequencies: vec![73, 64, 56],
+            shift: 1,
+            offset: 0.0,
+            gamma: None,
+        };
+        let mut proj_x = vec![f64::NAN; w * h];
+        let mut depth = vec![f32::NAN; w * h];
+        for v in 0..h {
+            for u in 0..w {
+                let d = rig.camera.ray(u as f64, v as f64);
+                let x = [d[0] * 500.0, d[1] * 500.0, 500.0];
+                let (col, _) = rig.projector.project(rig.pose.apply(x)).unwrap();
+                proj_x[v * w + u] = col;
+                depth[v * w + u] = 500.0;
+            }
+        }
+        let mut files = Vec::new();
+        for &f in &pattern.frequencies {
+            for k in 0..4 {
+                let data: Vec<u16> = proj_x
+                    .iter()
+                    .map(|&x| {
+                        let phi = std::f64::consts::TAU * f64::from(f) * x / 912.0;
+                        let d = std::f64::consts::TAU * k as f64 / 4.0;
+                        (30000.0 + 25000.0 * (phi + d).cos()).round() as u16
+                    })
+                    .collect();
+                let img =
+                    image::ImageBuffer::<image::Luma<u16>, _>::from_raw(48, 32, data).unwrap();
+                let name = CaptureSpec::default_file_name(f, k);
+                img.save(dir.join(&name)).unwrap();
+                files.push(name);
+            }
+        }
+        let spec = CaptureSpec { pattern, images: ImagesSpec { files } };
+        std::fs::write(dir.join(CAPTURE_FILE), spec.to_toml()).unwrap();
+        std::fs::write(dir.join(RIG_FILE), rig.to_toml()).unwrap();
+        let t = dir.join("truth");
+        std::fs::create_dir(&t).unwrap();
+        npy::write(&t.join("projector_x.npy"), &[h, w], &proj_x).unwrap();
+        npy::write(&t.join("depth.npy"), &[h, w], &depth).unwrap();
+        std::fs::write(t.join("truth.toml"), "scene = \"plane\"\nnoise_sigma = 2.0\n").unwrap();
+        proj_x
+    }
+
+    #[test]
+    fn reconstructs_a_plane_with_truth_and_writes_the_folder() {
+        let tmp = tempfile::tempdir().unwrap();
+        let cap = tmp.path().join("cap");
+        std::fs::create_dir(&cap).unwrap();
+        write_plane_capture(&cap);
+        let out = tmp.path().join("out");
+        struct Count(Vec<String>);
+        impl Progress for Count {
+            fn stage(&mut self, name: &str, _: u64) {
+                self.0.push(name.to_owned());
+            }
+        }
+        let mut prog = Count(Vec::new());
+        let s = reconstruct_capture(&cap, &out, &ReconstructOptions::default(), &mut prog).unwrap();
+        assert_eq!(prog.0.first().map(String::as_str), Some("loading frames"));
+        assert_eq!(s.unwrap, "heterodyne");
+        assert_eq!(s.valid_fraction, 1.0);
+        assert_eq!(s.points, 48 * 32);
+        let t = s.truth.unwrap();
+        assert_eq!(t.wrong_order_fraction, 0.0);
+        assert!(t.rms_phase_error_rad < 1e-3, "{t:?}");
+        assert!(t.rms_depth_error_mm.unwrap() < 0.05, "{t:?}");
+        // theory = sqrt(2/4)·2/25000
+        let th = t.theory_rms_phase_rad.unwrap();
+        assert!((th - 0.5f64.sqrt() * 2.0 / 25000.0).abs() < 1e-6, "{th}");
+        for f in [
+            "phase.npy",
+            "modulation.npy",
+            "mask.png",
+            "phase.png",
+            "modulation.png",
+            "depth.npy",
+            "points.ply",
+            "intermediate/wrapped_f56.npy",
+            "intermediate/beat_f12.npy",
+            "intermediate/order.npy",
+            "intermediate/error.npy",
+            MANIFEST_FILE,
+        ] {
+            assert!(out.join(f).is_file(), "{f}");
+            assert!(s.files.iter().any(|x| x == f), "{f} not listed");
+        }
+        let (shape, depth) = npy::read::<f32>(&out.join("depth.npy")).unwrap();
+        assert_eq!(shape, vec![32, 48]);
+        assert!(depth.iter().all(|z| (z - 500.0).abs() < 0.1));
+        let pts = ply::decode(&std::fs::read(out.join("points.ply")).unwrap()).unwrap();
+        assert_eq!(pts.len(), 48 * 32);
+        assert!((pts[0].quality - 25000.0).abs() < 5.0);
+        let m: Value =
+            serde_json::from_slice(&std::fs::read(out.join(MANIFEST_FILE)).unwrap()).unwrap();
+        assert_eq!(m["truth"]["wrong_order_fraction"], 0.0);
+        let kinds: Vec<&str> =
+            m["panels"].as_array().unwrap().iter().map(|p| p["kind"].as_str().unwrap()).collect();
+        for k in ["wrapped_phase", "beat_phase", "fringe_order", "background", "error"] {
+            assert!(kinds.contains(&k), "{k} panel");
+        }
+        let mask = image::open(out.join("mask.png")).unwrap().to_luma8();
+        assert!(mask.as_raw().iter().all(|&v| v == 255));
+    }
+
+    #[test]
+    fn bad_rig_size_fails_before_writing() {
+        let tmp = tempfile::tempdir().unwrap();
+        write_plane_capture(tmp.path());
+        let mut r = rig();
+        r.camera.width = 50;
+        std::fs::write(tmp.path().join(RIG_FILE), r.to_toml()).unwrap();
+        let out = tmp.path().join("out");
+        let e = reconstruct_capture(tmp.path(), &out, &Default::default(), &mut NoProgress)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("rig.toml") && e.contains("50x32") && e.contains("48x32"), "{e}");
+        assert!(!out.exists());
+    }
+}

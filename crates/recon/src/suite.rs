@@ -1,0 +1,770 @@
+//! The reconstruction suite inside `fringe reconstruct`: FTP with spatial unwrapping, and the
+//! temporal decoders beyond heterodyne/hierarchical (fused ML, number-theoretic, Gray code),
+//! with gamma ripple removal, noise filters and reference-plane heights.
+//!
+//! Each entry point turns a loaded [`Capture`] into a [`DecodeResult`], which
+//! [`crate::pipeline::finish`] triangulates, compares with ground truth and writes. The wrapped
+//! phases come from the foundation decoder ([`DecodePlan`] with intermediates) whenever its
+//! frequency set allows; otherwise (e.g. a coprime set without a unit beat, or a single
+//! frequency with Gray code) from a plain N-step pass here.
+
+use std::path::Path;
+
+use rayon::prelude::*;
+use serde_json::json;
+
+use crate::decode::{DecodePlan, Decoded, Thresholds};
+use crate::error::ReconError;
+use crate::fastmath::TAU;
+use crate::filters::Filter;
+use crate::frames::{FrameData, FrameSet, image_path};
+use crate::ftp::{Ftp, FtpParams, WindowShape, ZeroOrder};
+use crate::fused::{FusedOut, FusedPlan, finish_confidence};
+use crate::gamma::{RippleCorrection, ripple_amplitude};
+use crate::graycode::GraySpec;
+use crate::number_theory::NumberTheoreticPlan;
+use crate::pipeline::{Capture, DecodeResult, INTERMEDIATE_DIR, Panel, ReconstructOptions};
+use crate::spatial::{PoissonDct, quality_guided, weighted_least_squares, wrapped_diff};
+use crate::unwrap::UnwrapMethod;
+
+/// Temporal unwrapping methods of the suite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Temporal {
+    /// Fused maximum likelihood over every frequency ([`crate::fused`]).
+    Fused,
+    /// Number-theoretic for coprime sets ([`crate::number_theory`]).
+    NumberTheoretic,
+    /// Gray code + phase shift ([`crate::graycode`]).
+    Gray,
+    /// The foundation's heterodyne or hierarchical, chosen by the set (used when a suite-only
+    /// option such as gamma correction or a filter is asked for).
+    Foundation(UnwrapMethod),
+}
+
+impl Temporal {
+    /// Name in `reconstruction.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Temporal::Fused => "fused",
+            Temporal::NumberTheoretic => "number-theoretic",
+            Temporal::Gray => "gray",
+            Temporal::Foundation(m) => m.name(),
+        }
+    }
+}
+
+/// Spatial unwrapping methods (for FTP).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Spatial {
+    /// Least squares: DCT when nothing is masked, else modulation-weighted PCG.
+    LeastSquares,
+    /// Quality-guided (reliability sorting).
+    Quality,
+}
+
+/// Options of the suite's decoders (beyond [`ReconstructOptions`]).
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct SuiteOptions {
+    /// FTP: frame index in `images.files` (default 0).
+    pub frame: Option<usize>,
+    /// FTP: a second frame cancelling the zero order.
+    pub second_frame: Option<(usize, ZeroOrder)>,
+    /// FTP parameters (window shape, centre, radius...).
+    pub ftp: FtpParams,
+    /// Spatial unwrapper for FTP.
+    pub spatial: Spatial,
+    /// Fused: camera noise σ in grey levels if known (else estimated).
+    pub noise_sigma: Option<f32>,
+    /// Minimum confidence: fused log-likelihood ratio (nats), or 0..1 for number-theoretic and
+    /// Gray code. `None`: 12 for fused, 0.3 for the others.
+    pub min_confidence: Option<f32>,
+    /// Estimate the gamma from the harmonics and remove the ripple.
+    pub gamma_correct: bool,
+    /// Noise filter on the phase (through sin/cos).
+    pub phase_filter: Option<Filter>,
+    /// Noise filter on the reference-plane heights.
+    pub height_filter: Option<Filter>,
+    /// Subtract the reference plane (fitted plane of the phase) and compute heights with the
+    /// rig's `[reference_plane]` model.
+    pub reference_plane: bool,
+}
+
+impl Default for SuiteOptions {
+    fn default() -> Self {
+        Self {
+            frame: None,
+            second_frame: None,
+            ftp: FtpParams::default(),
+            spatial: Spatial::LeastSquares,
+            noise_sigma: None,
+            min_confidence: None,
+            gamma_correct: false,
+            phase_filter: None,
+            height_filter: None,
+            reference_plane: false,
+        }
+    }
+}
+
+fn frame_f32(frames: &FrameSet, i: usize) -> Vec<f32> {
+    match &frames.data {
+        FrameData::U8(f) => f[i].iter().map(|&v| f32::from(v)).collect(),
+        FrameData::U16(f) => f[i].iter().map(|&v| f32::from(v)).collect(),
+    }
+}
+
+fn panel(file: String, kind: &str, title: String, equation: &str, data: Vec<f32>) -> Panel {
+    Panel { file, kind: kind.into(), title, equation: equation.into(), data }
+}
+
+fn pct(n: usize, d: usize) -> f64 {
+    100.0 * n as f64 / d.max(1) as f64
+}
+
+/// Aligns the arbitrary `2πk` constant of a spatially unwrapped phase with the ground truth
+/// (only for simulated captures, stated in a warning). Returns true when it did.
+fn align_with_truth(capture: &Capture, f: u32, phase: &mut [f32]) -> bool {
+    let path = capture.dir.join("truth").join("projector_x.npy");
+    let Ok(bytes) = std::fs::read(&path) else { return false };
+    let Ok((shape, px)) = crate::io::npy::decode::<f64>(&bytes) else { return false };
+    if shape != [capture.frames.height, capture.frames.width] {
+        return false;
+    }
+    let extent = f64::from(capture.spec.pattern.extent());
+    let mut ks: Vec<i64> = phase
+        .iter()
+        .zip(&px)
+        .step_by(3)
+        .filter(|(p, t)| p.is_finite() && t.is_finite())
+        .map(|(&p, &t)| {
+            ((std::f64::consts::TAU * f64::from(f) * t / extent - f64::from(p))
+                / std::f64::consts::TAU)
+                .round() as i64
+        })
+        .collect();
+    if ks.is_empty() {
+        return false;
+    }
+    let mid = ks.len() / 2;
+    let k = *ks.select_nth_unstable(mid).1;
+    let add = (std::f64::consts::TAU * k as f64) as f32;
+    phase.par_iter_mut().for_each(|p| *p += add);
+    true
+}
+
+/// FTP on one frame, spatial unwrapping, optional reference plane.
+pub fn decode_ftp(
+    capture: &Capture,
+    opts: &ReconstructOptions,
+    suite: &SuiteOptions,
+) -> Result<DecodeResult, ReconError> {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let spec = &capture.spec;
+    let pattern = &spec.pattern;
+    let nframes = capture.frames.len();
+    let k = suite.frame.unwrap_or(0);
+    if k >= nframes {
+        return Err(ReconError::Option(format!(
+            "--frame {k} is out of range: the capture has {nframes} frames (0..{})",
+            nframes - 1
+        )));
+    }
+    let fi = k / pattern.steps as usize;
+    let step = (k % pattern.steps as usize) as u32;
+    let f = pattern.frequencies[fi];
+    let path = image_path(&capture.dir, spec, k);
+    let frame = frame_f32(&capture.frames, k);
+    let saturation = opts.saturation.unwrap_or(capture.frames.full_scale());
+    let second = match suite.second_frame {
+        Some((j, kind)) => {
+            if j >= nframes || j == k {
+                return Err(ReconError::Option(format!(
+                    "--second-frame {j} must be another frame of the capture (0..{})",
+                    nframes - 1
+                )));
+            }
+            Some((frame_f32(&capture.frames, j), kind))
+        }
+        None => None,
+    };
+    let horizontal = pattern.orientation == crate::Orientation::Horizontal;
+    // Horizontal fringes: transpose so the carrier runs along x.
+    let (fw, fh, fr, sec) = if horizontal {
+        let t = crate::ftp::transpose(&frame, w, h);
+        let s = second.as_ref().map(|(s, kd)| (crate::ftp::transpose(s, w, h), *kd));
+        (h, w, t, s)
+    } else {
+        (w, h, frame.clone(), second)
+    };
+    let plan = Ftp::new(fw, fh);
+    let mut params = suite.ftp.clone();
+    params.spectrum = opts.intermediates;
+    let r = plan
+        .run(&fr, None, sec.as_ref().map(|(s, kd)| (s.as_slice(), *kd)), saturation, &params)
+        .map_err(|e| ReconError::Mismatch { path: path.clone(), message: e.to_string() })?;
+    let back = |v: &[f32]| if horizontal { crate::ftp::transpose(v, fw, fh) } else { v.to_vec() };
+    let mut warnings = r.warnings.clone();
+    // Wrapped projector phase Φ: remove the pattern offset and this step's shift.
+    let delta = (pattern.offset + pattern.step_shift(step)) as f32;
+    let wrapped: Vec<f32> = back(&r.wrapped.data)
+        .into_iter()
+        .map(|p| if p.is_finite() { wrapped_diff(p - delta) } else { p })
+        .collect();
+    let modulation = back(&r.modulation.data);
+    let valid: Vec<bool> = (0..w * h)
+        .map(|i| {
+            wrapped[i].is_finite() && modulation[i] >= opts.min_modulation && frame[i] < saturation
+        })
+        .collect();
+    let nvalid = valid.iter().filter(|&&v| v).count();
+    if nvalid == 0 {
+        return Err(ReconError::Mismatch {
+            path,
+            message: format!(
+                "FTP: no pixel has modulation >= {} (the mask has no valid pixels)",
+                opts.min_modulation
+            ),
+        });
+    }
+    if nvalid < w * h {
+        warnings.push(format!(
+            "{:.1}% of pixels below modulation threshold {} or saturated",
+            pct(w * h - nvalid, w * h),
+            opts.min_modulation
+        ));
+    }
+    // Spatial unwrapping.
+    let mut phase = match suite.spatial {
+        Spatial::LeastSquares => {
+            let solver = PoissonDct::new(w, h);
+            let mut sorted: Vec<f32> =
+                modulation.iter().zip(&valid).filter(|(_, v)| **v).map(|(m, _)| *m).collect();
+            let p95 = {
+                let i = (sorted.len() * 95 / 100).min(sorted.len() - 1);
+                *sorted.select_nth_unstable_by(i, |a, b| a.total_cmp(b)).1
+            };
+            let weights: Vec<f32> =
+                modulation.iter().map(|m| (m / p95.max(1e-6)).min(1.0)).collect();
+            let res = weighted_least_squares(
+                &wrapped,
+                w,
+                h,
+                Some(&valid),
+                Some(&weights),
+                &solver,
+                1e-4,
+                60,
+            )
+            .map_err(|e| ReconError::Option(e.to_string()))?;
+            res.phase
+        }
+        Spatial::Quality => quality_guided(&wrapped, w, h, Some(&valid), Some(&modulation))
+            .map_err(|e| ReconError::Option(e.to_string()))?,
+    };
+    if let Some(filt) = suite.phase_filter {
+        phase = crate::filters::filter_phase(&phase, w, h, Some(&valid), filt, true);
+    }
+    if align_with_truth(capture, f, &mut phase) {
+        warnings.push(
+            "FTP + spatial unwrapping fixes the phase only up to a constant 2πk: aligned to the \
+             simulator's ground truth for the comparison"
+                .into(),
+        );
+    }
+    let mut panels = Vec::new();
+    let mut extra = serde_json::Map::new();
+    let win = r.window;
+    extra.insert(
+        "ftp".into(),
+        json!({
+            "window": {"shape": win.shape.name(), "center": win.center, "radius": win.radius},
+            "spectrum": format!("{INTERMEDIATE_DIR}/spectrum.npy"),
+            "frame": k,
+            "frequency": f,
+            "carrier_cycles_per_pixel": r.carrier,
+            "peak_ratio": r.peak_ratio,
+            "spectrum_dc": [fw / 2, fh / 2],
+            "transposed": horizontal,
+            "spatial_unwrap": match suite.spatial { Spatial::LeastSquares => "least-squares", Spatial::Quality => "quality" },
+        }),
+    );
+    if opts.intermediates {
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/frame_{k}.npy"),
+            "frame",
+            format!("Captured frame {k} (f = {f}, step {step})"),
+            "eq. 3",
+            frame.clone(),
+        ));
+        if let Some(s) = &r.spectrum {
+            panels.push(panel(
+                format!("{INTERMEDIATE_DIR}/spectrum.npy"),
+                "spectrum",
+                format!("log10 |FFT| with the {} window on the +1 order", win.shape.name()),
+                "eq. 7",
+                s.data.clone(),
+            ));
+        }
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/wrapped_f{f}.npy"),
+            "wrapped_phase",
+            format!("Wrapped phase (FTP), f = {f}"),
+            "eq. 8",
+            wrapped.clone(),
+        ));
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/unwrapped.npy"),
+            "unwrapped_phase",
+            format!(
+                "Spatially unwrapped phase ({})",
+                extra["ftp"]["spatial_unwrap"].as_str().unwrap_or("")
+            ),
+            "eq. 15",
+            phase.clone(),
+        ));
+    }
+    reference_heights(capture, suite, &phase, &valid, &mut panels, &mut extra, &mut warnings)?;
+    let mask: Vec<u8> = phase.iter().map(|p| if p.is_finite() { 255 } else { 0 }).collect();
+    let decoded = Decoded { width: w, height: h, phase, modulation, mask };
+    Ok(DecodeResult {
+        decoded,
+        frequency: f,
+        method: "ftp".into(),
+        unwrap: match suite.spatial {
+            Spatial::LeastSquares => "least-squares",
+            Spatial::Quality => "quality",
+        }
+        .into(),
+        panels,
+        extra,
+        warnings,
+    })
+}
+
+/// Reference-plane heights (paper Fig. 4 model) as a `height` panel, when asked for.
+fn reference_heights(
+    capture: &Capture,
+    suite: &SuiteOptions,
+    phase: &[f32],
+    valid: &[bool],
+    panels: &mut Vec<Panel>,
+    extra: &mut serde_json::Map<String, serde_json::Value>,
+    warnings: &mut Vec<String>,
+) -> Result<(), ReconError> {
+    if !suite.reference_plane {
+        return Ok(());
+    }
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let Some(rp) = capture.rig.as_ref().and_then(|r| r.reference_plane.clone()) else {
+        return Err(ReconError::Option(
+            "--reference-plane needs a rig.toml with a [reference_plane] table (distance_mm, \
+             baseline_mm, pitch_mm)"
+                .into(),
+        ));
+    };
+    let coef = crate::refplane::fit_plane(phase, w, Some(valid)).ok_or_else(|| {
+        ReconError::Option("reference plane: fewer than 3 valid pixels to fit".into())
+    })?;
+    let plane = crate::refplane::plane_map(coef, w, h);
+    let mut height = crate::refplane::height_map(&rp, phase, &plane)
+        .map_err(|e| ReconError::Option(e.to_string()))?;
+    if let Some(filt) = suite.height_filter {
+        height = crate::filters::filter_values(&height, w, h, Some(valid), filt);
+    }
+    warnings.push(
+        "reference plane: the least-squares plane of the phase is taken as the reference phase"
+            .into(),
+    );
+    extra.insert(
+        "reference_plane".into(),
+        json!({"distance_mm": rp.distance_mm, "baseline_mm": rp.baseline_mm, "pitch_mm": rp.pitch_mm,
+               "plane": coef, "formula": "h = L·Δφ / (Δφ + 2π d / p)"}),
+    );
+    panels.push(panel(
+        format!("{INTERMEDIATE_DIR}/height.npy"),
+        "height",
+        "Height above the reference plane, mm (Fig. 4 model)".into(),
+        "Fig. 4",
+        height,
+    ));
+    Ok(())
+}
+
+/// Wrapped phases (`[0, 2π)`), modulations `B` per frequency, validity, highest modulation and background.
+struct Wrapped {
+    wrapped: Vec<Vec<f32>>,
+    weight: Vec<Vec<f32>>,
+    valid: Vec<bool>,
+    modulation: Vec<f32>,
+    background: Vec<f32>,
+    from_foundation: bool,
+}
+
+fn wrapped_stage(capture: &Capture, opts: &ReconstructOptions) -> Result<Wrapped, ReconError> {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let pattern = &capture.spec.pattern;
+    let saturation = opts.saturation.unwrap_or(capture.frames.full_scale());
+    let th = Thresholds {
+        min_modulation: opts.min_modulation,
+        saturation,
+        min_background: opts.min_background,
+    };
+    let nf = pattern.frequencies.len();
+    let hi = (0..nf).max_by_key(|&i| pattern.frequencies[i]).expect("frequencies");
+    // The foundation decoder's wrapped-phase stage when its scheme accepts the set.
+    if let Ok(plan) = DecodePlan::new(pattern, w, h, UnwrapMethod::Auto, th) {
+        let mut decoded = Decoded::new(w, h);
+        let mut inter = plan.new_intermediates();
+        match &capture.frames.data {
+            FrameData::U8(f) => {
+                let r: Vec<&[u8]> = f.iter().map(Vec::as_slice).collect();
+                plan.decode(&r, &mut decoded, Some(&mut inter));
+            }
+            FrameData::U16(f) => {
+                let r: Vec<&[u16]> = f.iter().map(Vec::as_slice).collect();
+                plan.decode(&r, &mut decoded, Some(&mut inter));
+            }
+        }
+        // One modulation map (the highest frequency's): equal weights per pixel.
+        return Ok(Wrapped {
+            wrapped: inter.wrapped,
+            weight: vec![decoded.modulation.clone(); nf],
+            valid: decoded.mask.iter().map(|&m| m != 0).collect(),
+            modulation: decoded.modulation,
+            background: inter.background,
+            from_foundation: true,
+        });
+    }
+    if pattern.steps < 3 {
+        return Err(ReconError::Option(format!(
+            "temporal unwrapping needs N-step phase shifting with steps >= 3 (got {}); use --method ftp",
+            pattern.steps
+        )));
+    }
+    let n = pattern.steps as usize;
+    let shift = f32::from(pattern.shift);
+    let off = pattern.offset as f32;
+    let mut wrapped = vec![vec![0f32; w * h]; nf];
+    let mut weight = vec![vec![0f32; w * h]; nf];
+    let mut valid = vec![true; w * h];
+    let mut background = vec![0f32; w * h];
+    let min_c2s2 = (opts.min_modulation * n as f32 / 2.0).powi(2);
+    for fi in 0..nf {
+        let frames: Vec<Vec<f32>> =
+            (0..n).map(|k| frame_f32(&capture.frames, capture.spec.frame_index(fi, k))).collect();
+        let (cw, sw): (Vec<f32>, Vec<f32>) = (0..n)
+            .map(|k| {
+                let d = TAU * k as f32 / n as f32;
+                (d.cos(), -shift * d.sin())
+            })
+            .unzip();
+        let is_hi = fi == hi;
+        wrapped[fi]
+            .par_iter_mut()
+            .zip(weight[fi].par_iter_mut())
+            .zip(valid.par_iter_mut())
+            .zip(background.par_iter_mut())
+            .enumerate()
+            .for_each(|(p, (((wr, wt), ok), bg))| {
+                let (mut c, mut s, mut sum, mut mx) = (0f32, 0f32, 0f32, 0f32);
+                for k in 0..n {
+                    let v = frames[k][p];
+                    c += v * cw[k];
+                    s += v * sw[k];
+                    sum += v;
+                    mx = mx.max(v);
+                }
+                let c2s2 = c * c + s * s;
+                let ph = crate::fastmath::atan2(s, c) - off;
+                let ph = ph.rem_euclid(TAU);
+                *wr = if ph >= TAU { 0.0 } else { ph };
+                *wt = c2s2.sqrt() * (2.0 / n as f32);
+                *ok &= c2s2 >= min_c2s2 && mx < saturation && sum >= opts.min_background * n as f32;
+                if is_hi {
+                    *bg = sum / n as f32;
+                }
+            });
+    }
+    let modulation = weight[hi].clone();
+    Ok(Wrapped { wrapped, weight, valid, modulation, background, from_foundation: false })
+}
+
+fn load_gray(capture: &Capture) -> Result<(GraySpec, Vec<Vec<f32>>), ReconError> {
+    let path = capture.dir.join(crate::capture::CAPTURE_FILE);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| ReconError::Mismatch { path: path.clone(), message: e.to_string() })?;
+    let spec = GraySpec::from_capture_toml(&text, &path)
+        .map_err(|m| ReconError::Mismatch { path: path.clone(), message: m })?
+        .ok_or_else(|| ReconError::Mismatch {
+            path: path.clone(),
+            message: "--unwrap gray needs a [gray] table (fringe patterns --gray writes it)".into(),
+        })?;
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let mut frames = Vec::new();
+    for name in &spec.files {
+        let p = capture.dir.join(name);
+        let img = image::open(&p)
+            .map_err(|e| ReconError::Image { path: p.clone(), message: e.to_string() })?;
+        let g = img.to_luma32f();
+        if (g.width() as usize, g.height() as usize) != (w, h) {
+            return Err(ReconError::Mismatch {
+                path: p,
+                message: format!(
+                    "Gray-code image is {}x{} but the frames are {w}x{h}",
+                    g.width(),
+                    g.height()
+                ),
+            });
+        }
+        let scale = capture.frames.full_scale();
+        frames.push(g.into_raw().into_iter().map(|v| v * scale).collect());
+    }
+    Ok((spec, frames))
+}
+
+/// Temporal decoding with the suite's methods, gamma correction and filters.
+pub fn decode_temporal(
+    capture: &Capture,
+    opts: &ReconstructOptions,
+    suite: &SuiteOptions,
+    method: Temporal,
+) -> Result<DecodeResult, ReconError> {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let n = w * h;
+    let pattern = &capture.spec.pattern;
+    let freqs = pattern.frequencies.clone();
+    let steps = pattern.steps as usize;
+    let mut st = wrapped_stage(capture, opts)?;
+    let mut warnings = Vec::new();
+    let mut extra = serde_json::Map::new();
+    let nvalid0 = st.valid.iter().filter(|&&v| v).count();
+    if nvalid0 == 0 {
+        return Err(ReconError::Option(format!(
+            "no pixel passes the modulation threshold {} (and saturation test): the mask has no valid pixels",
+            opts.min_modulation
+        )));
+    }
+    if nvalid0 < n {
+        warnings.push(format!(
+            "{:.1}% of pixels below modulation threshold {} or saturated",
+            pct(n - nvalid0, n),
+            opts.min_modulation
+        ));
+    }
+    let hi = (0..freqs.len()).max_by_key(|&i| freqs[i]).expect("frequencies");
+    // Gamma: estimate from the highest frequency's frames, correct every wrapped phase.
+    let mut correction = None;
+    if suite.gamma_correct {
+        let frames: Vec<Vec<f32>> = (0..steps)
+            .map(|k| frame_f32(&capture.frames, capture.spec.frame_index(hi, k)))
+            .collect();
+        let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
+        let (g, r) = crate::gamma::estimate(&refs, pattern.shift, &st.valid)
+            .map_err(|e| ReconError::Option(e.to_string()))?;
+        let corr = RippleCorrection::new(g, steps);
+        for wr in st.wrapped.iter_mut() {
+            wr.par_iter_mut().for_each(|p| {
+                let c = corr.correct(*p).rem_euclid(TAU);
+                *p = if c >= TAU { 0.0 } else { c };
+            });
+        }
+        extra.insert("gamma".into(), json!({"estimated": g, "harmonic_ratio_c2_c1": r}));
+        correction = Some(g);
+    }
+    let mut phase = vec![f32::NAN; n];
+    let mut order = vec![0f32; n];
+    let mut confidence = vec![0f32; n];
+    let mut valid = st.valid.clone();
+    let mut frequency = freqs[hi];
+    match method {
+        Temporal::Fused => {
+            let plan = FusedPlan::new(&freqs)?;
+            let wr: Vec<&[f32]> = st.wrapped.iter().map(Vec::as_slice).collect();
+            let wt: Vec<&[f32]> = st.weight.iter().map(Vec::as_slice).collect();
+            let mut resid = vec![0f32; n];
+            plan.decode(
+                &wr,
+                &wt,
+                FusedOut {
+                    phase: &mut phase,
+                    order: &mut order,
+                    margin: &mut confidence,
+                    resid: &mut resid,
+                },
+            );
+            let min = suite.min_confidence.unwrap_or(12.0);
+            let s = finish_confidence(
+                &mut confidence,
+                &resid,
+                &mut valid,
+                freqs.len(),
+                steps,
+                suite.noise_sigma,
+                min,
+            );
+            if s.flagged > 0 {
+                warnings.push(format!(
+                    "{:.2}% of valid pixels masked: fringe-order confidence (log-likelihood ratio) below {min}",
+                    pct(s.flagged, s.valid)
+                ));
+            }
+            extra.insert(
+                "fused".into(),
+                json!({"noise_sigma": s.sigma, "kappa": s.kappa, "flagged": s.flagged,
+                       "min_confidence": min, "min_lattice_distance_cycles": plan.min_distance(),
+                       "wrapped_from_foundation": st.from_foundation}),
+            );
+        }
+        Temporal::NumberTheoretic => {
+            let plan = NumberTheoreticPlan::new(&freqs)?;
+            let wr: Vec<&[f32]> = st.wrapped.iter().map(Vec::as_slice).collect();
+            plan.decode(&wr, &st.valid, &mut phase, &mut order, &mut confidence);
+            let min = suite.min_confidence.unwrap_or(0.3);
+            let mut flagged = 0;
+            for p in 0..n {
+                if valid[p] && confidence[p] < min {
+                    valid[p] = false;
+                    flagged += 1;
+                }
+            }
+            if flagged > 0 {
+                warnings.push(format!(
+                    "{:.2}% of valid pixels masked: number-theoretic votes disagree or confidence below {min}",
+                    pct(flagged, nvalid0)
+                ));
+            }
+        }
+        Temporal::Gray => {
+            let (spec, frames) = load_gray(capture)?;
+            let Some(gi) = freqs.iter().position(|&f| f == spec.frequency) else {
+                return Err(ReconError::Option(format!(
+                    "[gray] frequency {} is not one of the capture's frequencies {freqs:?}",
+                    spec.frequency
+                )));
+            };
+            let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
+            let modulation: Vec<f32> = st.weight[gi].clone();
+            let min = suite.min_confidence.unwrap_or(0.3);
+            let d =
+                crate::graycode::decode(&spec, &refs, &st.wrapped[gi], &modulation, &st.valid, min);
+            let flagged = st.valid.iter().zip(&d.valid).filter(|(a, b)| **a && !**b).count();
+            if flagged > 0 {
+                warnings.push(format!(
+                    "{:.2}% of valid pixels masked: Gray-code bit contrast or code/phase consistency below {min}",
+                    pct(flagged, nvalid0)
+                ));
+            }
+            phase = d.phase;
+            order = d.order;
+            confidence = d.confidence;
+            valid = d.valid;
+            frequency = spec.frequency;
+        }
+        Temporal::Foundation(m) => {
+            let scheme = crate::unwrap::Scheme::plan(&freqs, m)?;
+            let wr = &st.wrapped;
+            phase.par_iter_mut().zip(order.par_iter_mut()).enumerate().for_each(|(p, (ph, or))| {
+                let v: Vec<f64> = wr.iter().map(|w| f64::from(w[p])).collect();
+                let (u, k) = scheme.unwrap_pixel(&v);
+                *ph = u as f32;
+                *or = k as f32;
+            });
+            frequency = scheme.highest_frequency();
+            confidence.fill(1.0);
+        }
+    }
+    if let Some(filt) = suite.phase_filter {
+        phase = crate::filters::filter_phase(&phase, w, h, Some(&valid), filt, true);
+    }
+    for p in 0..n {
+        if !valid[p] || !phase[p].is_finite() {
+            phase[p] = f32::NAN;
+            valid[p] = false;
+        }
+    }
+    if let Some(a) = ripple_amplitude(&phase, w, steps) {
+        extra.insert(
+            "ripple".into(),
+            json!({"amplitude_rad": a, "gamma_corrected": correction.is_some(),
+                   "definition": "amplitude of the N·Φ component of the phase minus its one-period running mean"}),
+        );
+    }
+    let mut panels = Vec::new();
+    if opts.intermediates {
+        for (fi, wr) in st.wrapped.iter().enumerate() {
+            let f = freqs[fi];
+            panels.push(panel(
+                format!("{INTERMEDIATE_DIR}/wrapped_f{f}.npy"),
+                "wrapped_phase",
+                format!(
+                    "Wrapped phase, f = {f}{}",
+                    if correction.is_some() { " (gamma ripple removed)" } else { "" }
+                ),
+                "eq. 10",
+                wr.clone(),
+            ));
+        }
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/order.npy"),
+            "fringe_order",
+            format!("Fringe order k ({}), f = {frequency}", method.name()),
+            "eq. 15",
+            order,
+        ));
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/confidence.npy"),
+            "confidence",
+            match method {
+                Temporal::Fused => {
+                    "Fringe-order confidence: log-likelihood ratio vs the runner-up (nats)".into()
+                }
+                _ => format!("Fringe-order confidence ({})", method.name()),
+            },
+            "",
+            confidence,
+        ));
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/background.npy"),
+            "background",
+            format!("Background A, f = {}", freqs[hi]),
+            "",
+            std::mem::take(&mut st.background),
+        ));
+    }
+    reference_heights(capture, suite, &phase, &valid, &mut panels, &mut extra, &mut warnings)?;
+    let mask = valid.iter().map(|&v| if v { 255 } else { 0 }).collect();
+    Ok(DecodeResult {
+        decoded: Decoded { width: w, height: h, phase, modulation: st.modulation, mask },
+        frequency,
+        method: "phase-shift".into(),
+        unwrap: method.name().into(),
+        panels,
+        extra,
+        warnings,
+    })
+}
+
+/// Parses `U,V` or `RX,RY` (two finite numbers).
+pub fn parse_pair(s: &str) -> Result<[f32; 2], String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("'{s}' must be two numbers A,B"))?;
+    let p = |v: &str| v.trim().parse::<f32>().ok().filter(|x| x.is_finite());
+    match (p(a), p(b)) {
+        (Some(a), Some(b)) => Ok([a, b]),
+        _ => Err(format!("'{s}' must be two numbers A,B")),
+    }
+}
+
+/// The window shapes, for CLI help.
+pub const WINDOWS: [WindowShape; 3] =
+    [WindowShape::Rectangular, WindowShape::Hann, WindowShape::Gaussian];
+
+/// True when `dir` has a `[gray]` table in its `capture.toml`.
+pub fn has_gray(dir: &Path) -> bool {
+    let path = dir.join(crate::capture::CAPTURE_FILE);
+    std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| GraySpec::from_capture_toml(&t, &path).ok().flatten())
+        .is_some()
+}

@@ -1,0 +1,872 @@
+//! Flashing a firmware image over the DLPC350 bootloader (PROTOCOL.md §5), safely and fast.
+//!
+//! # The procedure
+//! [`FlashMode::Full`] sends exactly the messages of TI's own upload routine (S2
+//! `LCr4500::UploadFirmware`), in its order:
+//!
+//! 1. `0x3001` enter programming mode (no ACK); wait; close/re-open the HID device; wait;
+//! 2. `0x3001` again (harmless in the bootloader, TI does it);
+//! 3. `0x0015`/0x0C manufacturer ID, `0x0015`/0x0D device ID, looked up in the embedded flash
+//!    parameter table ([`FLASH_PARTS`]); wait;
+//! 4. `0x002F` set flash type (the table's "Alg" value);
+//! 5. per sector from the one holding 0x20000 to the one holding the file end (not that one
+//!    when the file ends exactly on its start): `0x0029` address, `0x0028` erase, poll
+//!    `0x0015`/0x00 until status bit 3 (busy) clears;
+//! 6. `0x0029` 0x20000, `0x002C` file size − 0x20000;
+//! 7. the bytes from 0x20000 on in `0x0025` messages of ≤ 504 bytes (no ACK);
+//! 8. `0x0026` compute checksum (no ACK), poll busy, `0x0015`/0x00 read checksum, compare with
+//!    the host's u32 sum of the downloaded bytes;
+//! 9. `0x0030` 0x02 exit programming mode (no ACK); wait; close/re-open.
+//!
+//! The waits of S2 (5 s, 5 s, 5 s, 1 s, 5 s, 5 s) are real-device waits for re-enumeration:
+//! [`FlashTiming::ti`] has them, [`FlashTiming::none`] (for the emulator) has none. They go
+//! through [`Transport::delay_ms`], virtual time on the emulator (a dry run records them as
+//! `delay` records). `Transport::reconnect` is close + open, so S2's "wait, close, wait, open"
+//! becomes both waits, then reconnect.
+//!
+//! # Resume
+//! No mode sends anything before step 1: TI's flow is already resume-safe. If a previous run
+//! lost the link, the device is still in the bootloader, where the first `0x3001` is a
+//! harmless no-op and the close/re-open works whether or not the device re-enumerated.
+//! Only when that first `0x3001` cannot be sent at all (a stale handle) is the device
+//! re-opened and asked with one `0x0015` read whether the bootloader answers
+//! ([`FlashReport::resumed`]); if it does, the application-mode steps are skipped.
+//! An erase or checksum an interrupted run left running shows in byte 0 (status bit 3) of
+//! the `0x0015` ID replies of step 3, which TI reads anyway: only when that byte says busy
+//! is the status polled before going on, so a clean run sends no extra message.
+//!
+//! # Differential flashing
+//! [`FlashMode::Differential`] (the default of `fringe firmware flash` on a device) asks the
+//! device for checksums of each sector's part of the image after step 4 (`0x0029` start,
+//! `0x002C` length, `0x0026`, poll, read) and erases and downloads only sectors that differ,
+//! then checks the whole range as step 8. The device's checksum is a plain byte sum, blind to
+//! bytes that merely move (a phase-shifted fringe row has the same sum), so each sector is
+//! checked as [`PROBES_PER_SECTOR`] prefix sums at irregular lengths, not one sum: content
+//! that moves changes the partial sums. The cost is a few reports per sector against ~2000 to
+//! rewrite one. When only some sectors differ, a differing sector whose sum is 0xFF × its
+//! length is exactly all-0xFF (no byte exceeds 0xFF and 255 × 128 KiB cannot wrap a u32): it
+//! is already erased and is programmed without erasing (saving the part's ~1 s block erase).
+//! When **every** sector differs, the rest is exactly TI's steps 5–9: every sector erased,
+//! one `0x0029`/`0x002C`/`0x0025…` run over the whole image, the checksum of that run.
+//!
+//! Differential flashing needs the device's checksums: a dry run (no device, replies from the
+//! emulator model) therefore records TI's full upload sequence ([`FlashMode::Full`]) unless
+//! differential mode is asked for explicitly.
+//!
+//! # Safety
+//! Before anything is erased: the image must parse ([`FlashImage::parse`]), its flash table be
+//! consistent, it must not exceed the flash part, the device's flash IDs must be in the table,
+//! and the sector holding 0x20000 must start there (else erasing it would hit the
+//! bootloader). Sector 0 / the bootloader region (0x00000–0x1FFFF) is never erased or written:
+//! every address sent is checked against it. If the link drops, the device stays in the
+//! bootloader, which is never touched, and re-running completes the job.
+
+use core::fmt;
+
+use fringe_firmware::image::{FlashImage, ImageError, layout};
+use fringe_protocol::command::bootloader::{
+    BootloaderInfo, BootloaderReply, ComputeChecksum, DownloadData, EnterProgrammingMode,
+    ExitProgrammingMode, InfoSelector, SectorErase, SetDownloadSize, SetFlashAddress, SetFlashType,
+};
+use fringe_protocol::{Device, DeviceError, Transport};
+
+/// First byte the flasher writes: everything below is the bootloader.
+pub const FLASH_START: u32 = layout::BOOTLOADER_SIZE;
+/// Largest download chunk (`0x0025` payload).
+pub const CHUNK: usize = DownloadData::MAX_LEN;
+/// Prefix-sum probes per sector in differential mode (the last is the whole sector part).
+pub const PROBES_PER_SECTOR: usize = 3;
+
+/// Sector layout of a flash part.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SectorMap {
+    /// `count` sectors of `size` bytes.
+    Uniform {
+        /// Sector size.
+        size: u32,
+        /// Number of sectors.
+        count: u32,
+    },
+    /// `boot_count` boot sectors of `boot_size`, then main sectors of `main_size` up to `total`.
+    BootBlock {
+        /// Boot sector size.
+        boot_size: u32,
+        /// Number of boot sectors.
+        boot_count: u32,
+        /// Main sector size.
+        main_size: u32,
+        /// Part size.
+        total: u32,
+    },
+}
+
+/// One row of TI's flash parameter table (`DLPC350_FlashDeviceParameters.txt`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FlashPart {
+    /// Manufacturer.
+    pub vendor: &'static str,
+    /// Part name.
+    pub name: &'static str,
+    /// Manufacturer ID (`0x0015`/0x0C).
+    pub manufacturer_id: u16,
+    /// Device ID, low 16 bits (`0x0015`/0x0D; TI masks to 16 bits).
+    pub device_id: u16,
+    /// "Alg/Type" column, sent with `0x002F`.
+    pub flash_type: u8,
+    /// Sectors.
+    pub sectors: SectorMap,
+}
+
+/// The LightCrafter 4500 rows of TI's table. M29W128GL: 256 uniform 128 KiB sectors listed
+/// (32 MiB: the EVM's two 16 MiB chips; the table's typo `0x204000` lies past entry 256).
+/// S29GL032A: 8 × 8 KiB boot sectors, then 64 KiB sectors to 4 MiB (71 sectors).
+pub const FLASH_PARTS: [FlashPart; 2] = [
+    FlashPart {
+        vendor: "STM/Micron",
+        name: "M29W128GL",
+        manufacturer_id: 0x0020,
+        device_id: 0x227E,
+        flash_type: 0,
+        sectors: SectorMap::Uniform { size: 0x2_0000, count: 256 },
+    },
+    FlashPart {
+        vendor: "Spansion",
+        name: "S29GL032A",
+        manufacturer_id: 0x0001,
+        device_id: 0x227E,
+        flash_type: 0,
+        sectors: SectorMap::BootBlock {
+            boot_size: 0x2000,
+            boot_count: 8,
+            main_size: 0x1_0000,
+            total: 0x40_0000,
+        },
+    },
+];
+
+impl FlashPart {
+    /// Looks a part up by its IDs (device ID compared on its low 16 bits, as TI does).
+    pub fn lookup(manufacturer_id: u16, device_id: u64) -> Option<&'static FlashPart> {
+        FLASH_PARTS.iter().find(|p| {
+            p.manufacturer_id == manufacturer_id && p.device_id as u64 == device_id & 0xFFFF
+        })
+    }
+
+    /// Part size in bytes.
+    pub fn size(&self) -> u32 {
+        match self.sectors {
+            SectorMap::Uniform { size, count } => size * count,
+            SectorMap::BootBlock { total, .. } => total,
+        }
+    }
+
+    /// Number of sectors.
+    pub fn sector_count(&self) -> u32 {
+        match self.sectors {
+            SectorMap::Uniform { count, .. } => count,
+            SectorMap::BootBlock { boot_size, boot_count, main_size, total } => {
+                let boot = boot_size * boot_count;
+                boot_count + (total - boot.next_multiple_of(main_size)) / main_size
+            }
+        }
+    }
+
+    /// Start address of sector `i` (`i < sector_count`).
+    pub fn sector_start(&self, i: u32) -> u32 {
+        match self.sectors {
+            SectorMap::Uniform { size, .. } => i * size,
+            SectorMap::BootBlock { boot_size, boot_count, main_size, .. } => {
+                if i < boot_count {
+                    i * boot_size
+                } else {
+                    // TI's S29GL032A row: 0, 0x2000 … 0xE000, then 0x10000, 0x20000, …
+                    (boot_size * boot_count).next_multiple_of(main_size)
+                        + (i - boot_count) * main_size
+                }
+            }
+        }
+    }
+
+    /// End (exclusive) of sector `i`.
+    pub fn sector_end(&self, i: u32) -> u32 {
+        if i + 1 < self.sector_count() { self.sector_start(i + 1) } else { self.size() }
+    }
+
+    /// Index of the sector holding `addr` (TI `GetSectorNum`: the last sector starting at or
+    /// below `addr`).
+    pub fn sector_of(&self, addr: u32) -> u32 {
+        let n = self.sector_count();
+        let mut lo = 0;
+        let mut hi = n; // first sector starting above addr is in (lo, hi]
+        while lo + 1 < hi {
+            let mid = (lo + hi) / 2;
+            if self.sector_start(mid) <= addr { lo = mid } else { hi = mid }
+        }
+        lo
+    }
+}
+
+/// What to do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FlashMode {
+    /// Check sectors on the device first, rewrite only those that differ (TI's erase-all and
+    /// single download when every sector differs).
+    #[default]
+    Differential,
+    /// Erase and write every sector: TI's routine message for message (what a dry run uses,
+    /// having no device checksums to compare).
+    Full,
+    /// Only compare the device's flash with the image (nothing erased or written).
+    VerifyOnly,
+}
+
+/// Waits of the procedure (ms). See the module docs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FlashTiming {
+    /// After the first `0x3001` (S2: 5000).
+    pub after_enter_ms: u32,
+    /// Between closing and re-opening the device (S2: 5000).
+    pub reopen_ms: u32,
+    /// After re-opening, before the second `0x3001` (S2: 5000).
+    pub after_open_ms: u32,
+    /// After reading the flash IDs (S2: 1000).
+    pub after_ids_ms: u32,
+    /// After `0x0030` exit, before closing (S2: 5000).
+    pub after_exit_ms: u32,
+    /// Between each busy poll (S2: 0, it polls back to back).
+    pub poll_interval_ms: u32,
+}
+
+impl FlashTiming {
+    /// TI's waits (real hardware).
+    pub const fn ti() -> Self {
+        FlashTiming {
+            after_enter_ms: 5000,
+            reopen_ms: 5000,
+            after_open_ms: 5000,
+            after_ids_ms: 1000,
+            after_exit_ms: 5000,
+            poll_interval_ms: 0,
+        }
+    }
+
+    /// No waits (the emulator re-enumerates instantly).
+    pub const fn none() -> Self {
+        FlashTiming {
+            after_enter_ms: 0,
+            reopen_ms: 0,
+            after_open_ms: 0,
+            after_ids_ms: 0,
+            after_exit_ms: 0,
+            poll_interval_ms: 0,
+        }
+    }
+}
+
+/// Options of [`flash`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FlashOptions {
+    /// Differential, full or verify only.
+    pub mode: FlashMode,
+    /// Waits.
+    pub timing: FlashTiming,
+    /// Busy polls before giving up on one erase/checksum.
+    pub max_polls: u32,
+    /// Send `0x0030` exit and re-open at the end (false leaves the device in programming mode).
+    pub exit: bool,
+}
+
+impl Default for FlashOptions {
+    fn default() -> Self {
+        FlashOptions {
+            mode: FlashMode::Differential,
+            timing: FlashTiming::ti(),
+            max_polls: 1_000_000,
+            exit: true,
+        }
+    }
+}
+
+/// Phases reported to a [`FlashProgress`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Comparing sector checksums with the device.
+    Comparing,
+    /// Erasing sectors.
+    Erasing,
+    /// Downloading bytes.
+    Downloading,
+    /// Final checksum.
+    Verifying,
+}
+
+/// Progress callbacks (the host draws a bar; tests may record).
+pub trait FlashProgress {
+    /// A phase starts; `total` = bytes (downloading/comparing) or sectors (erasing).
+    fn begin(&mut self, phase: Phase, total: u64) {
+        let _ = (phase, total);
+    }
+    /// `n` more units of the current phase done.
+    fn advance(&mut self, n: u64) {
+        let _ = n;
+    }
+    /// A line of information (e.g. "device already in programming mode").
+    fn note(&mut self, text: &str) {
+        let _ = text;
+    }
+}
+
+/// No progress output.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NoProgress;
+impl FlashProgress for NoProgress {}
+
+/// Outcome of a flash.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FlashReport {
+    /// The flash part found.
+    pub part: &'static FlashPart,
+    /// The first `0x3001` could not be sent, and the re-opened device answered in
+    /// programming mode (an interrupted run resumed through the fallback probe). A device
+    /// left in programming mode whose handle still works resumes through TI's own steps and
+    /// reports `false`.
+    pub resumed: bool,
+    /// Sectors the image covers after the bootloader.
+    pub sectors_total: u32,
+    /// Sectors rewritten.
+    pub sectors_written: u32,
+    /// Sectors erased (a partial differential update skips differing sectors found already
+    /// blank; when every sector differs, all are erased as TI does).
+    pub sectors_erased: u32,
+    /// Sectors whose content already matched.
+    pub sectors_skipped: u32,
+    /// Image bytes sent with `0x0025`.
+    pub bytes_downloaded: u64,
+    /// `0x0025` messages.
+    pub download_messages: u64,
+    /// Checksum computations requested.
+    pub checksums: u32,
+    /// Host checksum of [0x20000, end) (u32 byte sum).
+    pub checksum: u32,
+    /// Whether the device's final checksum matched.
+    pub verified: bool,
+}
+
+/// Why a flash stopped.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FlashError<E> {
+    /// The image is malformed (nothing was sent).
+    #[error("image refused: {0}")]
+    Image(#[from] ImageError),
+    /// The image is not larger than the bootloader region: nothing to flash.
+    #[error(
+        "image refused: it is {len} bytes, not more than the 0x20000-byte bootloader region it must not overwrite"
+    )]
+    NothingToFlash {
+        /// Image length.
+        len: usize,
+    },
+    /// The image does not fit the flash part.
+    #[error("image refused: {len} bytes do not fit the {part} flash ({size} bytes)")]
+    TooLarge {
+        /// Image length.
+        len: usize,
+        /// Part name.
+        part: &'static str,
+        /// Part size.
+        size: u32,
+    },
+    /// The device's flash IDs are not in the parameter table.
+    #[error(
+        "flash IDs manufacturer 0x{manufacturer:04X} device 0x{device:X} are not a known LightCrafter 4500 part (M29W128GL 0x0020/0x227E, S29GL032A 0x0001/0x227E); nothing erased"
+    )]
+    UnknownFlash {
+        /// Manufacturer ID.
+        manufacturer: u16,
+        /// Device ID.
+        device: u64,
+    },
+    /// The sector holding 0x20000 starts below it: erasing it would erase the bootloader.
+    #[error(
+        "refusing: the {part} sector holding 0x20000 starts at 0x{start:X}, erasing it would erase the bootloader"
+    )]
+    BootloaderSector {
+        /// Part name.
+        part: &'static str,
+        /// Sector start.
+        start: u32,
+    },
+    /// A bootloader reply lacked a field.
+    #[error("{what}: the bootloader reply is too short ({len} data bytes)")]
+    ShortReply {
+        /// Which read.
+        what: &'static str,
+        /// Data bytes received.
+        len: usize,
+    },
+    /// The busy bit never cleared.
+    #[error("{what}: flash still busy after {polls} status polls")]
+    Busy {
+        /// What was running.
+        what: &'static str,
+        /// Polls made.
+        polls: u32,
+    },
+    /// The device's checksum differs from the host's.
+    #[error(
+        "checksum mismatch over 0x{start:X}..0x{end:X}: device 0x{device:08X}, image 0x{host:08X}; the device stays in programming mode (bootloader intact) — run the flash again"
+    )]
+    Checksum {
+        /// Range start.
+        start: u32,
+        /// Range end.
+        end: u32,
+        /// Device sum.
+        device: u32,
+        /// Host sum.
+        host: u32,
+    },
+    /// Verify-only found differences.
+    #[error(
+        "verify: {sectors} of {total} sectors differ from the image (first at 0x{first:X}); nothing was written, the device stays in programming mode"
+    )]
+    VerifyFailed {
+        /// Sectors that differ.
+        sectors: u32,
+        /// Sectors checked.
+        total: u32,
+        /// First differing sector start.
+        first: u32,
+    },
+    /// A message exchange failed (link lost…). The device may be left in programming mode
+    /// with its bootloader intact; run the flash again to finish.
+    #[error(
+        "{0} — if this happened mid-flash the device is in programming mode with its bootloader intact: run the same flash command again to finish"
+    )]
+    Device(DeviceError<E>),
+    /// A command could not be built (address outside the flash…).
+    #[error("internal: {0}")]
+    Protocol(fringe_protocol::Error),
+}
+
+impl<E> From<DeviceError<E>> for FlashError<E> {
+    fn from(e: DeviceError<E>) -> Self {
+        FlashError::Device(e)
+    }
+}
+
+/// u32 byte sum (the bootloader's checksum).
+pub fn byte_sum(bytes: &[u8]) -> u32 {
+    bytes.iter().fold(0u32, |s, &b| s.wrapping_add(b as u32))
+}
+
+/// What [`check_image`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ImageCheck {
+    /// Image length.
+    pub len: usize,
+    /// Splash images.
+    pub splash_count: usize,
+}
+
+/// Checks an image before anything is sent: it parses, its flash table is consistent, and it
+/// extends past the bootloader region.
+pub fn check_image<E>(image: &[u8]) -> Result<ImageCheck, FlashError<E>> {
+    if image.len() <= FLASH_START as usize {
+        return Err(FlashError::NothingToFlash { len: image.len() });
+    }
+    let parsed = FlashImage::parse(image)?;
+    parsed.check_table()?;
+    Ok(ImageCheck { len: image.len(), splash_count: parsed.splash_count() })
+}
+
+struct Flasher<'d, 'p, T: Transport> {
+    dev: &'d mut Device<T>,
+    opts: FlashOptions,
+    progress: &'p mut dyn FlashProgress,
+    checksums: u32,
+}
+
+impl<T: Transport> Flasher<'_, '_, T> {
+    fn status(&mut self) -> Result<BootloaderReply, FlashError<T::Error>> {
+        Ok(self.dev.read(&BootloaderInfo(InfoSelector::Checksum))?)
+    }
+
+    fn wait_ready(&mut self, what: &'static str) -> Result<BootloaderReply, FlashError<T::Error>> {
+        let mut polls = 0;
+        loop {
+            let r = self.status()?;
+            polls += 1;
+            if !r.busy() {
+                return Ok(r);
+            }
+            if polls >= self.opts.max_polls {
+                return Err(FlashError::Busy { what, polls });
+            }
+            if self.opts.timing.poll_interval_ms > 0 {
+                wait(self.dev, self.opts.timing.poll_interval_ms);
+            }
+        }
+    }
+
+    fn reconnect(&mut self, code: u16, name: &'static str) -> Result<(), FlashError<T::Error>> {
+        self.dev
+            .reconnect()
+            .map_err(|source| FlashError::Device(DeviceError::Transport { code, name, source }))
+    }
+
+    /// S2 steps 1–2: `0x3001`, wait, close/re-open, wait. Returns true when the device was
+    /// found already in programming mode by the fallback probe (see the module docs).
+    fn enter(&mut self) -> Result<bool, FlashError<T::Error>> {
+        let t = self.opts.timing;
+        match self.dev.write(&EnterProgrammingMode) {
+            Ok(()) => {}
+            // The handle is stale (the link dropped, or the device re-enumerated since it was
+            // opened): re-open, and ask whether the bootloader answers before entering.
+            Err(DeviceError::Transport { .. }) => {
+                self.reconnect(0x3001, "re-open after enter programming mode failed")?;
+                match self.dev.read(&BootloaderInfo(InfoSelector::Checksum)) {
+                    Ok(_) => {
+                        self.progress.note("device already in programming mode: resuming");
+                        return Ok(true);
+                    }
+                    Err(e @ DeviceError::Transport { .. }) => return Err(e.into()),
+                    // NACK or silence: the application firmware, enter as usual.
+                    Err(_) => self.dev.write(&EnterProgrammingMode)?,
+                }
+            }
+            Err(e) => return Err(e.into()),
+        }
+        wait(self.dev, t.after_enter_ms);
+        wait(self.dev, t.reopen_ms);
+        self.reconnect(0x3001, "reconnect after entering programming mode")?;
+        wait(self.dev, t.after_open_ms);
+        Ok(false)
+    }
+
+    fn set_address(&mut self, addr: u32) -> Result<(), FlashError<T::Error>> {
+        // Invariant: nothing below 0x20000 is ever addressed.
+        if addr < FLASH_START {
+            return Err(FlashError::BootloaderSector { part: "flash", start: addr });
+        }
+        let cmd = SetFlashAddress::new(addr).map_err(FlashError::Protocol)?;
+        Ok(self.dev.write(&cmd)?)
+    }
+
+    fn set_size(&mut self, size: u32) -> Result<(), FlashError<T::Error>> {
+        let cmd = SetDownloadSize::new(size).map_err(FlashError::Protocol)?;
+        Ok(self.dev.write(&cmd)?)
+    }
+
+    /// Checksum of [addr, addr + len) computed by the device.
+    fn device_sum(&mut self, addr: u32, len: u32) -> Result<u32, FlashError<T::Error>> {
+        self.set_address(addr)?;
+        self.set_size(len)?;
+        self.compute_and_read()
+    }
+
+    fn compute_and_read(&mut self) -> Result<u32, FlashError<T::Error>> {
+        self.dev.write(&ComputeChecksum)?;
+        self.checksums += 1;
+        self.wait_ready("checksum")?;
+        let r = self.status()?;
+        r.checksum().ok_or(FlashError::ShortReply { what: "checksum read", len: r.0.len() })
+    }
+
+    fn erase(&mut self, part: &FlashPart, sector: u32) -> Result<(), FlashError<T::Error>> {
+        let start = part.sector_start(sector);
+        self.set_address(start)?;
+        match self.dev.write(&SectorErase) {
+            // Still busy from an erase/checksum an interrupted run started: wait, retry once.
+            Err(e) if e.is_nack() => {
+                self.wait_ready("previous operation")?;
+                self.dev.write(&SectorErase)?;
+            }
+            r => r?,
+        }
+        self.wait_ready("sector erase")?;
+        Ok(())
+    }
+
+    fn download(
+        &mut self,
+        bytes: &[u8],
+        report: &mut FlashReport,
+    ) -> Result<(), FlashError<T::Error>> {
+        for chunk in bytes.chunks(CHUNK) {
+            let cmd = DownloadData::new(chunk).map_err(FlashError::Protocol)?;
+            self.dev.write(&cmd)?;
+            report.bytes_downloaded += chunk.len() as u64;
+            report.download_messages += 1;
+            self.progress.advance(chunk.len() as u64);
+        }
+        Ok(())
+    }
+}
+
+/// Probe lengths for one sector part of `len` bytes: irregular prefix lengths, the last = `len`.
+/// The whole length is checked first; the partial ones only when the whole sums agree.
+fn probe_lengths(len: u32, sector: u32) -> [u32; PROBES_PER_SECTOR] {
+    // Irregular fractions (not multiples of a line or pixel): 0.382…, 0.7236… of the length,
+    // offset by a sector-dependent odd number, so periodic content shifted in place changes a
+    // partial sum.
+    let a = ((len as u64 * 382) / 1000) as u32 + (sector * 2 + 1) % 97;
+    let b = ((len as u64 * 7236) / 10000) as u32 + (sector * 6 + 5) % 89;
+    [a.clamp(1, len), b.clamp(1, len), len]
+}
+
+/// Waits `ms` through the transport (nothing recorded for 0).
+fn wait<T: Transport>(dev: &mut Device<T>, ms: u32) {
+    if ms > 0 {
+        dev.delay_ms(ms);
+    }
+}
+
+/// Flashes `image` (a whole flash image, file offset 0 = 0xF9000000) through `dev`.
+pub fn flash<T: Transport>(
+    dev: &mut Device<T>,
+    image: &[u8],
+    opts: &FlashOptions,
+    progress: &mut dyn FlashProgress,
+) -> Result<FlashReport, FlashError<T::Error>> {
+    check_image::<T::Error>(image)?;
+    let len = image.len() as u32;
+    let t = opts.timing;
+    let mut f = Flasher { dev, opts: *opts, progress, checksums: 0 };
+
+    // S2 steps 1–3 (the fallback probe only when the first 0x3001 cannot be sent).
+    let resumed = f.enter()?;
+    f.dev.write(&EnterProgrammingMode)?;
+
+    // S2 step 4: flash IDs.
+    let man = f.dev.read(&BootloaderInfo(InfoSelector::ManufacturerId))?;
+    let manufacturer = man
+        .manufacturer_id()
+        .ok_or(FlashError::ShortReply { what: "manufacturer ID", len: man.0.len() })?;
+    let devr = f.dev.read(&BootloaderInfo(InfoSelector::DeviceId))?;
+    let device =
+        devr.device_id().ok_or(FlashError::ShortReply { what: "device ID", len: devr.0.len() })?;
+    let part = FlashPart::lookup(manufacturer, device)
+        .ok_or(FlashError::UnknownFlash { manufacturer, device })?;
+    if len > part.size() {
+        return Err(FlashError::TooLarge { len: image.len(), part: part.name, size: part.size() });
+    }
+    let first = part.sector_of(FLASH_START);
+    if part.sector_start(first) != FLASH_START {
+        return Err(FlashError::BootloaderSector {
+            part: part.name,
+            start: part.sector_start(first),
+        });
+    }
+    let mut last = part.sector_of(len);
+    if part.sector_start(last) == len {
+        last -= 1;
+    }
+    wait(f.dev, t.after_ids_ms);
+    // Not S2, and only after an interrupted run: an erase or checksum still running (status
+    // bit 3 of the latest ID reply) would swallow the messages without ACK that follow.
+    if devr.busy() {
+        f.progress.note("flash busy with an operation an interrupted run started: waiting");
+        f.wait_ready("previous operation")?;
+    }
+
+    let host_sum = byte_sum(&image[FLASH_START as usize..]);
+    let mut report = FlashReport {
+        part,
+        resumed,
+        sectors_total: last - first + 1,
+        sectors_written: 0,
+        sectors_erased: 0,
+        sectors_skipped: 0,
+        bytes_downloaded: 0,
+        download_messages: 0,
+        checksums: 0,
+        checksum: host_sum,
+        verified: false,
+    };
+
+    // S2 step 5: flash type.
+    if opts.mode != FlashMode::VerifyOnly {
+        f.dev.write(&SetFlashType(part.flash_type))?;
+    }
+
+    // Which sectors to write.
+    let sector_part = |s: u32| -> (u32, u32) {
+        let a = part.sector_start(s).max(FLASH_START);
+        (a, part.sector_end(s).min(len))
+    };
+    // (sector, needs erase)
+    let mut dirty: Vec<(u32, bool)> = Vec::new();
+    // The last 0x0029/0x002C pair sent is [0x20000, end) (the state S2's step 9 relies on).
+    let mut whole_range_set = false;
+    match opts.mode {
+        FlashMode::Full => dirty.extend((first..=last).map(|s| (s, true))),
+        FlashMode::Differential | FlashMode::VerifyOnly => {
+            f.progress.begin(Phase::Comparing, (len - FLASH_START) as u64);
+            for s in first..=last {
+                let (a, e) = sector_part(s);
+                let n = e - a;
+                let whole = f.device_sum(a, n)?;
+                if whole == byte_sum(&image[a as usize..e as usize]) {
+                    // Same sum: confirm with partial sums (content that only moved).
+                    let mut same = true;
+                    for l in probe_lengths(n, s).into_iter().filter(|&l| l < n) {
+                        if f.device_sum(a, l)? != byte_sum(&image[a as usize..(a + l) as usize]) {
+                            same = false;
+                            break;
+                        }
+                    }
+                    if !same {
+                        dirty.push((s, true));
+                    }
+                } else {
+                    // A sum of 0xFF per byte means every byte is 0xFF (no byte exceeds it, no
+                    // wrap below 16 MiB): already erased, program without erasing.
+                    dirty.push((s, whole as u64 != 0xFF * n as u64));
+                }
+                f.progress.advance(n as u64);
+            }
+        }
+    }
+    report.sectors_skipped = report.sectors_total - dirty.len() as u32;
+
+    if opts.mode == FlashMode::VerifyOnly {
+        report.checksums = f.checksums;
+        if let Some(&(s, _)) = dirty.first() {
+            return Err(FlashError::VerifyFailed {
+                sectors: dirty.len() as u32,
+                total: report.sectors_total,
+                first: part.sector_start(s),
+            });
+        }
+    } else {
+        if dirty.len() as u32 == report.sectors_total {
+            // Every sector differs (or Full): exactly TI's steps — erase every sector, even
+            // one found blank, and one address/size/download run over the whole range.
+            dirty.iter_mut().for_each(|d| d.1 = true);
+        }
+        // S2 step 6: erase.
+        let erase: Vec<u32> = dirty.iter().filter(|d| d.1).map(|d| d.0).collect();
+        f.progress.begin(Phase::Erasing, erase.len() as u64);
+        for &s in &erase {
+            f.erase(part, s)?;
+            f.progress.advance(1);
+        }
+        report.sectors_erased = erase.len() as u32;
+        let dirty: Vec<u32> = dirty.iter().map(|d| d.0).collect();
+        report.sectors_written = dirty.len() as u32;
+        // S2 steps 7–8: address, size, download — one run per group of adjacent sectors
+        // (a single run over [0x20000, end) when every sector is rewritten, as S2).
+        let total: u64 = dirty
+            .iter()
+            .map(|&s| {
+                let (a, e) = sector_part(s);
+                (e - a) as u64
+            })
+            .sum();
+        f.progress.begin(Phase::Downloading, total);
+        let mut i = 0;
+        while i < dirty.len() {
+            let mut j = i;
+            while j + 1 < dirty.len() && dirty[j + 1] == dirty[j] + 1 {
+                j += 1;
+            }
+            let (a, _) = sector_part(dirty[i]);
+            let (_, e) = sector_part(dirty[j]);
+            f.set_address(a)?;
+            f.set_size(e - a)?;
+            f.download(&image[a as usize..e as usize], &mut report)?;
+            whole_range_set = (a, e) == (FLASH_START, len);
+            i = j + 1;
+        }
+    }
+
+    // S2 step 9: checksum of the whole range. After a single run over the whole range (Full,
+    // or every sector rewritten) address/size are still those of step 7: exactly S2, no new
+    // 0x0029/0x002C. Otherwise set them again.
+    f.progress.begin(Phase::Verifying, 1);
+    let device_sum = if whole_range_set {
+        f.compute_and_read()?
+    } else {
+        f.device_sum(FLASH_START, len - FLASH_START)?
+    };
+    f.progress.advance(1);
+    report.checksums = f.checksums;
+    if device_sum != host_sum {
+        return Err(FlashError::Checksum {
+            start: FLASH_START,
+            end: len,
+            device: device_sum,
+            host: host_sum,
+        });
+    }
+    report.verified = true;
+
+    // S2 step 10: exit, boot the new firmware.
+    if opts.exit {
+        f.dev.write(&ExitProgrammingMode)?;
+        wait(f.dev, t.after_exit_ms);
+        wait(f.dev, t.reopen_ms);
+        f.reconnect(0x0030, "reconnect after leaving programming mode")?;
+    }
+    Ok(report)
+}
+
+impl fmt::Display for FlashReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} {}: {} sectors, {} written ({} erased), {} unchanged; {} bytes downloaded in {} messages; checksum 0x{:08X} {}",
+            self.part.vendor,
+            self.part.name,
+            self.sectors_total,
+            self.sectors_written,
+            self.sectors_erased,
+            self.sectors_skipped,
+            self.bytes_downloaded,
+            self.download_messages,
+            self.checksum,
+            if self.verified { "verified" } else { "NOT verified" }
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sector addresses restated from TI's `DLPC350_FlashDeviceParameters.txt` rows.
+    #[test]
+    fn sector_maps_match_ti_table() {
+        let m29 = FlashPart::lookup(0x0020, 0x227E).unwrap();
+        assert_eq!(m29.name, "M29W128GL");
+        assert_eq!((m29.sector_count(), m29.size()), (256, 0x200_0000));
+        assert_eq!(m29.sector_start(1), 0x20000);
+        assert_eq!(m29.sector_start(255), 0x1FE_0000);
+        assert_eq!(m29.sector_of(0x20000), 1);
+        assert_eq!(m29.sector_of(0x3FFFF), 1);
+        let s29 = FlashPart::lookup(0x0001, 0xFFFF_0000_227E).unwrap();
+        assert_eq!(s29.name, "S29GL032A");
+        assert_eq!(s29.sector_count(), 71);
+        let starts: Vec<u32> = (0..12).map(|i| s29.sector_start(i)).collect();
+        assert_eq!(
+            starts,
+            [
+                0, 0x2000, 0x4000, 0x6000, 0x8000, 0xA000, 0xC000, 0xE000, 0x10000, 0x20000,
+                0x30000, 0x40000
+            ]
+        );
+        assert_eq!(s29.sector_start(70), 0x3F_0000);
+        assert_eq!(s29.sector_end(70), 0x40_0000);
+        assert_eq!(s29.sector_of(0x20000), 9);
+        assert_eq!(s29.sector_of(0xF000), 7);
+        assert!(FlashPart::lookup(0x0020, 0x2249).is_none());
+    }
+
+    #[test]
+    fn byte_sum_wraps_like_the_bootloader() {
+        assert_eq!(byte_sum(&[0xFF; 3]), 765);
+        assert_eq!(byte_sum(&[]), 0);
+    }
+}

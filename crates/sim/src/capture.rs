@@ -1,0 +1,246 @@
+//! Writing a simulated capture folder with its ground truth.
+//!
+//! ```text
+//! DIR/capture.toml            [pattern] + [images] (+ [source] simulator = "fringe-sim", …)
+//! DIR/f{f}_s{k}.png           the frames, frequency-major, step-minor
+//! DIR/rig.toml                the exact rig
+//! DIR/truth/depth.npy         f32 H×W camera-frame z, mm (NaN: ray hits nothing)
+//! DIR/truth/projector_x.npy   f64 H×W projector coordinate along the phase axis (NaN: not lit)
+//! DIR/truth/modulation.npy    f32 H×W true B, grey levels (NaN: not lit)
+//! DIR/truth/points.ply        the surface points seen by the camera (quality = true B)
+//! DIR/truth/truth.toml        parameters and B statistics (TruthInfo)
+//! ```
+//!
+//! A new folder is built under a temporary sibling name and renamed into place; into an
+//! existing folder every file is written atomically, the old `capture.toml` removed first and
+//! the new one written last.
+
+use std::path::{Path, PathBuf};
+
+use fringe_recon::capture::{CAPTURE_FILE, CaptureSpec, ImagesSpec, RIG_FILE};
+use fringe_recon::io::{atomic_write, npy, ply};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::SimError;
+use crate::render::{Simulator, Truth};
+
+/// Name of the ground-truth sub-folder.
+pub const TRUTH_DIR: &str = "truth";
+
+/// Statistics of the true modulation `B` over lit pixels, grey levels.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModulationStats {
+    /// Smallest B.
+    pub min: f64,
+    /// 5th percentile.
+    pub p05: f64,
+    /// Median.
+    pub median: f64,
+    /// Mean.
+    pub mean: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Largest B.
+    pub max: f64,
+}
+
+/// `truth/truth.toml`: what was simulated.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthInfo {
+    /// Scene name.
+    pub scene: String,
+    /// Gaussian read noise, grey levels.
+    pub noise_sigma: f64,
+    /// Projector gamma.
+    pub gamma: f64,
+    /// Noise seed.
+    pub seed: u64,
+    /// Whether shot noise was added.
+    pub shot_noise: bool,
+    /// Electrons at grey 255 (shot noise).
+    pub full_well: f64,
+    /// Defocus blur, camera pixels.
+    pub blur_sigma: f64,
+    /// Ambient light fraction.
+    pub ambient: f64,
+    /// Camera gain, grey levels per unit light.
+    pub gain: f64,
+    /// `analytic` or `pixels`.
+    pub sampling: String,
+    /// Bits of the displayed patterns (pixel sampling).
+    pub bit_depth: u8,
+    /// Camera width, height.
+    pub camera: [u32; 2],
+    /// Fraction of camera pixels whose ray hits a surface.
+    pub hit_fraction: f64,
+    /// Fraction of camera pixels that see a lit surface.
+    pub lit_fraction: f64,
+    /// Definition of `modulation` (for readers of the file).
+    pub modulation_note: String,
+    /// True B statistics over lit pixels.
+    pub modulation: ModulationStats,
+}
+
+impl TruthInfo {
+    /// Reads `DIR/truth/truth.toml`.
+    pub fn load(capture_dir: &Path) -> Result<Self, SimError> {
+        let path = capture_dir.join(TRUTH_DIR).join("truth.toml");
+        let text = std::fs::read_to_string(&path)
+            .map_err(|source| SimError::Io { path: path.clone(), source })?;
+        toml::from_str(&text).map_err(|e| SimError::Invalid(format!("{}: {e}", path.display())))
+    }
+}
+
+/// Summary of a written capture.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Written {
+    /// The capture description.
+    pub spec: CaptureSpec,
+    /// The ground-truth parameters.
+    pub info: TruthInfo,
+}
+
+fn stats(values: &mut [f32]) -> ModulationStats {
+    if values.is_empty() {
+        return ModulationStats { min: 0.0, p05: 0.0, median: 0.0, mean: 0.0, p95: 0.0, max: 0.0 };
+    }
+    values.sort_unstable_by(f32::total_cmp);
+    let q = |p: f64| f64::from(values[((values.len() - 1) as f64 * p).round() as usize]);
+    let mean = values.iter().map(|&v| f64::from(v)).sum::<f64>() / values.len() as f64;
+    ModulationStats { min: q(0.0), p05: q(0.05), median: q(0.5), mean, p95: q(0.95), max: q(1.0) }
+}
+
+impl Simulator {
+    /// The ground-truth parameters of this simulation.
+    pub fn truth_info(&self, truth: &Truth) -> TruthInfo {
+        let o = self.options();
+        let mut b: Vec<f32> = truth.modulation.iter().copied().filter(|v| v.is_finite()).collect();
+        let n = truth.depth.len().max(1) as f64;
+        TruthInfo {
+            scene: self.scene().name.clone(),
+            noise_sigma: o.noise_sigma,
+            gamma: o.gamma,
+            seed: o.seed,
+            shot_noise: o.shot_noise,
+            full_well: o.full_well,
+            blur_sigma: o.blur_sigma,
+            ambient: o.ambient,
+            gain: o.gain,
+            sampling: o.sampling.name().to_owned(),
+            bit_depth: self.patterns().bit_depth,
+            camera: [self.rig().camera.width, self.rig().camera.height],
+            hit_fraction: truth.depth.iter().filter(|z| z.is_finite()).count() as f64 / n,
+            lit_fraction: truth.lit_fraction(),
+            modulation_note: "first-harmonic amplitude B of I = A + B cos(phase), grey levels, \
+                              before blur and noise, over lit pixels"
+                .to_owned(),
+            modulation: stats(&mut b),
+        }
+    }
+
+    /// The `capture.toml` description of a simulated capture.
+    pub fn capture_spec(&self) -> CaptureSpec {
+        let set = self.patterns();
+        let files = set
+            .frequencies
+            .iter()
+            .flat_map(|&f| (0..set.steps).map(move |k| CaptureSpec::default_file_name(f, k)))
+            .collect();
+        CaptureSpec { pattern: self.pattern_spec(), images: ImagesSpec { files } }
+    }
+
+    /// Renders every frame and writes the capture folder with its ground truth to `dir`.
+    pub fn write_capture(&self, dir: &Path) -> Result<Written, SimError> {
+        let spec = self.capture_spec();
+        let truth = self.truth();
+        let info = self.truth_info(&truth);
+        let o = self.options();
+        let manifest = format!(
+            "{}\n[source]\nsimulator = \"fringe-sim\"\nscene = \"{}\"\nseed = {}\nnoise_sigma = {:?}\ngamma = {:?}\nsampling = \"{}\"\n",
+            spec.to_toml(),
+            info.scene,
+            o.seed,
+            o.noise_sigma,
+            o.gamma,
+            o.sampling.name()
+        );
+        write_folder(dir, |staging| {
+            let io = |path: PathBuf| move |source| SimError::Io { path, source };
+            let truth_dir = staging.join(TRUTH_DIR);
+            std::fs::create_dir_all(&truth_dir).map_err(io(truth_dir.clone()))?;
+            spec.images.files.par_iter().enumerate().try_for_each(|(i, name)| {
+                let path = staging.join(name);
+                let png = fringe_recon::patterns::encode_png(&self.render(i))
+                    .map_err(|m| SimError::Invalid(format!("{}: {m}", path.display())))?;
+                atomic_write(&path, &png).map_err(io(path.clone()))
+            })?;
+            let shape = [truth.height, truth.width];
+            let p = truth_dir.join("depth.npy");
+            npy::write(&p, &shape, &truth.depth).map_err(io(p))?;
+            let p = truth_dir.join("projector_x.npy");
+            npy::write(&p, &shape, &truth.projector_x).map_err(io(p))?;
+            let p = truth_dir.join("modulation.npy");
+            npy::write(&p, &shape, &truth.modulation).map_err(io(p))?;
+            let p = truth_dir.join("points.ply");
+            let comment = format!(
+                "fringe-sim ground truth, scene {}, camera frame, mm\nquality = true modulation B (0 = shadow)",
+                info.scene
+            );
+            ply::write(&p, &truth.points, &comment).map_err(io(p))?;
+            let p = truth_dir.join("truth.toml");
+            let text = format!(
+                "# fringe-sim ground truth (see truth/*.npy, truth/points.ply)\n{}",
+                toml::to_string(&info).expect("truth info serialises")
+            );
+            atomic_write(&p, text.as_bytes()).map_err(io(p))?;
+            let p = staging.join(RIG_FILE);
+            atomic_write(&p, self.rig().to_toml().as_bytes()).map_err(io(p))?;
+            let p = staging.join(CAPTURE_FILE);
+            atomic_write(&p, manifest.as_bytes()).map_err(io(p))
+        })?;
+        Ok(Written { spec, info })
+    }
+}
+
+/// Fills folder `dir` through `fill(staging)`, atomically as far as the file system allows:
+/// a missing `dir` is built under a temporary sibling name and renamed into place; an existing
+/// one loses its `capture.toml` first (`fill` writes the new one last).
+pub fn write_folder(
+    dir: &Path,
+    fill: impl FnOnce(&Path) -> Result<(), SimError>,
+) -> Result<(), SimError> {
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| SimError::Io { path, source }
+    };
+    if dir.exists() {
+        if !dir.is_dir() {
+            return Err(SimError::Invalid(format!(
+                "{}: exists and is not a folder",
+                dir.display()
+            )));
+        }
+        let manifest = dir.join(CAPTURE_FILE);
+        match std::fs::remove_file(&manifest) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&manifest)(e)),
+            _ => {}
+        }
+        return fill(dir);
+    }
+    let parent = match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_owned(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(io(&parent))?;
+    let staging = fringe_recon::io::temp_name(dir);
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging).map_err(io(&staging))?;
+    }
+    std::fs::create_dir(&staging).map_err(io(&staging))?;
+    let result = fill(&staging).and_then(|()| std::fs::rename(&staging, dir).map_err(io(dir)));
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&staging);
+    }
+    result
+}

@@ -1,0 +1,185 @@
+//! Driving the DLPC350 over I2C with embedded-hal 1.0, so a microcontroller can send the same
+//! plans as the USB host ([`crate::sequence::send::execute`] works over [`I2cDlpc350`]).
+//!
+//! # Framing assumed
+//! * 7-bit device address [`DEFAULT_ADDRESS`] = 0x1A (the firmware's application config
+//!   stores 0x34 and 0x3A, the 8-bit write addresses of the DLPC350's two I2C ports, i.e.
+//!   7-bit 0x1A and 0x1D; PROTOCOL.md §4.5);
+//! * a write is one I2C write transaction: the command's sub-address byte, then the same
+//!   payload bytes as over USB (no USB header, no length, no command code);
+//! * a read is a write of the sub-address byte (plus any read parameters) followed, with a
+//!   repeated start (`write_read`), by a read of the reply data bytes.
+//!
+//! Sub-addresses come from the command types ([`fringe_protocol::Command::I2C`]). The fact
+//! sheet gives none for display mode (`0x1A1B`), pattern source (`0x1A22`), trigger mode
+//! (`0x1A23`) and TRIG_OUT_2 (`0x1A1E`); a plan needs the first three, so pass their
+//! sub-addresses from the programmer's guide with [`I2cDlpc350::with_sub_addresses`] —
+//! without them [`crate::sequence::send::execute`] fails with [`I2cError::NoSubAddress`]
+//! before any byte moves.
+
+use embedded_hal::delay::DelayNs;
+use embedded_hal::i2c::I2c;
+use fringe_protocol::lut::ValidationStatus;
+use fringe_protocol::{Command, Direction, MAX_PAYLOAD_LEN, Message, Payload, Read};
+
+use crate::sequence::send::Link;
+
+/// 7-bit I2C address of the DLPC350's first port.
+pub const DEFAULT_ADDRESS: u8 = 0x1A;
+
+/// An I2C exchange that failed.
+#[derive(Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum I2cError<E> {
+    /// The bus failed.
+    #[error("{name} (0x{code:04x}): I2C bus error {source:?}")]
+    Bus {
+        /// Command code.
+        code: u16,
+        /// Command name.
+        name: &'static str,
+        /// The bus error.
+        source: E,
+    },
+    /// The command has no known I2C sub-address.
+    #[error("{name} (0x{code:04x}) has no known I2C sub-address")]
+    NoSubAddress {
+        /// Command code.
+        code: u16,
+        /// Command name.
+        name: &'static str,
+    },
+    /// Encoding or reply decoding failed.
+    #[error("{name} (0x{code:04x}): {source}")]
+    Protocol {
+        /// Command code.
+        code: u16,
+        /// Command name.
+        name: &'static str,
+        /// What went wrong.
+        source: fringe_protocol::Error,
+    },
+}
+
+/// A DLPC350 on an I2C bus.
+#[derive(Debug)]
+pub struct I2cDlpc350<I, D> {
+    i2c: I,
+    delay: D,
+    address: u8,
+    extra: &'static [(u16, u8)],
+}
+
+impl<I: I2c, D: DelayNs> I2cDlpc350<I, D> {
+    /// The controller at [`DEFAULT_ADDRESS`].
+    pub fn new(i2c: I, delay: D) -> Self {
+        Self { i2c, delay, address: DEFAULT_ADDRESS, extra: &[] }
+    }
+
+    /// Uses another 7-bit address.
+    pub fn with_address(mut self, address: u8) -> Self {
+        self.address = address;
+        self
+    }
+
+    /// Adds `(command code, sub-address)` pairs for commands whose type has none.
+    pub fn with_sub_addresses(mut self, extra: &'static [(u16, u8)]) -> Self {
+        self.extra = extra;
+        self
+    }
+
+    /// Gives the bus and the delay back.
+    pub fn release(self) -> (I, D) {
+        (self.i2c, self.delay)
+    }
+
+    fn sub_address(
+        &self,
+        code: u16,
+        i2c: Option<u8>,
+        name: &'static str,
+    ) -> Result<u8, I2cError<I::Error>> {
+        i2c.or_else(|| self.extra.iter().find(|(c, _)| *c == code).map(|&(_, s)| s))
+            .ok_or(I2cError::NoSubAddress { code, name })
+    }
+
+    /// Sends a write message (sub-address byte, then its payload).
+    pub fn write_message(&mut self, msg: &Message) -> Result<(), I2cError<I::Error>> {
+        let (code, name) = (msg.code(), msg.name());
+        if msg.direction() == Direction::Read {
+            return Err(I2cError::Protocol {
+                code,
+                name,
+                source: fringe_protocol::Error::UnknownCommand { code, direction: "write" },
+            });
+        }
+        let sub = self.sub_address(code, msg.i2c(), name)?;
+        let mut buf = [0u8; 1 + MAX_PAYLOAD_LEN];
+        buf[0] = sub;
+        let n = msg.encode_payload(&mut buf[1..]).map_err(|source| I2cError::Protocol {
+            code,
+            name,
+            source,
+        })?;
+        self.i2c.write(self.address, &buf[..=n]).map_err(|source| I2cError::Bus {
+            code,
+            name,
+            source,
+        })
+    }
+
+    /// Sends a typed write command.
+    pub fn write<C: Command>(&mut self, cmd: &C) -> Result<(), I2cError<I::Error>> {
+        let sub = self.sub_address(C::CODE, C::I2C, C::NAME)?;
+        let mut buf = [0u8; 1 + MAX_PAYLOAD_LEN];
+        buf[0] = sub;
+        let proto = |source| I2cError::Protocol { code: C::CODE, name: C::NAME, source };
+        let n = cmd.encode(&mut buf[1..]).map_err(proto)?;
+        self.i2c.write(self.address, &buf[..=n]).map_err(|source| I2cError::Bus {
+            code: C::CODE,
+            name: C::NAME,
+            source,
+        })
+    }
+
+    /// Sends a read request and decodes `reply_len` reply bytes.
+    pub fn read<R: Read>(
+        &mut self,
+        req: &R,
+        reply_len: usize,
+    ) -> Result<R::Reply, I2cError<I::Error>> {
+        let sub = self.sub_address(R::CODE, R::I2C, R::NAME)?;
+        let proto = |source| I2cError::Protocol { code: R::CODE, name: R::NAME, source };
+        let mut cmd = [0u8; 1 + 8];
+        cmd[0] = sub;
+        let n = req.encode(&mut cmd[1..]).map_err(proto)?;
+        let mut reply = [0u8; MAX_PAYLOAD_LEN];
+        let reply =
+            reply.get_mut(..reply_len).ok_or(proto(fringe_protocol::Error::BufferTooSmall {
+                needed: reply_len,
+                got: MAX_PAYLOAD_LEN,
+            }))?;
+        self.i2c.write_read(self.address, &cmd[..=n], reply).map_err(|source| I2cError::Bus {
+            code: R::CODE,
+            name: R::NAME,
+            source,
+        })?;
+        <R::Reply as Payload>::decode(reply).map_err(proto)
+    }
+}
+
+impl<I: I2c, D: DelayNs> Link for I2cDlpc350<I, D> {
+    type Error = I2cError<I::Error>;
+    fn send(&mut self, msg: &Message) -> Result<(), Self::Error> {
+        self.write_message(msg)
+    }
+    fn validation_status(&mut self) -> Result<ValidationStatus, Self::Error> {
+        self.read(&fringe_protocol::command::pattern::GetValidationStatus, 1)
+    }
+    fn delay_ms(&mut self, ms: u32) {
+        self.delay.delay_ms(ms);
+    }
+    fn check(&mut self, msg: &Message) -> Result<(), Self::Error> {
+        self.sub_address(msg.code(), msg.i2c(), msg.name()).map(|_| ())
+    }
+}

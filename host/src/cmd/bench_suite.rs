@@ -1,0 +1,303 @@
+//! Benchmark cases of the reconstruction suite (registered into `fringe bench`), and
+//! `fringe bench --compare`: FTP against four-step three-frequency decoding across noise levels
+//! on the same simulated object (the paper's Fig. 16 comparison, as numbers).
+
+use std::time::Instant;
+
+use anyhow::Context;
+use fringe_recon::capture::{Orientation, PatternSpec};
+use fringe_recon::decode::{DecodePlan, Decoded, Thresholds, synthetic_frames_u8};
+use fringe_recon::ftp::{Ftp, FtpParams};
+use fringe_recon::fused::{FusedOut, FusedPlan, finish_confidence};
+use fringe_recon::spatial::{PoissonDct, least_squares, weighted_least_squares, wrapped_diff};
+use fringe_recon::unwrap::UnwrapMethod;
+
+use super::bench::{Case, Runner};
+
+fn pattern(freqs: &[u32], steps: u32) -> PatternSpec {
+    PatternSpec {
+        width: 912,
+        height: 1140,
+        orientation: Orientation::Vertical,
+        steps,
+        frequencies: freqs.to_vec(),
+        shift: 1,
+        offset: 0.0,
+        gamma: None,
+    }
+}
+
+const TH: Thresholds = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
+
+/// The fused decode as `fringe reconstruct --unwrap fused` runs it: the foundation decoder's
+/// wrapped-phase stage (with intermediates), the fused kernel, and the confidence pass.
+pub struct FusedBench {
+    plan: DecodePlan,
+    fused: FusedPlan,
+    out: Decoded,
+    inter: fringe_recon::decode::Intermediates,
+    phase: Vec<f32>,
+    order: Vec<f32>,
+    margin: Vec<f32>,
+    resid: Vec<f32>,
+    valid: Vec<bool>,
+}
+
+impl FusedBench {
+    /// Plans for a `w × h` camera and the paper's 73/64/56, 4 steps.
+    pub fn new(w: usize, h: usize) -> anyhow::Result<Self> {
+        let p = pattern(&[73, 64, 56], 4);
+        let n = w * h;
+        let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Heterodyne, TH)?;
+        let inter = plan.new_intermediates();
+        Ok(Self {
+            plan,
+            fused: FusedPlan::new(&p.frequencies)?,
+            out: Decoded::new(w, h),
+            inter,
+            phase: vec![0.0; n],
+            order: vec![0.0; n],
+            margin: vec![0.0; n],
+            resid: vec![0.0; n],
+            valid: vec![false; n],
+        })
+    }
+
+    /// One decode of `frames`.
+    pub fn run(&mut self, frames: &[&[u8]]) {
+        self.plan.decode(frames, &mut self.out, Some(&mut self.inter));
+        let wr: Vec<&[f32]> = self.inter.wrapped.iter().map(Vec::as_slice).collect();
+        let m = self.out.modulation.as_slice();
+        self.fused.decode(
+            &wr,
+            &[m, m, m],
+            FusedOut {
+                phase: &mut self.phase,
+                order: &mut self.order,
+                margin: &mut self.margin,
+                resid: &mut self.resid,
+            },
+        );
+        for (v, &k) in self.valid.iter_mut().zip(&self.out.mask) {
+            *v = k != 0;
+        }
+        finish_confidence(&mut self.margin, &self.resid, &mut self.valid, 3, 4, None, 12.0);
+    }
+}
+
+/// One synthetic fringe frame (f = 73 of the 73/64/56 set, step 0) as `f32`.
+fn ftp_frame(w: usize, h: usize) -> Vec<f32> {
+    let p = pattern(&[73], 1);
+    synthetic_frames_u8(&p, w, h).remove(0).into_iter().map(f32::from).collect()
+}
+
+/// Appends the suite's cases.
+pub fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
+    v.push(Case {
+        name: "ftp-one-frame".into(),
+        frames: 1,
+        input_bytes: size.0 * size.1,
+        setup: Box::new(|w, h| {
+            let frame = ftp_frame(w, h);
+            let ftp = Ftp::new(w, h);
+            let params = FtpParams::default();
+            Ok(Box::new(move || {
+                let r = ftp.run(&frame, None, None, 255.0, &params).expect("fringes");
+                std::hint::black_box(&r);
+            }) as Runner)
+        }),
+    });
+    v.push(Case {
+        name: "least-squares-dct-unwrap".into(),
+        frames: 1,
+        input_bytes: 4 * size.0 * size.1,
+        setup: Box::new(|w, h| {
+            let psi: Vec<f32> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32, (i / w) as f32);
+                    wrapped_diff(0.45 * x + 0.05 * y + 3.0 * (x / w as f32 * 6.0).sin())
+                })
+                .collect();
+            let solver = PoissonDct::new(w, h);
+            Ok(Box::new(move || {
+                let r = least_squares(&psi, w, h, &solver, true).expect("valid");
+                std::hint::black_box(&r);
+            }) as Runner)
+        }),
+    });
+    v.push(Case {
+        name: "phase-shift-fused".into(),
+        frames: 12,
+        input_bytes: 12 * size.0 * size.1,
+        setup: Box::new(|w, h| {
+            let data = synthetic_frames_u8(&pattern(&[73, 64, 56], 4), w, h);
+            let mut b = FusedBench::new(w, h)?;
+            Ok(Box::new(move || {
+                let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
+                b.run(&refs);
+                std::hint::black_box(&b.phase);
+            }) as Runner)
+        }),
+    });
+    v.push(fused_kernel_case(size));
+}
+
+/// The fused kernel alone on precomputed wrapped phases (to separate it from the wrapped stage).
+fn fused_kernel_case(size: (usize, usize)) -> Case {
+    Case {
+        name: "fused-kernel-only".into(),
+        frames: 3,
+        input_bytes: 16 * size.0 * size.1,
+        setup: Box::new(|w, h| {
+            let data = synthetic_frames_u8(&pattern(&[73, 64, 56], 4), w, h);
+            let mut b = FusedBench::new(w, h)?;
+            let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
+            b.run(&refs);
+            drop(refs);
+            drop(data);
+            Ok(Box::new(move || {
+                let wr: Vec<&[f32]> = b.inter.wrapped.iter().map(Vec::as_slice).collect();
+                let m = b.out.modulation.as_slice();
+                b.fused.decode(
+                    &wr,
+                    &[m, m, m],
+                    FusedOut {
+                        phase: &mut b.phase,
+                        order: &mut b.order,
+                        margin: &mut b.margin,
+                        resid: &mut b.resid,
+                    },
+                );
+                std::hint::black_box(&b.phase);
+            }) as Runner)
+        }),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// `fringe bench --compare`: the fused/heterodyne speed ratio at `size`, then for noise
+/// σ = 0..=8 the RMS phase error of FTP (one frame) and of four-step three-frequency decoding
+/// (heterodyne, and fused) on the simulated demo object.
+pub fn compare(json: bool, size: (usize, usize), repeat: usize) -> anyhow::Result<()> {
+    // Speed ratio, interleaved in one run.
+    let (w, h) = size;
+    let data = synthetic_frames_u8(&pattern(&[73, 64, 56], 4), w, h);
+    let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
+    let het = DecodePlan::new(&pattern(&[73, 64, 56], 4), w, h, UnwrapMethod::Heterodyne, TH)?;
+    let mut out = Decoded::new(w, h);
+    let mut fb = FusedBench::new(w, h)?;
+    het.decode(&refs, &mut out, None);
+    fb.run(&refs);
+    let (mut th, mut tf) = (Vec::new(), Vec::new());
+    for _ in 0..repeat.max(3) {
+        let t = Instant::now();
+        het.decode(&refs, &mut out, None);
+        th.push(t.elapsed().as_secs_f64() * 1e3);
+        let t = Instant::now();
+        fb.run(&refs);
+        tf.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let (mh, mf) = (median(th), median(tf));
+    drop((data, fb, out));
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"name": "fused-vs-heterodyne", "width": w, "height": h, "frames": 12,
+                "heterodyne_median_ms": mh, "fused_median_ms": mf, "ratio": mf / mh})
+        );
+    } else {
+        println!(
+            "fused vs heterodyne ({w}x{h}, 12 frames): heterodyne {mh:.2} ms, fused {mf:.2} ms, ratio {:.2}",
+            mf / mh
+        );
+        println!("\nFTP vs four-step three-frequency (73/64/56), demo object, 640x512 camera");
+        println!(
+            "{:>6}  {:>12} {:>9}  {:>14} {:>9}  {:>12}",
+            "sigma", "FTP rms rad", "FTP wrong", "4-step het rms", "het wrong", "fused rms"
+        );
+    }
+    let (cw, ch) = (640usize, 512usize);
+    let spec = pattern(&[73, 64, 56], 4);
+    for sigma in 0..=8 {
+        let set = fringe_recon::patterns::PatternSet::from_spec(&spec);
+        let opts = fringe_sim::SimOptions {
+            noise_sigma: f64::from(sigma),
+            seed: 3,
+            ..fringe_sim::SimOptions::default()
+        };
+        let sim = fringe_sim::builtin(fringe_sim::SceneKind::Demo, cw as u32, ch as u32, set, opts)
+            .context("simulator")?;
+        let frames: Vec<Vec<u8>> = sim.render_all().into_iter().map(|g| g.data).collect();
+        let truth = sim.truth();
+        let tphase: Vec<f64> =
+            truth.projector_x.iter().map(|x| std::f64::consts::TAU * 73.0 * x / 912.0).collect();
+        // Four-step heterodyne and fused.
+        let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
+        let mut fb = FusedBench::new(cw, ch)?;
+        fb.run(&refs);
+        let het = &fb.out;
+        let stats = |phase: &[f32], valid: &dyn Fn(usize) -> bool, align: bool| -> (f64, f64) {
+            let mut e: Vec<f64> = (0..cw * ch)
+                .filter(|&p| valid(p) && phase[p].is_finite() && tphase[p].is_finite())
+                .map(|p| f64::from(phase[p]) - tphase[p])
+                .collect();
+            if align && !e.is_empty() {
+                let mut ks: Vec<i64> =
+                    e.iter().map(|x| (x / std::f64::consts::TAU).round() as i64).collect();
+                ks.sort_unstable();
+                let k0 = ks[ks.len() / 2] as f64 * std::f64::consts::TAU;
+                e.iter_mut().for_each(|x| *x -= k0);
+            }
+            let ok: Vec<f64> =
+                e.iter().copied().filter(|x| x.abs() <= std::f64::consts::PI).collect();
+            let rms = (ok.iter().map(|x| x * x).sum::<f64>() / ok.len().max(1) as f64).sqrt();
+            (rms, 1.0 - ok.len() as f64 / e.len().max(1) as f64)
+        };
+        let (het_rms, het_wrong) = stats(&het.phase, &|p| het.mask[p] != 0, false);
+        let (fused_rms, _) = stats(&fb.phase, &|p| fb.valid[p], false);
+        // FTP on frame 0 (f = 73, step 0), weighted least-squares unwrapping.
+        let frame: Vec<f32> = frames[0].iter().map(|&v| f32::from(v)).collect();
+        let r = Ftp::new(cw, ch).run(&frame, None, None, 255.0, &FtpParams::default())?;
+        let valid: Vec<bool> = r.modulation.data.iter().map(|&b| b > 5.0).collect();
+        let wts: Vec<f32> = r.modulation.data.iter().map(|b| (b / 100.0).min(1.0)).collect();
+        let solver = PoissonDct::new(cw, ch);
+        let un = weighted_least_squares(
+            &r.wrapped.data,
+            cw,
+            ch,
+            Some(&valid),
+            Some(&wts),
+            &solver,
+            1e-4,
+            60,
+        )?;
+        let (ftp_rms, ftp_wrong) = stats(&un.phase, &|p| valid[p], true);
+        if json {
+            println!(
+                "{}",
+                serde_json::json!({"name": "compare-ftp-vs-phase-shift", "sigma": sigma,
+                    "width": cw, "height": ch, "ftp_rms_rad": ftp_rms, "ftp_wrong_fraction": ftp_wrong,
+                    "phase_shift_rms_rad": het_rms, "phase_shift_wrong_fraction": het_wrong,
+                    "fused_rms_rad": fused_rms})
+            );
+        } else {
+            println!(
+                "{sigma:>6}  {ftp_rms:>12.4} {:>8.3}%  {het_rms:>14.4} {:>8.3}%  {fused_rms:>12.4}",
+                100.0 * ftp_wrong,
+                100.0 * het_wrong
+            );
+        }
+    }
+    if !json {
+        println!(
+            "\nFTP uses 1 frame, phase shifting 12: FTP is faster but its error is several times \
+             larger and grows with noise (paper Fig. 16)."
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,152 @@
+//! `fringe patterns`, `fringe simulate` and `fringe demo` from the command line: outputs,
+//! determinism and error messages.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn fringe(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fringe")).args(args).output().expect("runs fringe")
+}
+
+fn fails_with(args: &[&str], needles: &[&str]) {
+    let out = fringe(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: stderr lacks '{n}': {err}");
+    }
+}
+
+fn grey(path: &Path) -> image::GrayImage {
+    image::open(path).unwrap().to_luma8()
+}
+
+#[test]
+fn patterns_writes_the_formula_and_capture_toml() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("pat");
+    let o = out.to_str().unwrap();
+    let r = fringe(&["patterns", "--out", o, "--frequencies", "16,15", "--steps", "3"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let toml = std::fs::read_to_string(out.join("capture.toml")).unwrap();
+    assert!(toml.contains("frequencies = [16, 15]") && toml.contains("steps = 3"), "{toml}");
+    let img = grey(&out.join("f15_s2.png"));
+    assert_eq!(img.dimensions(), (912, 1140));
+    for x in 0..912u32 {
+        let phase =
+            std::f64::consts::TAU * 15.0 * f64::from(x) / 912.0 + std::f64::consts::TAU * 2.0 / 3.0;
+        let want = (255.0 * (0.5 + 0.5 * phase.cos())).round() as u8;
+        assert_eq!(img.get_pixel(x, 700).0[0], want, "x = {x}");
+    }
+    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 7);
+}
+
+#[test]
+fn patterns_rejects_bad_flags_with_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = dir.path().join("p");
+    let o = o.to_str().unwrap();
+    fails_with(&["patterns", "--out", o, "--frequencies", "73,500"], &["500", "Nyquist", "456"]);
+    fails_with(
+        &["patterns", "--out", o, "--orientation", "horizontal", "--frequencies", "600"],
+        &["570", "height"],
+    );
+    fails_with(&["patterns", "--out", o, "--bit-depth", "9"], &["1..=8"]);
+    fails_with(&["patterns", "--out", o, "--steps", "0"], &["steps"]);
+    fails_with(&["patterns", "--out", o, "--orientation", "diagonal"], &["vertical", "horizontal"]);
+    fails_with(&["patterns", "--out", o, "--shift", "2"], &["shift must be 1 or -1"]);
+    assert!(!Path::new(o).exists(), "a rejected run wrote {o}");
+}
+
+#[test]
+fn simulate_writes_capture_and_truth_deterministically() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = |name: &str, seed: &str| {
+        let out = dir.path().join(name);
+        let r = fringe(&[
+            "simulate",
+            "--scene",
+            "sphere",
+            "--out",
+            out.to_str().unwrap(),
+            "--camera",
+            "160x128",
+            "--seed",
+            seed,
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        out
+    };
+    let a = sim("a", "5");
+    let b = sim("b", "5");
+    let c = sim("c", "6");
+    for f in [
+        "capture.toml",
+        "rig.toml",
+        "truth/depth.npy",
+        "truth/projector_x.npy",
+        "truth/points.ply",
+        "truth/truth.toml",
+        "f73_s0.png",
+        "f56_s3.png",
+    ] {
+        assert!(a.join(f).is_file(), "missing {f}");
+    }
+    let bytes = |d: &Path, f: &str| std::fs::read(d.join(f)).unwrap();
+    for f in ["f73_s0.png", "f64_s2.png", "truth/depth.npy", "truth/points.ply"] {
+        assert_eq!(bytes(&a, f), bytes(&b, f), "{f} differs for the same seed");
+    }
+    assert_ne!(bytes(&a, "f73_s0.png"), bytes(&c, "f73_s0.png"));
+    assert_eq!(grey(&a.join("f73_s1.png")).dimensions(), (160, 128));
+    let truth = std::fs::read_to_string(a.join("truth/truth.toml")).unwrap();
+    for key in ["scene = \"sphere\"", "noise_sigma = 2.0", "gamma = 1.0", "seed = 5"] {
+        assert!(truth.contains(key), "truth.toml lacks {key}: {truth}");
+    }
+    // depth.npy is float32 128×160, projector_x.npy float64.
+    let depth = bytes(&a, "truth/depth.npy");
+    assert!(String::from_utf8_lossy(&depth[..128]).contains("'descr': '<f4'"));
+    assert!(String::from_utf8_lossy(&depth[..128]).contains("(128, 160)"));
+    let px = bytes(&a, "truth/projector_x.npy");
+    assert!(String::from_utf8_lossy(&px[..128]).contains("'descr': '<f8'"));
+    // No temporary folder or file is left behind.
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn simulate_rejects_bad_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = dir.path().join("s");
+    let o = o.to_str().unwrap();
+    fails_with(&["simulate", "--scene", "cube", "--out", o], &["plane, sphere, steps, demo"]);
+    fails_with(&["simulate", "--scene", "plane", "--out", o, "--camera", "640"], &["WIDTHxHEIGHT"]);
+    fails_with(&["simulate", "--scene", "plane", "--out", o, "--noise", "-1"], &["noise"]);
+    fails_with(&["simulate", "--scene", "plane", "--out", o, "--gamma", "0"], &["gamma"]);
+    fails_with(&["simulate", "--scene", "plane", "--out", o, "--frequencies", "460"], &["Nyquist"]);
+    assert!(!Path::new(o).exists());
+}
+
+#[test]
+fn demo_runs_end_to_end_and_reports_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let r = fringe(&["demo", "--out", out.to_str().unwrap(), "--camera", "320x256"]);
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    for needle in ["RMS phase error", "RMS depth error", "wrong fringe orders", "theory"] {
+        assert!(stdout.contains(needle), "summary lacks '{needle}':\n{stdout}");
+    }
+    assert!(out.join("reconstruction/points.ply").is_file());
+    assert!(out.join("capture/truth/depth.npy").is_file());
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("demo.json")).unwrap()).unwrap();
+    let ratio = json["theory_ratio"].as_f64().unwrap();
+    assert!((0.8..1.25).contains(&ratio), "{json}");
+    assert!(json["rms_depth_error_mm"].as_f64().unwrap() < 0.3, "{json}");
+    assert_eq!(json["strong_modulation"]["wrong_orders"], 0, "{json}");
+}

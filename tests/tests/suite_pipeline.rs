@@ -1,0 +1,125 @@
+//! The suite's methods through the reconstruction pipeline on simulated capture folders: the
+//! output folder (panels, `ftp` manifest entry) and the bad-input errors of issue 3.
+
+use std::path::Path;
+
+use fringe_recon::capture::{Orientation, PatternSpec};
+use fringe_recon::patterns::PatternSet;
+use fringe_recon::pipeline::{self, NoProgress, ReconstructOptions};
+use fringe_recon::suite::{SuiteOptions, Temporal, decode_ftp, decode_temporal};
+use fringe_sim::{SceneKind, SimOptions};
+
+fn capture(dir: &Path, freqs: &[u32], steps: u32, sigma: f64) {
+    let spec = PatternSpec {
+        width: 912,
+        height: 1140,
+        orientation: Orientation::Vertical,
+        steps,
+        frequencies: freqs.to_vec(),
+        shift: 1,
+        offset: 0.0,
+        gamma: None,
+    };
+    let opts = SimOptions { noise_sigma: sigma, seed: 2, ..SimOptions::default() };
+    let sim =
+        fringe_sim::builtin(SceneKind::Demo, 240, 192, PatternSet::from_spec(&spec), opts).unwrap();
+    sim.write_capture(dir).unwrap();
+}
+
+fn manifest(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("reconstruction.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn fused_through_the_pipeline_writes_order_and_confidence_panels() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cap, out) = (tmp.path().join("cap"), tmp.path().join("out"));
+    capture(&cap, &[73, 64, 56], 4, 2.0);
+    let opts = ReconstructOptions::default();
+    let c = pipeline::load_capture(&cap, None, &mut NoProgress).unwrap();
+    let r = decode_temporal(&c, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
+    let s = pipeline::finish(&c, r, &out, &opts, &mut NoProgress).unwrap();
+    let t = s.truth.unwrap();
+    assert_eq!(t.wrong_order_fraction, 0.0);
+    assert!(t.rms_phase_error_rad < t.theory_rms_phase_rad.unwrap(), "fused beats one frequency");
+    let m = manifest(&out);
+    assert_eq!(m["unwrap"], "fused");
+    let kinds: Vec<&str> =
+        m["panels"].as_array().unwrap().iter().map(|p| p["kind"].as_str().unwrap()).collect();
+    for k in ["wrapped_phase", "fringe_order", "confidence", "background", "error"] {
+        assert!(kinds.contains(&k), "{k} missing from {kinds:?}");
+    }
+    assert!((m["fused"]["noise_sigma"].as_f64().unwrap() - 2.0).abs() < 0.3);
+}
+
+#[test]
+fn ftp_through_the_pipeline_writes_spectrum_and_window() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cap, out) = (tmp.path().join("cap"), tmp.path().join("out"));
+    capture(&cap, &[64], 1, 2.0);
+    let opts = ReconstructOptions::default();
+    let c = pipeline::load_capture(&cap, None, &mut NoProgress).unwrap();
+    let r = decode_ftp(&c, &opts, &SuiteOptions::default()).unwrap();
+    let s = pipeline::finish(&c, r, &out, &opts, &mut NoProgress).unwrap();
+    assert!(s.valid_fraction > 0.8);
+    let m = manifest(&out);
+    assert_eq!(m["method"], "ftp");
+    assert_eq!(m["ftp"]["window"]["shape"], "hann");
+    assert_eq!(m["ftp"]["spectrum"], "intermediate/spectrum.npy");
+    assert!(out.join("intermediate/spectrum.npy").is_file());
+    let (shape, _) =
+        fringe_recon::io::npy::read::<f32>(&out.join("intermediate/spectrum.npy")).unwrap();
+    assert_eq!(shape, vec![192, 240]);
+    // The carrier: 64 periods over 912 projector columns, seen at roughly that scale.
+    let u = m["ftp"]["window"]["center"][0].as_f64().unwrap();
+    assert!(u > 5.0 && u < 120.0, "lobe at {u}");
+}
+
+#[test]
+fn bad_inputs_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cap = tmp.path().join("cap");
+    capture(&cap, &[64], 1, 2.0);
+    let opts = ReconstructOptions::default();
+    let mut c = pipeline::load_capture(&cap, None, &mut NoProgress).unwrap();
+    // A blank frame.
+    if let fringe_recon::frames::FrameData::U8(f) = &mut c.frames.data {
+        f[0].fill(128);
+    }
+    let e = decode_ftp(&c, &opts, &SuiteOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("blank") && e.contains("f64_s0.png"), "{e}");
+    // Noise without fringes: no first-order lobe.
+    if let fringe_recon::frames::FrameData::U8(f) = &mut c.frames.data {
+        let mut s = 5u32;
+        for v in f[0].iter_mut() {
+            s = s.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            *v = 100 + (s >> 27) as u8;
+        }
+    }
+    let e = decode_ftp(&c, &opts, &SuiteOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("no first-order lobe"), "{e}");
+    // A frame out of range.
+    let mut so = SuiteOptions::default();
+    so.frame = Some(3);
+    let e = decode_ftp(&c, &opts, &so).unwrap_err().to_string();
+    assert!(e.contains("--frame 3"), "{e}");
+
+    // Phase shifting: an unsolvable set and a mask with no valid pixels.
+    let cap2 = tmp.path().join("cap2");
+    capture(&cap2, &[64, 56, 48], 4, 2.0);
+    let c2 = pipeline::load_capture(&cap2, None, &mut NoProgress).unwrap();
+    let e = decode_temporal(&c2, &opts, &SuiteOptions::default(), Temporal::Fused)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("factor 8"), "{e}");
+    let e = decode_temporal(&c2, &opts, &SuiteOptions::default(), Temporal::NumberTheoretic)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("coprime"), "{e}");
+    let mut high = ReconstructOptions::default();
+    high.min_modulation = 1000.0;
+    let e = decode_temporal(&c2, &high, &SuiteOptions::default(), Temporal::Fused)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no valid pixels"), "{e}");
+}
