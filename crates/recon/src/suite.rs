@@ -275,7 +275,12 @@ pub fn decode_ftp(
     }
     let mut panels = Vec::new();
     let mut extra = serde_json::Map::new();
-    let win = r.window;
+    // Report the window in the camera image's axes (swap back for horizontal fringes).
+    let mut win = r.window;
+    if horizontal {
+        win.center = [win.center[1], win.center[0]];
+        win.radius = [win.radius[1], win.radius[0]];
+    }
     extra.insert(
         "ftp".into(),
         json!({
@@ -285,7 +290,7 @@ pub fn decode_ftp(
             "frequency": f,
             "carrier_cycles_per_pixel": r.carrier,
             "peak_ratio": r.peak_ratio,
-            "spectrum_dc": [fw / 2, fh / 2],
+            "spectrum_dc": [w / 2, h / 2],
             "transposed": horizontal,
             "spatial_unwrap": match suite.spatial { Spatial::LeastSquares => "least-squares", Spatial::Quality => "quality" },
         }),
@@ -299,12 +304,13 @@ pub fn decode_ftp(
             frame.clone(),
         ));
         if let Some(s) = &r.spectrum {
+            let data = back(&s.data);
             panels.push(panel(
                 format!("{INTERMEDIATE_DIR}/spectrum.npy"),
                 "spectrum",
                 format!("log10 |FFT| with the {} window on the +1 order", win.shape.name()),
                 "eq. 7",
-                s.data.clone(),
+                data,
             ));
         }
         panels.push(panel(
