@@ -2,7 +2,7 @@
 //! fused decoding at σ = 2, 4, 8 against the inverse-variance bound and wrong-order targets,
 //! and FTP at σ = 2.
 
-use fringe_recon::capture::{Orientation, PatternSpec};
+use fringe_recon::capture::PatternSpec;
 use fringe_recon::decode::{DecodePlan, Decoded, Thresholds};
 use fringe_recon::ftp::{Ftp, FtpParams};
 use fringe_recon::fused::{FusedOut, FusedPlan, finish_confidence};
@@ -12,19 +12,6 @@ use fringe_recon::unwrap::UnwrapMethod;
 use fringe_sim::{SceneKind, SimOptions, Truth};
 
 const TAU: f64 = std::f64::consts::TAU;
-
-fn pattern(freqs: &[u32], steps: u32) -> PatternSpec {
-    PatternSpec {
-        width: 912,
-        height: 1140,
-        orientation: Orientation::Vertical,
-        steps,
-        frequencies: freqs.to_vec(),
-        shift: 1,
-        offset: 0.0,
-        gamma: None,
-    }
-}
 
 fn simulate(spec: &PatternSpec, w: u32, h: u32, sigma: f64, seed: u64) -> (Vec<Vec<u8>>, Truth) {
     let set = PatternSet::from_spec(spec);
@@ -44,7 +31,7 @@ struct FusedStats {
 
 fn fused_stats(sigma: f64) -> FusedStats {
     let (w, h) = (400usize, 320usize);
-    let spec = pattern(&[73, 64, 56], 4);
+    let spec = PatternSpec::dlp4500(&[73, 64, 56], 4);
     let (frames, truth) = simulate(&spec, w as u32, h as u32, sigma, 11);
     let th = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
     let plan = DecodePlan::new(&spec, w, h, UnwrapMethod::Heterodyne, th).unwrap();
@@ -133,7 +120,7 @@ fn fused_sigma_4_and_8_wrong_orders_are_few_and_all_flagged() {
 #[test]
 fn ftp_on_the_smooth_demo_object_at_sigma_2() {
     let (w, h) = (480usize, 384usize);
-    let spec = pattern(&[64], 1);
+    let spec = PatternSpec::dlp4500(&[64], 1);
     let (frames, truth) = simulate(&spec, w as u32, h as u32, 2.0, 5);
     let frame: Vec<f32> = frames[0].iter().map(|&v| f32::from(v)).collect();
     let r = Ftp::new(w, h).run(&frame, None, None, 255.0, &FtpParams::default()).unwrap();

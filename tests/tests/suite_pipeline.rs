@@ -3,23 +3,14 @@
 
 use std::path::Path;
 
-use fringe_recon::capture::{Orientation, PatternSpec};
+use fringe_recon::capture::PatternSpec;
 use fringe_recon::patterns::PatternSet;
 use fringe_recon::pipeline::{self, NoProgress, ReconstructOptions};
 use fringe_recon::suite::{SuiteOptions, Temporal, decode_ftp, decode_temporal};
 use fringe_sim::{SceneKind, SimOptions};
 
 fn capture(dir: &Path, freqs: &[u32], steps: u32, sigma: f64) {
-    let spec = PatternSpec {
-        width: 912,
-        height: 1140,
-        orientation: Orientation::Vertical,
-        steps,
-        frequencies: freqs.to_vec(),
-        shift: 1,
-        offset: 0.0,
-        gamma: None,
-    };
+    let spec = PatternSpec::dlp4500(freqs, steps);
     let opts = SimOptions { noise_sigma: sigma, seed: 2, ..SimOptions::default() };
     let sim =
         fringe_sim::builtin(SceneKind::Demo, 240, 192, PatternSet::from_spec(&spec), opts).unwrap();

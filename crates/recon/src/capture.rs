@@ -141,6 +141,21 @@ pub enum CaptureError {
 }
 
 impl PatternSpec {
+    /// The DLP4500's native 912×1140 vertical fringes with the given frequencies and steps,
+    /// shift +1, offset 0, no gamma pre-compensation: the defaults of `fringe patterns`.
+    pub fn dlp4500(frequencies: &[u32], steps: u32) -> Self {
+        Self {
+            width: 912,
+            height: 1140,
+            orientation: Orientation::Vertical,
+            steps,
+            frequencies: frequencies.to_vec(),
+            shift: 1,
+            offset: 0.0,
+            gamma: None,
+        }
+    }
+
     /// Checks the values against the contract; the message names the field and the limit.
     pub fn check(&self) -> Result<(), String> {
         if self.width == 0 || self.height == 0 {

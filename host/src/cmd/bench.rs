@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use fringe_recon::capture::{Orientation, PatternSpec};
+use fringe_recon::capture::PatternSpec;
 use fringe_recon::decode::{
     DecodePlan, Decoded, SimdPath, Thresholds, read_all, synthetic_frames_u8,
 };
@@ -62,19 +62,6 @@ fn parse_size(s: &str) -> Result<(usize, usize), String> {
     Ok((w, h))
 }
 
-fn pattern(freqs: &[u32], steps: u32) -> PatternSpec {
-    PatternSpec {
-        width: 912,
-        height: 1140,
-        orientation: Orientation::Vertical,
-        steps,
-        frequencies: freqs.to_vec(),
-        shift: 1,
-        offset: 0.0,
-        gamma: None,
-    }
-}
-
 /// A phase-shift decode case: `freqs × steps` 8-bit frames to phase + modulation + mask.
 fn phase_shift_case(
     name: &str,
@@ -90,7 +77,7 @@ fn phase_shift_case(
         frames,
         input_bytes: frames * size.0 * size.1,
         setup: Box::new(move |w, h| {
-            let p = pattern(freqs, steps);
+            let p = PatternSpec::dlp4500(freqs, steps);
             let th = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
             let plan = DecodePlan::new(&p, w, h, method, th)?;
             let data = synthetic_frames_u8(&p, w, h);

@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use anyhow::Context;
-use fringe_recon::capture::{Orientation, PatternSpec};
+use fringe_recon::capture::PatternSpec;
 use fringe_recon::decode::{DecodePlan, Decoded, Thresholds, synthetic_frames_u8};
 use fringe_recon::ftp::{Ftp, FtpParams};
 use fringe_recon::fused::{FusedOut, FusedPlan, finish_confidence};
@@ -13,19 +13,6 @@ use fringe_recon::spatial::{PoissonDct, least_squares, weighted_least_squares, w
 use fringe_recon::unwrap::UnwrapMethod;
 
 use super::bench::{Case, Runner};
-
-fn pattern(freqs: &[u32], steps: u32) -> PatternSpec {
-    PatternSpec {
-        width: 912,
-        height: 1140,
-        orientation: Orientation::Vertical,
-        steps,
-        frequencies: freqs.to_vec(),
-        shift: 1,
-        offset: 0.0,
-        gamma: None,
-    }
-}
 
 const TH: Thresholds = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
 
@@ -46,7 +33,7 @@ pub struct FusedBench {
 impl FusedBench {
     /// Plans for a `w × h` camera and the paper's 73/64/56, 4 steps.
     pub fn new(w: usize, h: usize) -> anyhow::Result<Self> {
-        let p = pattern(&[73, 64, 56], 4);
+        let p = PatternSpec::dlp4500(&[73, 64, 56], 4);
         let n = w * h;
         let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Heterodyne, TH)?;
         let inter = plan.new_intermediates();
@@ -87,7 +74,7 @@ impl FusedBench {
 
 /// One synthetic fringe frame (f = 73 of the 73/64/56 set, step 0) as `f32`.
 fn ftp_frame(w: usize, h: usize) -> Vec<f32> {
-    let p = pattern(&[73], 1);
+    let p = PatternSpec::dlp4500(&[73], 1);
     synthetic_frames_u8(&p, w, h).remove(0).into_iter().map(f32::from).collect()
 }
 
@@ -130,7 +117,7 @@ pub fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
         frames: 12,
         input_bytes: 12 * size.0 * size.1,
         setup: Box::new(|w, h| {
-            let data = synthetic_frames_u8(&pattern(&[73, 64, 56], 4), w, h);
+            let data = synthetic_frames_u8(&PatternSpec::dlp4500(&[73, 64, 56], 4), w, h);
             let mut b = FusedBench::new(w, h)?;
             Ok(Box::new(move || {
                 let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
@@ -149,7 +136,7 @@ fn fused_kernel_case(size: (usize, usize)) -> Case {
         frames: 3,
         input_bytes: 16 * size.0 * size.1,
         setup: Box::new(|w, h| {
-            let data = synthetic_frames_u8(&pattern(&[73, 64, 56], 4), w, h);
+            let data = synthetic_frames_u8(&PatternSpec::dlp4500(&[73, 64, 56], 4), w, h);
             let mut b = FusedBench::new(w, h)?;
             let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
             b.run(&refs);
@@ -186,9 +173,15 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn compare(json: bool, size: (usize, usize), repeat: usize) -> anyhow::Result<()> {
     // Speed ratio, interleaved in one run.
     let (w, h) = size;
-    let data = synthetic_frames_u8(&pattern(&[73, 64, 56], 4), w, h);
+    let data = synthetic_frames_u8(&PatternSpec::dlp4500(&[73, 64, 56], 4), w, h);
     let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
-    let het = DecodePlan::new(&pattern(&[73, 64, 56], 4), w, h, UnwrapMethod::Heterodyne, TH)?;
+    let het = DecodePlan::new(
+        &PatternSpec::dlp4500(&[73, 64, 56], 4),
+        w,
+        h,
+        UnwrapMethod::Heterodyne,
+        TH,
+    )?;
     let mut out = Decoded::new(w, h);
     let mut fb = FusedBench::new(w, h)?;
     het.decode(&refs, &mut out, None);
@@ -222,7 +215,7 @@ pub fn compare(json: bool, size: (usize, usize), repeat: usize) -> anyhow::Resul
         );
     }
     let (cw, ch) = (640usize, 512usize);
-    let spec = pattern(&[73, 64, 56], 4);
+    let spec = PatternSpec::dlp4500(&[73, 64, 56], 4);
     for sigma in 0..=8 {
         let set = fringe_recon::patterns::PatternSet::from_spec(&spec);
         let opts = fringe_sim::SimOptions {
