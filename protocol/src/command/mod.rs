@@ -170,12 +170,9 @@ macro_rules! fixed_payload {
 }
 pub(crate) use fixed_payload;
 
-/// A parameterless read request type whose reply decodes to `$reply`.
-macro_rules! read_request {
-    ($(#[$m:meta])* $t:ident => $reply:ty, $code:literal, $i2c:expr, $name:literal) => {
-        $(#[$m])*
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-        pub struct $t;
+/// The payload of a command that carries none: encodes to nothing, decodes only from nothing.
+macro_rules! empty_payload {
+    ($t:ident, $name:literal) => {
         impl $crate::command::Payload for $t {
             fn encode(&self, _out: &mut [u8]) -> $crate::error::Result<usize> {
                 Ok(0)
@@ -185,6 +182,17 @@ macro_rules! read_request {
                 Ok($t)
             }
         }
+    };
+}
+pub(crate) use empty_payload;
+
+/// A parameterless read request type whose reply decodes to `$reply`.
+macro_rules! read_request {
+    ($(#[$m:meta])* $t:ident => $reply:ty, $code:literal, $i2c:expr, $name:literal) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+        pub struct $t;
+        $crate::command::empty_payload!($t, $name);
         impl $crate::command::Command for $t {
             const CODE: u16 = $code;
             const I2C: Option<u8> = $i2c;
@@ -204,15 +212,7 @@ macro_rules! empty_write {
         $(#[$m])*
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
         pub struct $t;
-        impl $crate::command::Payload for $t {
-            fn encode(&self, _out: &mut [u8]) -> $crate::error::Result<usize> {
-                Ok(0)
-            }
-            fn decode(b: &[u8]) -> $crate::error::Result<Self> {
-                $crate::error::check_len($name, b, 0)?;
-                Ok($t)
-            }
-        }
+        $crate::command::empty_payload!($t, $name);
         impl $crate::command::Command for $t {
             const CODE: u16 = $code;
             const I2C: Option<u8> = $i2c;
