@@ -78,6 +78,9 @@ fn run_bands<T: Sample>(plan: &DecodePlan, path: SimdPath, frames: &[&[T]], band
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `decode_with` asserted that this CPU supports AVX2 and FMA.
         SimdPath::Avx2 => unsafe { band_avx2(plan, frames, &mut band) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `decode_with` asserted that this CPU supports AVX-512 F/BW/VL/DQ, AVX2, FMA.
+        SimdPath::Avx512 => unsafe { band_avx512(plan, frames, &mut band) },
         _ => band_portable(plan, frames, &mut band),
     });
 }
@@ -88,29 +91,48 @@ fn run_bands<T: Sample>(plan: &DecodePlan, path: SimdPath, frames: &[&[T]], band
 pub enum SimdPath {
     /// The baseline target (SSE2 on x86-64), portable everywhere.
     Portable,
-    /// AVX2 + FMA instructions enabled (x86-64 only, chosen when the CPU has them).
+    /// AVX2 + FMA instructions enabled (x86-64 only).
     Avx2,
+    /// AVX-512 F/BW/VL/DQ on top of AVX2 + FMA (x86-64 only): 16 lanes and mask registers,
+    /// about twice the work per instruction of AVX2 on this compute-bound kernel.
+    Avx512,
 }
 
 impl SimdPath {
+    /// Every path, slowest first.
+    pub const ALL: [SimdPath; 3] = [SimdPath::Portable, SimdPath::Avx2, SimdPath::Avx512];
+
     /// The best path this CPU supports.
     pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                return SimdPath::Avx2;
-            }
+        if SimdPath::Avx512.is_supported() {
+            SimdPath::Avx512
+        } else if SimdPath::Avx2.is_supported() {
+            SimdPath::Avx2
+        } else {
+            SimdPath::Portable
         }
-        SimdPath::Portable
     }
 
     /// True when this CPU can run the path.
     pub fn is_supported(self) -> bool {
-        match self {
-            SimdPath::Portable => true,
-            SimdPath::Avx2 => SimdPath::detect() == SimdPath::Avx2,
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            let avx2 = has!("avx2") && has!("fma");
+            match self {
+                SimdPath::Portable => true,
+                SimdPath::Avx2 => avx2,
+                SimdPath::Avx512 => {
+                    avx2 && has!("avx512f")
+                        && has!("avx512bw")
+                        && has!("avx512vl")
+                        && has!("avx512dq")
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self == SimdPath::Portable
         }
     }
 }
@@ -182,6 +204,8 @@ pub struct DecodePlan {
     /// Pattern offset reduced into `(−π, π]`.
     offset: f32,
     scheme: Scheme,
+    /// `Some(shift)` for N = 4, decoded with [`four_step`].
+    four_step: Option<f32>,
     hi: usize,
     /// `(min_modulation · N / 2)²`, compared with `C² + S²`.
     c2s2_min: f32,
@@ -269,6 +293,7 @@ impl DecodePlan {
             cos_w,
             sin_w,
             offset: off as f32,
+            four_step: (n == 4).then_some(f32::from(pattern.shift)),
             scheme,
             hi,
             c2s2_min: (thresholds.min_modulation * half_n).powi(2),
@@ -464,6 +489,12 @@ unsafe fn band_avx2<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Ba
     band_generic(plan, frames, band);
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,avx2,fma")]
+unsafe fn band_avx512<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'_>) {
+    band_generic(plan, frames, band);
+}
+
 fn band_portable<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'_>) {
     band_generic(plan, frames, band);
 }
@@ -488,15 +519,33 @@ fn band_generic<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'
                 background: &mut ib.background[o.clone()],
             }),
         };
-        let mut x0 = 0;
-        while x0 + BLOCK <= w {
-            block::<T, BLOCK>(plan, &rows, x0, &mut out);
-            x0 += BLOCK;
+        // Fixed-size variants: only as many wrapped-phase rows as frequencies (no zeroing of
+        // unused ones), and no intermediate stores when none are asked for.
+        match (plan.nfreq <= 3, out.inter.is_some()) {
+            (true, false) => row::<T, 3, false>(plan, &rows, &mut out),
+            (true, true) => row::<T, 3, true>(plan, &rows, &mut out),
+            (false, false) => row::<T, MAX_FREQUENCIES, false>(plan, &rows, &mut out),
+            (false, true) => row::<T, MAX_FREQUENCIES, true>(plan, &rows, &mut out),
         }
-        while x0 < w {
-            block::<T, 1>(plan, &rows, x0, &mut out);
-            x0 += 1;
-        }
+    }
+}
+
+/// One row: full blocks, then the tail pixel by pixel.
+#[inline(always)]
+fn row<T: Sample, const NF: usize, const INTER: bool>(
+    plan: &DecodePlan,
+    rows: &[&[T]],
+    out: &mut RowOut<'_>,
+) {
+    let w = plan.width;
+    let mut x0 = 0;
+    while x0 + BLOCK <= w {
+        block::<T, BLOCK, NF, INTER>(plan, rows, x0, out);
+        x0 += BLOCK;
+    }
+    while x0 < w {
+        block::<T, 1, NF, INTER>(plan, rows, x0, out);
+        x0 += 1;
     }
 }
 
@@ -552,16 +601,43 @@ fn accumulate<T: Sample, const B: usize, const G: usize>(
     }
 }
 
+/// The sums of one block for N = 4, where the weights are 0 and ±1: `C = I0 − I2`,
+/// `S = sign·(I3 − I1)` (the general weights `cos(π/2)` etc. are only ~1e-16 from 0, so this is
+/// the same sum without the multiplications).
+#[inline(always)]
+fn four_step<T: Sample, const B: usize>(
+    rows: [&[T; B]; 4],
+    sign: f32,
+    c: &mut [f32; B],
+    s: &mut [f32; B],
+    sum: &mut [f32; B],
+    vmax: &mut [f32; B],
+) {
+    for j in 0..B {
+        let [v0, v1, v2, v3] = rows.map(|r| r[j].to_f32());
+        c[j] = v0 - v2;
+        s[j] = sign * (v3 - v1);
+        sum[j] = (v0 + v2) + (v1 + v3);
+        let m01 = if v1 > v0 { v1 } else { v0 };
+        let m23 = if v3 > v2 { v3 } else { v2 };
+        let m = if m23 > m01 { m23 } else { m01 };
+        vmax[j] = if m > vmax[j] { m } else { vmax[j] };
+    }
+}
+
 /// Decodes pixels `x0..x0+B` of one row.
 #[inline(always)]
-fn block<T: Sample, const B: usize>(
+///
+/// `NF` ≥ the plan's frequency count sizes the wrapped-phase rows; `INTER` says whether
+/// `out.inter` is set (so beats and orders are only kept when they are written out).
+fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
     p: &DecodePlan,
     rows: &[&[T]],
     x0: usize,
     out: &mut RowOut<'_>,
 ) {
     let n = p.steps;
-    let mut wr = [[0.0f32; B]; MAX_FREQUENCIES];
+    let mut wr = [[0.0f32; B]; NF];
     let mut ok = [true; B];
     let mut vmax = [0.0f32; B];
     let mut c2s2_hi = [0.0f32; B];
@@ -572,6 +648,17 @@ fn block<T: Sample, const B: usize>(
         let mut sum = [0.0f32; B];
         let fr = &rows[fi * n..(fi + 1) * n];
         let mut k = 0;
+        if let Some(sign) = p.four_step {
+            four_step::<T, B>(
+                [arr(fr[0], x0), arr(fr[1], x0), arr(fr[2], x0), arr(fr[3], x0)],
+                sign,
+                &mut c,
+                &mut s,
+                &mut sum,
+                &mut vmax,
+            );
+            k = n;
+        }
         while k + 4 <= n {
             accumulate::<T, B, 4>(
                 [arr(fr[k], x0), arr(fr[k + 1], x0), arr(fr[k + 2], x0), arr(fr[k + 3], x0)],
@@ -650,10 +737,12 @@ fn block<T: Sample, const B: usize>(
                 let u12 = p12 + TAU * k12; // eq. 23
                 let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
                 abs[j] = w1[j] + TAU * k1; // eq. 25
-                order[j] = k1;
-                b12[j] = p12;
-                b23[j] = p23;
-                b123[j] = p123;
+                if INTER {
+                    order[j] = k1;
+                    b12[j] = p12;
+                    b23[j] = p23;
+                    b123[j] = p123;
+                }
             }
         }
         Scheme::Heterodyne2 { idx, .. } => {
@@ -664,8 +753,10 @@ fn block<T: Sample, const B: usize>(
                 let p12 = wrap_positive(w1[j] - w2[j]);
                 let k1 = round((r1 * p12 - w1[j]) * INV_TAU);
                 abs[j] = w1[j] + TAU * k1;
-                order[j] = k1;
-                b12[j] = p12;
+                if INTER {
+                    order[j] = k1;
+                    b12[j] = p12;
+                }
             }
         }
         Scheme::Hierarchical { levels, .. } => {
@@ -676,7 +767,9 @@ fn block<T: Sample, const B: usize>(
                 for j in 0..B {
                     let k = round((ratio * abs[j] - wl[j]) * INV_TAU);
                     abs[j] = wl[j] + TAU * k;
-                    order[j] = k;
+                    if INTER {
+                        order[j] = k;
+                    }
                 }
             }
         }
@@ -691,7 +784,7 @@ fn block<T: Sample, const B: usize>(
         modulation[j] = c2s2_hi[j].sqrt() * p.b_scale;
         mask[j] = if valid { 255 } else { 0 };
     }
-    if let Some(ir) = out.inter.as_mut() {
+    if let Some(ir) = out.inter.as_mut().filter(|_| INTER) {
         for (fi, dst) in ir.wrapped.iter_mut().enumerate() {
             *arr_mut::<f32, B>(dst, x0) = wr[fi];
         }
@@ -937,20 +1030,22 @@ mod tests {
             let th = Thresholds { min_modulation: 10.0, saturation: 255.0, min_background: 20.0 };
             let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Auto, th).unwrap();
             let (o1, i1) = run(&plan, SimdPath::Portable, &frames, w, h);
-            let (o2, i2) = run(&plan, SimdPath::detect(), &frames, w, h);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&o1.phase), bits(&o2.phase));
-            assert_eq!(bits(&o1.modulation), bits(&o2.modulation));
-            assert_eq!(o1.mask, o2.mask);
-            assert_eq!(i1, i2);
+            for path in SimdPath::ALL.into_iter().filter(|p| p.is_supported()) {
+                let (o2, i2) = run(&plan, path, &frames, w, h);
+                assert_eq!(bits(&o1.phase), bits(&o2.phase), "{path:?}");
+                assert_eq!(bits(&o1.modulation), bits(&o2.modulation), "{path:?}");
+                assert_eq!(o1.mask, o2.mask, "{path:?}");
+                assert_eq!(i1, i2, "{path:?}");
+            }
             // The mask really masks something here (dark, low-B and saturated pixels).
             let f = o1.valid_fraction();
             assert!(f > 0.2 && f < 0.95, "valid fraction {f}");
         }
-        // On an x86-64 CI machine we expect the AVX2 path to really be exercised.
+        // On an x86-64 CI machine we expect the SIMD paths to really be exercised.
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
-            assert_eq!(SimdPath::detect(), SimdPath::Avx2);
+            assert!(SimdPath::Avx2.is_supported() && SimdPath::detect() != SimdPath::Portable);
         }
     }
 

@@ -15,9 +15,9 @@ const TAN_PI_8: f32 = 0.414_213_57;
 
 /// Four-quadrant arctangent of `y / x` in `(−π, π]`; `atan2(0, 0) = 0`.
 ///
-/// Octant reduction to `|u| ≤ tan(π/8)`, then the Taylor series of `atan` up to `u^13`
-/// (truncation error below `0.4143^15 / 15 ≈ 1.2e-7` rad). The measured maximum error against
-/// `f64::atan2` is below 4e-7 rad (see the tests), far below the 1e-5 budget.
+/// Octant reduction to `|u| ≤ tan(π/8)`, then a degree-9 odd minimax polynomial (Cephes'
+/// `atanf` coefficients). The measured maximum error against `f64::atan2` is below 4e-7 rad
+/// (see the tests), far below the 1e-5 budget.
 #[inline(always)]
 pub fn atan2(y: f32, x: f32) -> f32 {
     let ax = x.abs();
@@ -31,12 +31,12 @@ pub fn atan2(y: f32, x: f32) -> f32 {
     // n <= d, so den == 0 only when x == y == 0, where num == 0 too.
     let u = num / if den > 0.0 { den } else { 1.0 };
     let u2 = u * u;
-    let poly = 1.0 / 13.0;
-    let poly = -1.0 / 11.0 + u2 * poly;
-    let poly = 1.0 / 9.0 + u2 * poly;
-    let poly = -1.0 / 7.0 + u2 * poly;
-    let poly = 1.0 / 5.0 + u2 * poly;
-    let poly = -1.0 / 3.0 + u2 * poly;
+    // Cephes' minimax coefficients for atan on [0, tan(π/8)] (relative error ~2e-7): two
+    // terms fewer than the Taylor series for the same accuracy.
+    let poly = 0.080_537_45;
+    let poly = -0.138_776_86 + u2 * poly;
+    let poly = 0.199_777_1 + u2 * poly;
+    let poly = -0.333_329_5 + u2 * poly;
     let a = u + u * (u2 * poly);
     let a = if big { FRAC_PI_4 + a } else { a };
     let a = if steep { FRAC_PI_2 - a } else { a };

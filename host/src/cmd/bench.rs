@@ -141,6 +141,17 @@ pub fn cases(size: (usize, usize)) -> Vec<Case> {
             size,
         ),
     ];
+    // The AVX2 build too when the default is a wider one, so both show in one run.
+    if SimdPath::detect() != SimdPath::Avx2 && SimdPath::Avx2.is_supported() {
+        v.push(phase_shift_case(
+            "phase-shift-heterodyne-avx2",
+            &[73, 64, 56],
+            4,
+            UnwrapMethod::Heterodyne,
+            Some(SimdPath::Avx2),
+            size,
+        ));
+    }
     extra_cases(size, &mut v);
     v
 }
