@@ -100,6 +100,42 @@ impl GraySpec {
         Ok(g.gray)
     }
 
+    /// Number of code frames: `2 · bits` (each bit pattern and its inverse).
+    pub fn frame_count(&self) -> usize {
+        2 * self.bits as usize
+    }
+
+    /// Bit (MSB first) and inversion of code frame `j`, in the order of [`GraySpec::files`]:
+    /// frame `2b` is bit `b`, frame `2b + 1` its inverse.
+    pub fn frame(&self, j: usize) -> (u32, bool) {
+        ((j / 2) as u32, j % 2 == 1)
+    }
+
+    /// Half period `h = floor(2 f x / W)` at phase-axis coordinate `x` (pixel centres are
+    /// integers, fractional `x` allowed) of a pattern extent `W`, clamped to `[0, 2f)` so the
+    /// outer halves of the edge pixels keep their pixel's code.
+    pub fn half_period(&self, x: f64, extent: u32) -> u32 {
+        let h = (2.0 * f64::from(self.frequency) * x / f64::from(extent.max(1))).floor();
+        h.clamp(0.0, f64::from(2 * self.frequency - 1)) as u32
+    }
+
+    /// Whether bit `b` (MSB first) of the code is lit at coordinate `x` (see
+    /// [`GraySpec::half_period`]): bit `bits − 1 − b` of `h ^ (h >> 1)`.
+    pub fn bit_at(&self, b: u32, x: f64, extent: u32) -> bool {
+        let h = self.half_period(x, extent);
+        let g = h ^ (h >> 1);
+        (g >> (self.bits - 1 - b)) & 1 == 1
+    }
+
+    /// The `[gray]` table as TOML text (ends with a newline).
+    pub fn to_toml(&self) -> String {
+        #[derive(Serialize)]
+        struct Table<'a> {
+            gray: &'a GraySpec,
+        }
+        toml::to_string(&Table { gray: self }).expect("a Gray-code table serialises")
+    }
+
     /// Bit pattern `b` (MSB first) as 8-bit grey, `width × height`; `inverse` flips it.
     pub fn pattern(
         &self,
@@ -109,14 +145,9 @@ impl GraySpec {
         height: u32,
         orientation: Orientation,
     ) -> Vec<u8> {
-        let extent = f64::from(orientation.extent(width, height));
-        let shift = self.bits - 1 - b;
+        let extent = orientation.extent(width, height);
         let value = |pos: u32| -> u8 {
-            let h = ((2.0 * f64::from(self.frequency) * f64::from(pos) / extent).floor() as u32)
-                .min(2 * self.frequency - 1);
-            let g = h ^ (h >> 1);
-            let on = (g >> shift) & 1 == 1;
-            if on != inverse { 255 } else { 0 }
+            if self.bit_at(b, f64::from(pos), extent) != inverse { 255 } else { 0 }
         };
         let mut out = vec![0u8; (width * height) as usize];
         for y in 0..height {
@@ -259,6 +290,138 @@ mod tests {
                 truth[p]
             );
         }
+    }
+
+    /// Bit `b` (MSB first) of the half-period Gray code at pixel `x` of extent `w`, restated
+    /// in integer arithmetic: `h = floor(2 f x / W)`, `g = h ^ (h >> 1)`, `bits` the smallest
+    /// `n` with `2^n >= 2f`.
+    fn formula(f: u32, b: u32, inverse: bool, x: u32, w: u32) -> u8 {
+        let bits = (0..32).find(|&n| (1u64 << n) >= 2 * u64::from(f)).unwrap();
+        let h = 2 * f * x / w;
+        let g = h ^ (h >> 1);
+        let on = (g >> (bits - 1 - b)) & 1 == 1;
+        if on != inverse { 255 } else { 0 }
+    }
+
+    #[test]
+    fn generated_bit_patterns_match_the_formula_byte_for_byte() {
+        use crate::patterns::PatternSet;
+        // The DLP4500 default (vertical, code of 73) and a horizontal set coding a lower frequency.
+        let vertical = PatternSet::default();
+        let horizontal = PatternSet {
+            width: 64,
+            height: 200,
+            orientation: Orientation::Horizontal,
+            frequencies: vec![16, 5],
+            ..PatternSet::default()
+        };
+        for (set, freq, want_freq, want_bits) in
+            [(&vertical, None, 73, 8), (&horizontal, Some(5), 5, 4), (&horizontal, None, 16, 5)]
+        {
+            let spec = set.gray_spec(freq).unwrap();
+            assert_eq!((spec.frequency, spec.bits), (want_freq, want_bits));
+            assert_eq!(spec.files.len(), 2 * want_bits as usize);
+            assert_eq!(spec.files[0], "gray_b0.png");
+            assert_eq!(
+                spec.files[2 * want_bits as usize - 1],
+                format!("gray_b{}_inv.png", want_bits - 1)
+            );
+            let extent = set.extent();
+            for j in 0..spec.files.len() {
+                let (b, inverse) = (j as u32 / 2, j % 2 == 1);
+                let img = set.render_gray(&spec, j);
+                assert_eq!((img.width, img.height), (set.width as usize, set.height as usize));
+                for y in 0..set.height {
+                    for x in 0..set.width {
+                        let pos = match set.orientation {
+                            Orientation::Vertical => x,
+                            Orientation::Horizontal => y,
+                        };
+                        let want = formula(want_freq, b, inverse, pos, extent);
+                        assert_eq!(*img.at(x as usize, y as usize), want, "frame {j} at {x},{y}");
+                    }
+                }
+            }
+        }
+        // 146 half periods on 8 bits: the MSB is lit from half period 128, pixel
+        // ceil(128·912/146) = 800; neighbouring half periods differ in exactly one bit, and
+        // every half period gets its own code.
+        let spec = vertical.gray_spec(None).unwrap();
+        let codes: Vec<u32> = (0..912)
+            .map(|x| {
+                (0..spec.bits)
+                    .fold(0, |g, b| (g << 1) | u32::from(spec.bit_at(b, f64::from(x), 912)))
+            })
+            .collect();
+        assert!(!spec.bit_at(0, 799.0, 912));
+        assert!(spec.bit_at(0, 800.0, 912));
+        let mut distinct = codes.clone();
+        distinct.dedup();
+        assert_eq!(distinct.len(), 146);
+        assert!(distinct.windows(2).all(|w| (w[0] ^ w[1]).count_ones() == 1));
+        distinct.sort_unstable();
+        distinct.dedup();
+        assert_eq!(distinct.len(), 146);
+        // Sub-pixel coordinates of the edge pixels' outer halves keep the edge code.
+        assert_eq!(spec.half_period(-0.5, 912), 0);
+        assert_eq!(spec.half_period(911.5, 912), 145);
+    }
+
+    #[test]
+    fn gray_frequency_must_be_one_of_the_set() {
+        use crate::patterns::PatternSet;
+        let set = PatternSet::default();
+        assert_eq!(set.gray_spec(Some(56)).unwrap(), GraySpec::new(56));
+        let e = set.gray_spec(Some(50)).unwrap_err().to_string();
+        assert!(e.contains("50") && e.contains("[73, 64, 56]"), "{e}");
+        let mut few = GraySpec::new(64);
+        few.bits = 6;
+        few.files.truncate(12);
+        assert!(set.check_gray(&few).unwrap_err().to_string().contains("7..=16"));
+        let mut short = GraySpec::new(64);
+        short.files.pop();
+        assert!(set.check_gray(&short).unwrap_err().to_string().contains("14 file names"));
+    }
+
+    #[test]
+    fn written_gray_set_round_trips_through_capture_toml() {
+        use crate::capture::CaptureSpec;
+        use crate::patterns::PatternSet;
+        let dir = tempfile::tempdir().unwrap();
+        // Gamma pre-compensation and 1-bit dithering apply to the fringes, and leave the 0/255
+        // code patterns as they are.
+        let set = PatternSet {
+            width: 96,
+            height: 40,
+            orientation: Orientation::Horizontal,
+            frequencies: vec![7, 6],
+            steps: 3,
+            gamma: Some(2.2),
+            bit_depth: 1,
+            ..PatternSet::default()
+        };
+        let spec = set.gray_spec(Some(6)).unwrap();
+        let written = set.write_with_gray(dir.path(), Some(&spec)).unwrap();
+        let path = dir.path().join("capture.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(GraySpec::from_capture_toml(&text, &path).unwrap(), Some(spec.clone()));
+        assert!(text.contains("[gray]") && text.contains("frequency = 6"), "{text}");
+        // The other readers still see the fringes only.
+        let capture = CaptureSpec::load(dir.path()).unwrap();
+        assert_eq!(capture, written);
+        assert_eq!(capture.images.files.len(), 6);
+        for (j, name) in spec.files.iter().enumerate() {
+            let img = image::open(dir.path().join(name)).unwrap().to_luma8();
+            assert_eq!(img.dimensions(), (96, 40));
+            let (b, inverse) = spec.frame(j);
+            for (x, y, p) in img.enumerate_pixels() {
+                assert_eq!(p.0[0], formula(6, b, inverse, y, 40), "{name} at {x},{y}");
+            }
+        }
+        // Without a code the folder is the plain set, and the table is gone.
+        set.write(dir.path()).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(GraySpec::from_capture_toml(&text, &path).unwrap(), None);
     }
 
     #[test]

@@ -20,6 +20,11 @@
 //!
 //! Images are always written as 8-bit grey PNGs, named `f{f}_s{k}.png`, with a `capture.toml`
 //! listing them frequency-major, step-minor ([`crate::capture::CaptureSpec`]).
+//!
+//! Optionally ([`PatternSet::write_with_gray`]) the set also gets the Gray-code bit patterns of
+//! one of its frequencies ([`crate::graycode`]): `gray_b{b}.png` and `gray_b{b}_inv.png`, MSB
+//! first, 0 or 255 (gamma pre-compensation and bit-depth quantisation leave those two levels
+//! unchanged, so they do not apply), listed in a `[gray]` table of `capture.toml`.
 
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -27,6 +32,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 use crate::capture::{CAPTURE_FILE, CaptureSpec, ImagesSpec, Orientation, PatternSpec};
+use crate::graycode::GraySpec;
 use crate::grid::Grid;
 
 /// Largest pattern side accepted (pixels); far above any DMD.
@@ -295,7 +301,80 @@ impl PatternSet {
     /// Each file is written atomically; an old `capture.toml` is removed first and the new one
     /// is written last, so the folder never describes a half-written set.
     pub fn write(&self, dir: &Path) -> Result<CaptureSpec, PatternError> {
+        self.write_with_gray(dir, None)
+    }
+
+    /// The Gray code numbering the half periods of `frequency`, one of the set's frequencies
+    /// (`None`: the highest, whose absolute phase is the most precise and is what the decoder
+    /// reports), with the conventional file names ([`GraySpec::new`]).
+    pub fn gray_spec(&self, frequency: Option<u32>) -> Result<GraySpec, PatternError> {
+        let f =
+            match frequency {
+                Some(f) => f,
+                None => *self.frequencies.iter().max().ok_or_else(|| {
+                    PatternError::Invalid("at least one frequency is needed".into())
+                })?,
+            };
+        let spec = GraySpec::new(f);
+        self.check_gray(&spec)?;
+        Ok(spec)
+    }
+
+    /// Checks that `gray` can be displayed with this set: its frequency is one of the set's,
+    /// its bits (at most 16) can number the `2f` half periods, and it names a file per frame.
+    pub fn check_gray(&self, gray: &GraySpec) -> Result<(), PatternError> {
+        let bad = |m: String| Err(PatternError::Invalid(m));
+        if !self.frequencies.contains(&gray.frequency) {
+            return bad(format!(
+                "Gray-code frequency {} is not one of the pattern frequencies {:?}",
+                gray.frequency, self.frequencies
+            ));
+        }
+        let need = GraySpec::bits_for(gray.frequency);
+        if !(need..=16).contains(&gray.bits) {
+            return bad(format!(
+                "Gray code of frequency {} needs {need}..=16 bits (got {})",
+                gray.frequency, gray.bits
+            ));
+        }
+        if gray.files.len() != gray.frame_count() {
+            return bad(format!(
+                "Gray code of {} bits needs {} file names (got {})",
+                gray.bits,
+                gray.frame_count(),
+                gray.files.len()
+            ));
+        }
+        Ok(())
+    }
+
+    /// Renders Gray-code frame `j` of `gray` (frame `2b`: bit `b`, MSB first; `2b + 1`: its
+    /// inverse) at the set's size and orientation: 255 where the bit is lit, else 0.
+    pub fn render_gray(&self, gray: &GraySpec, j: usize) -> Grid<u8> {
+        let (b, inverse) = gray.frame(j);
+        let data = gray.pattern(b, inverse, self.width, self.height, self.orientation);
+        Grid { width: self.width as usize, height: self.height as usize, data }
+    }
+
+    /// The `capture.toml` text with a `[gray]` table when `gray` is given.
+    pub fn capture_toml_with_gray(&self, gray: Option<&GraySpec>) -> String {
+        match gray {
+            Some(g) => format!("{}\n{}", self.capture_toml(), g.to_toml()),
+            None => self.capture_toml(),
+        }
+    }
+
+    /// [`PatternSet::write`], plus the Gray-code frames of `gray` (checked with
+    /// [`PatternSet::check_gray`]) and its `[gray]` table when given.
+    pub fn write_with_gray(
+        &self,
+        dir: &Path,
+        gray: Option<&GraySpec>,
+    ) -> Result<CaptureSpec, PatternError> {
         self.check()?;
+        if let Some(g) = gray {
+            self.check_gray(g)?;
+        }
         let io = |path: &Path| {
             let path = path.to_owned();
             move |source| PatternError::Io { path, source }
@@ -320,7 +399,15 @@ impl PatternSet {
                 .map_err(|message| PatternError::Encode { path: path.clone(), message })?;
             crate::io::atomic_write(&path, &png).map_err(io(&path))
         })?;
-        crate::io::atomic_write(&manifest, self.capture_toml().as_bytes())
+        if let Some(g) = gray {
+            g.files.par_iter().enumerate().try_for_each(|(j, name)| {
+                let path = dir.join(name);
+                let png = encode_png(&self.render_gray(g, j))
+                    .map_err(|message| PatternError::Encode { path: path.clone(), message })?;
+                crate::io::atomic_write(&path, &png).map_err(io(&path))
+            })?;
+        }
+        crate::io::atomic_write(&manifest, self.capture_toml_with_gray(gray).as_bytes())
             .map_err(io(&manifest))?;
         Ok(spec)
     }

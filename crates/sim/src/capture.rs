@@ -1,8 +1,10 @@
 //! Writing a simulated capture folder with its ground truth.
 //!
 //! ```text
-//! DIR/capture.toml            [pattern] + [images] (+ [source] simulator = "fringe-sim", …)
+//! DIR/capture.toml            [pattern] + [images] (+ [source] simulator = "fringe-sim", …,
+//!                             + [gray] with a Gray code)
 //! DIR/f{f}_s{k}.png           the frames, frequency-major, step-minor
+//! DIR/gray_b{b}[_inv].png     with a Gray code: its bit patterns and inverses, MSB first
 //! DIR/rig.toml                the exact rig
 //! DIR/truth/depth.npy         f32 H×W camera-frame z, mm (NaN: ray hits nothing)
 //! DIR/truth/projector_x.npy   f64 H×W projector coordinate along the phase axis (NaN: not lit)
@@ -18,6 +20,7 @@
 use std::path::{Path, PathBuf};
 
 use fringe_recon::capture::{CAPTURE_FILE, CaptureSpec, ImagesSpec, RIG_FILE};
+use fringe_recon::graycode::GraySpec;
 use fringe_recon::io::{atomic_write, npy, ply};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -99,6 +102,8 @@ pub struct Written {
     pub spec: CaptureSpec,
     /// The ground-truth parameters.
     pub info: TruthInfo,
+    /// The Gray code written with the frames (its `[gray]` table is in `capture.toml`).
+    pub gray: Option<GraySpec>,
 }
 
 fn stats(values: &mut [f32]) -> ModulationStats {
@@ -156,7 +161,7 @@ impl Simulator {
         let truth = self.truth();
         let info = self.truth_info(&truth);
         let o = self.options();
-        let manifest = format!(
+        let mut manifest = format!(
             "{}\n[source]\nsimulator = \"fringe-sim\"\nscene = \"{}\"\nseed = {}\nnoise_sigma = {:?}\ngamma = {:?}\nsampling = \"{}\"\n",
             spec.to_toml(),
             info.scene,
@@ -165,6 +170,11 @@ impl Simulator {
             o.gamma,
             o.sampling.name()
         );
+        let gray = self.gray().cloned();
+        if let Some(g) = &gray {
+            manifest.push('\n');
+            manifest.push_str(&g.to_toml());
+        }
         write_folder(dir, |staging| {
             let io = |path: PathBuf| move |source| SimError::Io { path, source };
             let truth_dir = staging.join(TRUTH_DIR);
@@ -172,6 +182,13 @@ impl Simulator {
             spec.images.files.par_iter().enumerate().try_for_each(|(i, name)| {
                 let path = staging.join(name);
                 let png = fringe_recon::patterns::encode_png(&self.render(i))
+                    .map_err(|m| SimError::Invalid(format!("{}: {m}", path.display())))?;
+                atomic_write(&path, &png).map_err(io(path.clone()))
+            })?;
+            let gray_files = gray.as_ref().map_or(&[][..], |g| &g.files[..]);
+            gray_files.par_iter().enumerate().try_for_each(|(j, name)| {
+                let path = staging.join(name);
+                let png = fringe_recon::patterns::encode_png(&self.render_gray(j))
                     .map_err(|m| SimError::Invalid(format!("{}: {m}", path.display())))?;
                 atomic_write(&path, &png).map_err(io(path.clone()))
             })?;
@@ -199,7 +216,7 @@ impl Simulator {
             let p = staging.join(CAPTURE_FILE);
             atomic_write(&p, manifest.as_bytes()).map_err(io(p))
         })?;
-        Ok(Written { spec, info })
+        Ok(Written { spec, info, gray })
     }
 }
 

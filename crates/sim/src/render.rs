@@ -17,8 +17,17 @@
 //! `I · 255/full_well`), Gaussian read noise `σ`, rounding to 8 bits with saturation at 0 and 255.
 //!
 //! The noise of frame `i`, row `y` comes from ChaCha8 seeded with the seed on stream
-//! `(i << 32) | y`, so output is identical for a given seed whatever the thread count.
+//! `(i << 32) | y`, so output is identical for a given seed whatever the thread count. Frames
+//! are numbered in capture order: the phase-shifting frames first, then the Gray-code frames
+//! (when the simulator has a [`GraySpec`], see [`Simulator::with_gray`]), so every frame gets
+//! its own noise.
+//!
+//! Gray-code frames are binary (drive 0 or 1) and go through the same light, gamma, blur and
+//! noise as the sinusoids; with [`Sampling::Analytic`] the stripe edges sit at the exact
+//! sub-pixel coordinates `x = k·W/(2f)`, with [`Sampling::Pixels`] the pattern images are
+//! sampled like the fringe images.
 
+use fringe_recon::graycode::GraySpec;
 use fringe_recon::grid::Grid;
 use fringe_recon::patterns::PatternSet;
 use fringe_recon::rig::Rig;
@@ -183,6 +192,37 @@ impl PatternSource for AnalyticPatterns {
     }
 }
 
+/// The Gray-code frames of a [`GraySpec`] at exact sub-pixel coordinates (frame `2b`: bit `b`,
+/// MSB first; `2b + 1`: its inverse).
+#[derive(Debug, Clone)]
+pub struct AnalyticGray {
+    spec: GraySpec,
+    orientation: Orientation,
+    extent: u32,
+}
+
+impl AnalyticGray {
+    /// The code `spec` displayed with the size and orientation of `set`.
+    pub fn new(spec: &GraySpec, set: &PatternSet) -> Self {
+        Self { spec: spec.clone(), orientation: set.orientation, extent: set.extent() }
+    }
+}
+
+impl PatternSource for AnalyticGray {
+    fn frames(&self) -> usize {
+        self.spec.frame_count()
+    }
+
+    fn drive(&self, frame: usize, u: f64, v: f64) -> f64 {
+        let (b, inverse) = self.spec.frame(frame);
+        let x = match self.orientation {
+            Orientation::Vertical => u,
+            Orientation::Horizontal => v,
+        };
+        if self.spec.bit_at(b, x, self.extent) != inverse { 1.0 } else { 0.0 }
+    }
+}
+
 /// Pattern images, each DMD pixel piecewise constant.
 #[derive(Debug, Clone)]
 pub struct PixelPatterns {
@@ -260,6 +300,8 @@ pub struct Simulator {
     /// First-harmonic amplitude of `drive(φ)^γ` for unit light.
     harmonic: f64,
     pixel_source: Option<PixelPatterns>,
+    /// The Gray code shown after the fringes, with its images for pixel sampling.
+    gray: Option<(GraySpec, Option<PixelPatterns>)>,
 }
 
 impl Simulator {
@@ -291,7 +333,45 @@ impl Simulator {
         let harmonic = first_harmonic(&patterns, options.gamma);
         let pixel_source = (options.sampling == Sampling::Pixels)
             .then(|| PixelPatterns::new(patterns.render_all()));
-        Ok(Self { rig, scene, patterns, options, geometry, harmonic, pixel_source })
+        Ok(Self { rig, scene, patterns, options, geometry, harmonic, pixel_source, gray: None })
+    }
+
+    /// Also shows the Gray code `spec` (after the fringes), which must fit the pattern set
+    /// ([`PatternSet::check_gray`]: one of its frequencies, enough bits, a file per frame).
+    pub fn with_gray(mut self, spec: GraySpec) -> Result<Self, SimError> {
+        self.patterns.check_gray(&spec).map_err(|e| SimError::Invalid(e.to_string()))?;
+        let images = (self.options.sampling == Sampling::Pixels).then(|| {
+            PixelPatterns::new(
+                (0..spec.frame_count()).map(|j| self.patterns.render_gray(&spec, j)).collect(),
+            )
+        });
+        self.gray = Some((spec, images));
+        Ok(self)
+    }
+
+    /// The Gray code shown after the fringes, if any.
+    pub fn gray(&self) -> Option<&GraySpec> {
+        self.gray.as_ref().map(|(spec, _)| spec)
+    }
+
+    /// Number of Gray-code frames (0 without a code).
+    pub fn gray_frame_count(&self) -> usize {
+        self.gray().map_or(0, GraySpec::frame_count)
+    }
+
+    /// Renders Gray-code frame `j` (in the order of [`GraySpec::files`]); its noise is that of
+    /// capture frame `frame_count() + j`.
+    ///
+    /// # Panics
+    /// If the simulator has no Gray code or `j >= gray_frame_count()`.
+    pub fn render_gray(&self, j: usize) -> Grid<u8> {
+        let (spec, images) = self.gray.as_ref().expect("the simulator has a Gray code");
+        assert!(j < spec.frame_count(), "Gray-code frame index out of range");
+        let stream = self.frame_count() + j;
+        match images {
+            Some(src) => self.render_stream(src, j, stream),
+            None => self.render_stream(&AnalyticGray::new(spec, &self.patterns), j, stream),
+        }
     }
 
     /// The rig.
@@ -385,6 +465,11 @@ impl Simulator {
     /// # Panics
     /// If `frame >= source.frames()`.
     pub fn render_with(&self, source: &dyn PatternSource, frame: usize) -> Grid<u8> {
+        self.render_stream(source, frame, frame)
+    }
+
+    /// Renders frame `frame` of `source` with the noise of capture frame `stream`.
+    fn render_stream(&self, source: &dyn PatternSource, frame: usize, stream: usize) -> Grid<u8> {
         assert!(frame < source.frames(), "frame index out of range");
         let (w, h) = (self.rig.camera.width as usize, self.rig.camera.height as usize);
         let g = &self.geometry;
@@ -411,7 +496,7 @@ impl Simulator {
         let shot = self.options.shot_noise.then_some(255.0 / self.options.full_well);
         data.par_chunks_mut(w).zip(linear.par_chunks(w)).enumerate().for_each(|(y, (out, lin))| {
             let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed);
-            rng.set_stream(((frame as u64) << 32) | y as u64);
+            rng.set_stream(((stream as u64) << 32) | y as u64);
             for (o, &v) in out.iter_mut().zip(lin) {
                 let mut v = f64::from(v);
                 if let Some(g) = shot {
@@ -651,6 +736,70 @@ mod tests {
         let sum: f32 = out.iter().sum();
         assert!((sum - (10.0 * 1200.0 + 1000.0)).abs() < 0.1);
         assert!(out[0] == 10.0 && out[15 * 40 + 20] < 200.0);
+    }
+
+    #[test]
+    fn gray_frames_show_the_code_at_the_true_projector_coordinate() {
+        let set = PatternSet::default();
+        let spec = set.gray_spec(None).unwrap();
+        let clean = SimOptions { noise_sigma: 0.0, ..Default::default() };
+        for sampling in [Sampling::Analytic, Sampling::Pixels] {
+            let s = sim(SceneKind::Sphere, SimOptions { sampling, ..clean.clone() })
+                .with_gray(spec.clone())
+                .unwrap();
+            assert_eq!(s.gray_frame_count(), 16);
+            let truth = s.truth();
+            let frames: Vec<Grid<u8>> = (0..16).map(|j| s.render_gray(j)).collect();
+            let mut checked = 0;
+            for i in 0..truth.projector_x.len() {
+                let x = truth.projector_x[i];
+                // Away from the sampled pixel's edges (pixel sampling rounds x).
+                if !x.is_finite() || truth.modulation[i] < 20.0 || (x - x.round()).abs() > 0.4 {
+                    continue;
+                }
+                let x = if sampling == Sampling::Pixels { x.round() } else { x };
+                for b in 0..spec.bits {
+                    let (on, off) =
+                        (frames[2 * b as usize].data[i], frames[2 * b as usize + 1].data[i]);
+                    let lit = spec.bit_at(b, x, 912);
+                    // Lit: ambient + full light; unlit: ambient only (≥ 2B apart).
+                    assert_eq!(on > off + 30, lit, "{sampling:?} pixel {i} bit {b}: {on} vs {off}");
+                    assert_eq!(
+                        off > on + 30,
+                        !lit,
+                        "{sampling:?} pixel {i} bit {b}: {on} vs {off}"
+                    );
+                }
+                checked += 1;
+            }
+            assert!(checked > 20_000, "{sampling:?}: {checked} pixels");
+        }
+    }
+
+    #[test]
+    fn gray_frames_have_their_own_noise_and_are_checked() {
+        let spec = GraySpec::new(64);
+        let noisy = SimOptions { noise_sigma: 3.0, ..Default::default() };
+        let a = sim(SceneKind::Plane, noisy.clone()).with_gray(spec.clone()).unwrap();
+        let b = sim(SceneKind::Plane, noisy).with_gray(spec.clone()).unwrap();
+        assert_eq!(a.render_gray(3), b.render_gray(3));
+        let clean = sim(SceneKind::Plane, SimOptions { noise_sigma: 0.0, ..Default::default() })
+            .with_gray(spec)
+            .unwrap();
+        // Noise of Gray frame 0 is not that of fringe frame 0 (streams 12 and 0).
+        let residual = |n: &Grid<u8>, c: &Grid<u8>| -> Vec<i16> {
+            n.data.iter().zip(&c.data).map(|(&x, &y)| i16::from(x) - i16::from(y)).collect()
+        };
+        let rg = residual(&a.render_gray(0), &clean.render_gray(0));
+        let rf = residual(&a.render(0), &clean.render(0));
+        assert!(rg.iter().any(|&v| v != 0));
+        let same = rg.iter().zip(&rf).filter(|(x, y)| x == y).count();
+        assert!(same < rg.len() / 2, "{same} of {} residuals equal", rg.len());
+        let err = sim(SceneKind::Plane, SimOptions::default())
+            .with_gray(GraySpec::new(50))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("50") && err.contains("[73, 64, 56]"), "{err}");
     }
 
     #[test]

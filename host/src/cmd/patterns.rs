@@ -4,11 +4,16 @@
 //! vertical fringes, `W` = width; rows for horizontal ones, `W` = height):
 //! `round(255·(0.5 + 0.5·cos(2π f x/W + offset + shift·2πk/N)))`, optionally gamma
 //! pre-compensated and quantised to fewer bits (see `fringe_recon::patterns`).
+//!
+//! With `--gray`, also the Gray code numbering the half periods of one frequency (the highest,
+//! or `--gray-frequency F`): `gray_b{b}.png` and `gray_b{b}_inv.png`, MSB first, 0/255, and a
+//! `[gray]` table in `capture.toml` (see `fringe_recon::graycode`), for `--unwrap gray`.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 use fringe_recon::Orientation;
+use fringe_recon::graycode::GraySpec;
 use fringe_recon::patterns::PatternSet;
 
 /// The pattern-set flags shared by `fringe patterns` and `fringe simulate`.
@@ -32,6 +37,13 @@ pub struct PatternArgs {
     /// Bits per displayed level, 1–8 (1 is ordered-dithered with an 8×8 Bayer matrix).
     #[arg(long, default_value_t = 8)]
     pub bit_depth: u8,
+    /// Also a Gray code numbering the fringes (gray_b{b}.png + gray_b{b}_inv.png, MSB first, and
+    /// a [gray] table in capture.toml), for `fringe reconstruct --unwrap gray`.
+    #[arg(long)]
+    pub gray: bool,
+    /// The frequency the Gray code numbers, one of --frequencies (default: the highest).
+    #[arg(long, requires = "gray")]
+    pub gray_frequency: Option<u32>,
 }
 
 impl PatternArgs {
@@ -49,6 +61,27 @@ impl PatternArgs {
             bit_depth: self.bit_depth,
         }
     }
+
+    /// The Gray code these flags ask for with pattern set `set` (`None` without `--gray`).
+    pub fn gray_spec(&self, set: &PatternSet) -> anyhow::Result<Option<GraySpec>> {
+        if !self.gray {
+            return Ok(None);
+        }
+        if let Some(f) = self.gray_frequency
+            && !set.frequencies.contains(&f)
+        {
+            anyhow::bail!(
+                "--gray-frequency {f} is not one of the frequencies {}",
+                join(&set.frequencies)
+            );
+        }
+        Ok(Some(set.gray_spec(self.gray_frequency)?))
+    }
+}
+
+/// `73,64,56`.
+fn join(values: &[u32]) -> String {
+    values.iter().map(u32::to_string).collect::<Vec<_>>().join(",")
 }
 
 /// Arguments of `fringe patterns`.
@@ -75,11 +108,12 @@ impl Cmd {
     pub fn run(self) -> anyhow::Result<()> {
         let set = self.pattern.set(self.width, self.height, self.gamma);
         set.check()?;
+        let gray = self.pattern.gray_spec(&set)?;
         let spec = set
-            .write(&self.out)
+            .write_with_gray(&self.out, gray.as_ref())
             .with_context(|| format!("writing patterns to {}", self.out.display()))?;
         println!(
-            "wrote {} patterns ({}x{}, {} fringes, frequencies {:?}, {} steps, {}-bit) and capture.toml to {}",
+            "wrote {} patterns ({}x{}, {} fringes, frequencies {:?}, {} steps, {}-bit){} and capture.toml to {}",
             spec.images.files.len(),
             set.width,
             set.height,
@@ -87,10 +121,22 @@ impl Cmd {
             set.frequencies,
             set.steps,
             set.bit_depth,
+            gray.as_ref().map(gray_summary).unwrap_or_default(),
             self.out.display()
         );
         Ok(())
     }
+}
+
+/// `, 16 Gray-code patterns (8 bits numbering the 146 half periods of frequency 73)`.
+pub fn gray_summary(g: &GraySpec) -> String {
+    format!(
+        ", {} Gray-code patterns ({} bits numbering the {} half periods of frequency {})",
+        g.files.len(),
+        g.bits,
+        2 * g.frequency,
+        g.frequency
+    )
 }
 
 /// `vertical` or `horizontal`.

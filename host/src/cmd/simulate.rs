@@ -2,7 +2,8 @@
 //!
 //! Writes `OUT/capture.toml`, the frames `f{f}_s{k}.png`, `OUT/rig.toml` and
 //! `OUT/truth/{depth.npy, projector_x.npy, modulation.npy, points.ply, truth.toml}`
-//! (see `fringe_sim::capture`).
+//! (see `fringe_sim::capture`). With `--gray`, also the Gray-code frames `gray_b{b}[_inv].png`
+//! rendered through the same rig, and their `[gray]` table.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -11,7 +12,7 @@ use anyhow::Context;
 use fringe_recon::rig::Rig;
 use fringe_sim::{Sampling, SceneKind, SimOptions, Simulator, Written};
 
-use super::patterns::{PatternArgs, orientation_name};
+use super::patterns::{PatternArgs, gray_summary, orientation_name};
 
 /// A camera size `WIDTHxHEIGHT`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -113,6 +114,7 @@ impl Cmd {
         };
         let set = self.pattern.set(rig.projector.width, rig.projector.height, self.pattern_gamma);
         set.check()?;
+        let gray = self.pattern.gray_spec(&set)?;
         let options = SimOptions {
             noise_sigma: self.sim.noise,
             shot_noise: self.shot_noise,
@@ -128,7 +130,11 @@ impl Cmd {
         options.check()?;
         let scene =
             fringe_sim::Scene::builtin(self.scene, fringe_sim::setup::REFERENCE_DISTANCE_MM);
-        Ok(Simulator::new(scene, rig, set, options)?)
+        let sim = Simulator::new(scene, rig, set, options)?;
+        Ok(match gray {
+            Some(g) => sim.with_gray(g)?,
+            None => sim,
+        })
     }
 
     /// Runs the subcommand.
@@ -136,7 +142,7 @@ impl Cmd {
         let (written, [trace, write]) = simulate(|| self.simulator(), &self.out)?;
         let i = &written.info;
         println!(
-            "simulated scene '{}' on a {}x{} camera: {} frames ({} fringes, frequencies {:?}, {} steps), noise σ {} grey, seed {}",
+            "simulated scene '{}' on a {}x{} camera: {} frames ({} fringes, frequencies {:?}, {} steps){}, noise σ {} grey, seed {}",
             i.scene,
             i.camera[0],
             i.camera[1],
@@ -144,6 +150,7 @@ impl Cmd {
             orientation_name(written.spec.pattern.orientation),
             written.spec.pattern.frequencies,
             written.spec.pattern.steps,
+            written.gray.as_ref().map(gray_summary).unwrap_or_default(),
             i.noise_sigma,
             i.seed
         );
@@ -182,7 +189,11 @@ pub fn simulate(
     let (sim, trace) = with_spinner("tracing the scene".into(), make);
     let sim = sim?;
     let (written, write) = with_spinner(
-        format!("rendering {} frames and writing {}", sim.frame_count(), out.display()),
+        format!(
+            "rendering {} frames and writing {}",
+            sim.frame_count() + sim.gray_frame_count(),
+            out.display()
+        ),
         || sim.write_capture(out),
     );
     let written =
