@@ -205,4 +205,26 @@ fn gray_flags_reject_bad_input() {
         &["[gray]", "--gray"],
     );
     assert!(!rec.exists());
+    // A malformed [gray] table is reported by `auto` too, not silently ignored.
+    let gcap = dir.path().join("gray");
+    let g = gcap.to_str().unwrap();
+    ok(&[
+        "patterns",
+        "--out",
+        g,
+        "--width",
+        "96",
+        "--height",
+        "8",
+        "--frequencies",
+        "16,15",
+        "--gray",
+    ]);
+    let toml = gcap.join("capture.toml");
+    let text = std::fs::read_to_string(&toml).unwrap();
+    let broken = text.replace("[gray]\n", "[gray]\nbogus = 1\n");
+    assert_ne!(broken, text, "capture.toml has a [gray] table");
+    std::fs::write(&toml, broken).unwrap();
+    fails_with(&["reconstruct", g, "--out", rec.to_str().unwrap()], &["capture.toml", "bogus"]);
+    assert!(!rec.exists());
 }

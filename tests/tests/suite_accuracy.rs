@@ -3,9 +3,9 @@
 //! and FTP at σ = 2.
 
 use fringe_recon::capture::PatternSpec;
-use fringe_recon::decode::{DecodePlan, Decoded, Thresholds};
+use fringe_recon::decode::{DecodePlan, Decoded, FusedMaps, Thresholds};
 use fringe_recon::ftp::{Ftp, FtpParams};
-use fringe_recon::fused::{FusedOut, FusedPlan, finish_confidence};
+use fringe_recon::fused::{FusedPlan, finish_confidence};
 use fringe_recon::patterns::PatternSet;
 use fringe_recon::spatial::{PoissonDct, weighted_least_squares, wrapped_diff};
 use fringe_recon::unwrap::UnwrapMethod;
@@ -36,23 +36,22 @@ fn fused_stats(sigma: f64) -> FusedStats {
     let th = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
     let plan = DecodePlan::new(&spec, w, h, UnwrapMethod::Heterodyne, th).unwrap();
     let mut dec = Decoded::new(w, h);
-    let mut inter = plan.new_intermediates();
     let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
-    plan.decode(&refs, &mut dec, Some(&mut inter));
     let n = w * h;
     let fused = FusedPlan::new(&spec.frequencies).unwrap();
-    let (mut ph, mut or, mut mg, mut rs) =
-        (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
-    let wr: Vec<&[f32]> = inter.wrapped.iter().map(Vec::as_slice).collect();
-    let wt: Vec<&[f32]> = vec![dec.modulation.as_slice(); 3];
-    fused.decode(
-        &wr,
-        &wt,
-        FusedOut { phase: &mut ph, order: &mut or, margin: &mut mg, resid: &mut rs },
+    let (mut or, mut mg, mut rs) = (vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+    // The streaming decode `fringe reconstruct --unwrap fused` runs.
+    plan.decode_fused(
+        &fused,
+        &refs,
+        &mut dec,
+        FusedMaps { order: &mut or, margin: &mut mg, resid: &mut rs },
+        None,
     );
+    let ph = &dec.phase;
     let mut valid: Vec<bool> = dec.mask.iter().map(|&m| m != 0).collect();
     let before = valid.clone();
-    let s = finish_confidence(&mut mg, &rs, &mut valid, 3, 4, None, 12.0);
+    let s = finish_confidence(&mg, &rs, &mut valid, 3, 4, None, 12.0);
     let f2: f64 = [73f64, 64.0, 56.0].iter().map(|f| f * f).sum();
     let (mut se, mut sb, mut ok, mut lit, mut wrong, mut wrong_unflagged) =
         (0f64, 0f64, 0usize, 0usize, 0usize, 0usize);

@@ -24,6 +24,7 @@ use rayon::prelude::*;
 use crate::capture::PatternSpec;
 use crate::error::ReconError;
 use crate::fastmath::{TAU, atan2, round, wrap_positive};
+use crate::fused::FusedPlan;
 use crate::unwrap::{Scheme, UnwrapMethod};
 
 /// Pixels per block of the inner loops.
@@ -190,6 +191,18 @@ pub struct Intermediates {
     pub order: Vec<f32>,
     /// Background `A` of the highest frequency, grey levels.
     pub background: Vec<f32>,
+}
+
+/// The fused decoder's per-pixel outputs besides the phase ([`DecodePlan::decode_fused`]),
+/// each `width × height` row-major.
+#[derive(Debug)]
+pub struct FusedMaps<'a> {
+    /// Fringe order of the highest frequency.
+    pub order: &'a mut [f32],
+    /// Raw margin to the runner-up order hypothesis (see [`crate::fused::FusedOut::margin`]).
+    pub margin: &'a mut [f32],
+    /// Raw residual (see [`crate::fused::FusedOut::resid`]).
+    pub resid: &'a mut [f32],
 }
 
 /// A decode plan: steps, weights, unwrapping scheme and thresholds for one image size.
@@ -361,7 +374,61 @@ impl DecodePlan {
         );
         out.width = w;
         out.height = h;
-        let bands = split_bands(self, out, inter);
+        let bands = split_bands(self, out, inter, None);
+        T::run_bands(self, path, frames, bands);
+    }
+
+    /// Decodes `frames` like [`Self::decode`], but unwraps with the fused maximum-likelihood
+    /// decoder `fused` ([`crate::fused`]) inside the same streaming pass, so no full-size
+    /// wrapped-phase map is ever built: `out.phase` is the fused phase of the highest frequency
+    /// (NaN where invalid), and `fz` receives the order, raw margin and residual of every pixel
+    /// (finish them with [`crate::fused::finish_confidence`]). The inverse-variance weights
+    /// are each frequency's own modulation `B_i²`. With `inter`, the wrapped phases, order
+    /// and background are filled as by [`Self::decode`]; the beat maps are left untouched.
+    ///
+    /// # Panics
+    /// As [`Self::decode`], if `fused` was planned for other frequencies, or if a `fz` slice
+    /// is not `width × height` long.
+    pub fn decode_fused<T: Sample>(
+        &self,
+        fused: &FusedPlan,
+        frames: &[&[T]],
+        out: &mut Decoded,
+        fz: FusedMaps<'_>,
+        inter: Option<&mut Intermediates>,
+    ) {
+        self.decode_fused_with(SimdPath::detect(), fused, frames, out, fz, inter);
+    }
+
+    /// [`Self::decode_fused`] on a chosen path (for tests and benchmarks).
+    ///
+    /// # Panics
+    /// As [`Self::decode_fused`], and if `path` is not supported by this CPU.
+    pub fn decode_fused_with<T: Sample>(
+        &self,
+        path: SimdPath,
+        fused: &FusedPlan,
+        frames: &[&[T]],
+        out: &mut Decoded,
+        fz: FusedMaps<'_>,
+        inter: Option<&mut Intermediates>,
+    ) {
+        assert!(path.is_supported(), "SIMD path {path:?} not supported by this CPU");
+        let n = self.width * self.height;
+        assert_eq!(frames.len(), self.frame_count(), "decode: wrong number of frames");
+        assert!(frames.iter().all(|f| f.len() == n), "decode: frame size does not match plan");
+        assert!(
+            out.phase.len() == n && out.modulation.len() == n && out.mask.len() == n,
+            "decode: output size does not match plan"
+        );
+        assert!(
+            fz.order.len() == n && fz.margin.len() == n && fz.resid.len() == n,
+            "decode: fused output size does not match plan"
+        );
+        assert_eq!(fused.frequencies().len(), self.nfreq, "decode: fused plan for another set");
+        out.width = self.width;
+        out.height = self.height;
+        let bands = split_bands(self, out, inter, Some((fused, fz)));
         T::run_bands(self, path, frames, bands);
     }
 }
@@ -419,6 +486,15 @@ pub(crate) struct Band<'a> {
     modulation: &'a mut [f32],
     mask: &'a mut [u8],
     inter: Option<InterBand<'a>>,
+    fused: Option<FusedBand<'a>>,
+}
+
+/// The fused decoder's plan and its extra outputs for one band.
+struct FusedBand<'a> {
+    plan: &'a FusedPlan,
+    order: &'a mut [f32],
+    margin: &'a mut [f32],
+    resid: &'a mut [f32],
 }
 
 struct InterBand<'a> {
@@ -438,7 +514,9 @@ fn split_bands<'a>(
     plan: &DecodePlan,
     out: &'a mut Decoded,
     inter: Option<&'a mut Intermediates>,
+    fused: Option<(&'a FusedPlan, FusedMaps<'a>)>,
 ) -> Vec<Band<'a>> {
+    let mut fused = fused.map(|(fp, fo)| (fp, fo.order, fo.margin, fo.resid));
     let (w, h) = (plan.width, plan.height);
     let mut phase = out.phase.as_mut_slice();
     let mut modulation = out.modulation.as_mut_slice();
@@ -470,6 +548,12 @@ fn split_bands<'a>(
             order: take(or, len),
             background: take(bg, len),
         });
+        let fb = fused.as_mut().map(|(fp, or, mg, rs)| FusedBand {
+            plan: fp,
+            order: take(or, len),
+            margin: take(mg, len),
+            resid: take(rs, len),
+        });
         bands.push(Band {
             y0,
             rows,
@@ -477,6 +561,7 @@ fn split_bands<'a>(
             modulation: take(&mut modulation, len),
             mask: take(&mut mask, len),
             inter: ib,
+            fused: fb,
         });
         y0 += rows;
     }
@@ -518,6 +603,12 @@ fn band_generic<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'
                 order: &mut ib.order[o.clone()],
                 background: &mut ib.background[o.clone()],
             }),
+            fused: band.fused.as_mut().map(|fb| FusedRow {
+                plan: fb.plan,
+                order: &mut fb.order[o.clone()],
+                margin: &mut fb.margin[o.clone()],
+                resid: &mut fb.resid[o.clone()],
+            }),
         };
         // Fixed-size variants: only as many wrapped-phase rows as frequencies (no zeroing of
         // unused ones), and no intermediate stores when none are asked for.
@@ -554,6 +645,14 @@ struct RowOut<'a> {
     modulation: &'a mut [f32],
     mask: &'a mut [u8],
     inter: Option<InterRow<'a>>,
+    fused: Option<FusedRow<'a>>,
+}
+
+struct FusedRow<'a> {
+    plan: &'a FusedPlan,
+    order: &'a mut [f32],
+    margin: &'a mut [f32],
+    resid: &'a mut [f32],
 }
 
 struct InterRow<'a> {
@@ -638,6 +737,10 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
 ) {
     let n = p.steps;
     let mut wr = [[0.0f32; B]; NF];
+    let fused = out.fused.is_some();
+    // Each frequency's squared modulation B_i² (the fused decoder's weights); fused mode only.
+    let mut wt = [[0.0f32; B]; NF];
+    let b_scale_sq = p.b_scale * p.b_scale;
     let mut ok = [true; B];
     let mut vmax = [0.0f32; B];
     let mut c2s2_hi = [0.0f32; B];
@@ -710,6 +813,11 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
             let ph = wrap_positive(ph);
             w[j] = if ph >= TAU { ph - TAU } else { ph };
         }
+        if fused {
+            for j in 0..B {
+                wt[fi][j] = c2s2[j] * b_scale_sq;
+            }
+        }
         // Outside the loop: a conditional store inside it became masked stores.
         if fi == p.hi {
             c2s2_hi = c2s2;
@@ -722,53 +830,61 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
     let mut order = [0.0f32; B];
     let mut beats = [[0.0f32; B]; 3];
     const INV_TAU: f32 = 1.0 / TAU;
-    match &p.scheme {
-        Scheme::Heterodyne3 { idx, swap, .. } => {
-            let [r12, r1] = p.het;
-            let (w1, w2, w3) = (&wr[idx[0]], &wr[idx[1]], &wr[idx[2]]);
-            let swap = *swap;
-            let [b12, b23, b123] = &mut beats;
-            for j in 0..B {
-                let p12 = wrap_positive(w1[j] - w2[j]); // eq. 16
-                let p23 = wrap_positive(w2[j] - w3[j]); // eq. 17
-                let d = if swap { p23 - p12 } else { p12 - p23 };
-                let p123 = wrap_positive(d); // eq. 18
-                let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
-                let u12 = p12 + TAU * k12; // eq. 23
-                let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
-                abs[j] = w1[j] + TAU * k1; // eq. 25
-                if INTER {
-                    order[j] = k1;
-                    b12[j] = p12;
-                    b23[j] = p23;
-                    b123[j] = p123;
-                }
-            }
-        }
-        Scheme::Heterodyne2 { idx, .. } => {
-            let r1 = p.het[1];
-            let (w1, w2) = (&wr[idx[0]], &wr[idx[1]]);
-            let b12 = &mut beats[0];
-            for j in 0..B {
-                let p12 = wrap_positive(w1[j] - w2[j]);
-                let k1 = round((r1 * p12 - w1[j]) * INV_TAU);
-                abs[j] = w1[j] + TAU * k1;
-                if INTER {
-                    order[j] = k1;
-                    b12[j] = p12;
-                }
-            }
-        }
-        Scheme::Hierarchical { levels, .. } => {
-            abs = wr[levels[0]];
-            for (l, &li) in levels.iter().enumerate().skip(1) {
-                let ratio = p.hier_ratios[l];
-                let wl = &wr[li];
+    if let Some(fr) = out.fused.as_mut() {
+        let nf = p.nfreq;
+        let margin: &mut [f32; B] = arr_mut(fr.margin, x0);
+        let resid: &mut [f32; B] = arr_mut(fr.resid, x0);
+        fr.plan.unwrap_block::<B>(&wr[..nf], &wt[..nf], &mut abs, &mut order, margin, resid);
+        *arr_mut::<f32, B>(fr.order, x0) = order;
+    } else {
+        match &p.scheme {
+            Scheme::Heterodyne3 { idx, swap, .. } => {
+                let [r12, r1] = p.het;
+                let (w1, w2, w3) = (&wr[idx[0]], &wr[idx[1]], &wr[idx[2]]);
+                let swap = *swap;
+                let [b12, b23, b123] = &mut beats;
                 for j in 0..B {
-                    let k = round((ratio * abs[j] - wl[j]) * INV_TAU);
-                    abs[j] = wl[j] + TAU * k;
+                    let p12 = wrap_positive(w1[j] - w2[j]); // eq. 16
+                    let p23 = wrap_positive(w2[j] - w3[j]); // eq. 17
+                    let d = if swap { p23 - p12 } else { p12 - p23 };
+                    let p123 = wrap_positive(d); // eq. 18
+                    let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
+                    let u12 = p12 + TAU * k12; // eq. 23
+                    let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
+                    abs[j] = w1[j] + TAU * k1; // eq. 25
                     if INTER {
-                        order[j] = k;
+                        order[j] = k1;
+                        b12[j] = p12;
+                        b23[j] = p23;
+                        b123[j] = p123;
+                    }
+                }
+            }
+            Scheme::Heterodyne2 { idx, .. } => {
+                let r1 = p.het[1];
+                let (w1, w2) = (&wr[idx[0]], &wr[idx[1]]);
+                let b12 = &mut beats[0];
+                for j in 0..B {
+                    let p12 = wrap_positive(w1[j] - w2[j]);
+                    let k1 = round((r1 * p12 - w1[j]) * INV_TAU);
+                    abs[j] = w1[j] + TAU * k1;
+                    if INTER {
+                        order[j] = k1;
+                        b12[j] = p12;
+                    }
+                }
+            }
+            Scheme::Hierarchical { levels, .. } => {
+                abs = wr[levels[0]];
+                for (l, &li) in levels.iter().enumerate().skip(1) {
+                    let ratio = p.hier_ratios[l];
+                    let wl = &wr[li];
+                    for j in 0..B {
+                        let k = round((ratio * abs[j] - wl[j]) * INV_TAU);
+                        abs[j] = wl[j] + TAU * k;
+                        if INTER {
+                            order[j] = k;
+                        }
                     }
                 }
             }
@@ -804,6 +920,7 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
 mod tests {
     use super::*;
     use crate::capture::Orientation;
+    use crate::fused::FusedOut;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -914,6 +1031,72 @@ mod tests {
                 assert!(out.mask.iter().all(|&m| m == 255));
                 let bmax = out.modulation.iter().map(|&m| (f64::from(m) - 20000.0).abs());
                 assert!(bmax.fold(0.0, f64::max) < 2.0);
+            }
+        }
+    }
+
+    /// The fused decode inside the streaming pass equals the separate fused kernel run on the
+    /// decoder's wrapped phases, on every path; its phase is the true phase of ideal patterns.
+    #[test]
+    fn fused_in_pass_matches_separate_kernel() {
+        let (w, h) = (203, 5);
+        let n = w * h;
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let phi1: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * 0.98 * TAU64).collect();
+        let a: Vec<f64> = (0..n).map(|_| rng.random_range(20000.0..30000.0)).collect();
+        let b: Vec<f64> = (0..n).map(|_| rng.random_range(5000.0..15000.0)).collect();
+        for (freqs, steps) in [(&[73u32, 64, 56][..], 4), (&[1, 8, 64], 5), (&[16, 15], 3)] {
+            let p = pattern(freqs, steps, 1, 0.0);
+            // Same B at every frequency of a pixel, so the in-pass weights B_i² equal the
+            // separate kernel's (one modulation map) up to rounding.
+            let frames = to_u16(&render(&p, &phi1, &a, &b, 0.0, &mut rng));
+            let refs: Vec<&[u16]> = frames.iter().map(Vec::as_slice).collect();
+            let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Auto, LOOSE).unwrap();
+            let fused = FusedPlan::new(freqs).unwrap();
+            let hf = f64::from(*freqs.iter().max().unwrap());
+            // Separate: wrapped phases from the decoder, then the kernel.
+            let mut d0 = Decoded::new(w, h);
+            let mut inter = plan.new_intermediates();
+            plan.decode(&refs, &mut d0, Some(&mut inter));
+            let wr: Vec<&[f32]> = inter.wrapped.iter().map(Vec::as_slice).collect();
+            let m = vec![d0.modulation.as_slice(); freqs.len()];
+            let (mut ph0, mut or0, mut mg0, mut rs0) =
+                (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+            fused.decode(
+                &wr,
+                &m,
+                FusedOut { phase: &mut ph0, order: &mut or0, margin: &mut mg0, resid: &mut rs0 },
+            );
+            for path in SimdPath::ALL.into_iter().filter(|p| p.is_supported()) {
+                let mut d = Decoded::new(w, h);
+                let (mut or, mut mg, mut rs) = (vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+                let mut inter2 = plan.new_intermediates();
+                plan.decode_fused_with(
+                    path,
+                    &fused,
+                    &refs,
+                    &mut d,
+                    FusedMaps { order: &mut or, margin: &mut mg, resid: &mut rs },
+                    Some(&mut inter2),
+                );
+                assert_eq!(d.mask, d0.mask, "{freqs:?} {path:?}");
+                assert_eq!(or, or0, "{freqs:?} {path:?}: orders");
+                assert_eq!(inter2.wrapped, inter.wrapped, "{freqs:?} {path:?}");
+                assert_eq!(inter2.order, or, "{freqs:?} {path:?}");
+                for i in 0..n {
+                    // The weights differ a little (per-frequency B_i² against one map).
+                    let dp = (d.phase[i] - ph0[i]).abs();
+                    assert!(dp < 3e-4, "{freqs:?} {path:?} px {i}: {} vs {}", d.phase[i], ph0[i]);
+                    let e = (f64::from(d.phase[i]) - hf * phi1[i]).abs();
+                    assert!(e < 2e-4, "{freqs:?} {path:?} px {i}: error {e}");
+                    let rel = (mg[i] - mg0[i]).abs() / mg0[i].abs().max(1.0);
+                    assert!(
+                        rel < 1e-3,
+                        "{freqs:?} {path:?} px {i}: margin {} vs {}",
+                        mg[i],
+                        mg0[i]
+                    );
+                }
             }
         }
     }

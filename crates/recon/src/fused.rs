@@ -216,25 +216,26 @@ impl FusedPlan {
     /// Unwraps one block of `B` pixels.
     ///
     /// `wrapped[i]` is the wrapped phase of frequency `i` (capture order) in `[0, 2π)`;
-    /// `weight[i]` its modulation `B_i` (the inverse-variance weight is `B_i²`). Writes the fused phase, the order of the highest frequency, and the raw
+    /// `weight_sq[i]` its inverse-variance weight, the squared modulation `B_i²`. Writes the
+    /// fused phase, the order of the highest frequency, and the raw
     /// margin and residual (see [`finish_confidence`]).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn unwrap_block<const B: usize>(
         &self,
         wrapped: &[[f32; B]],
-        weight: &[[f32; B]],
+        weight_sq: &[[f32; B]],
         phase: &mut [f32; B],
         order: &mut [f32; B],
         margin: &mut [f32; B],
         resid: &mut [f32; B],
     ) {
         match self.freqs.len() {
-            2 => self.block_nd::<2, 1, 3, B>(wrapped, weight, phase, order, margin, resid),
-            3 => self.block_nd::<3, 2, 9, B>(wrapped, weight, phase, order, margin, resid),
-            4 => self.block_nd::<4, 3, 27, B>(wrapped, weight, phase, order, margin, resid),
-            5 => self.block_nd::<5, 4, 81, B>(wrapped, weight, phase, order, margin, resid),
-            _ => self.block_nd::<6, 5, 243, B>(wrapped, weight, phase, order, margin, resid),
+            2 => self.block_nd::<2, 1, 3, B>(wrapped, weight_sq, phase, order, margin, resid),
+            3 => self.block_nd::<3, 2, 9, B>(wrapped, weight_sq, phase, order, margin, resid),
+            4 => self.block_nd::<4, 3, 27, B>(wrapped, weight_sq, phase, order, margin, resid),
+            5 => self.block_nd::<5, 4, 81, B>(wrapped, weight_sq, phase, order, margin, resid),
+            _ => self.block_nd::<6, 5, 243, B>(wrapped, weight_sq, phase, order, margin, resid),
         }
     }
 
@@ -243,7 +244,7 @@ impl FusedPlan {
     fn block_nd<const N: usize, const D: usize, const K: usize, const B: usize>(
         &self,
         wrapped: &[[f32; B]],
-        weight: &[[f32; B]],
+        weight_sq: &[[f32; B]],
         phase: &mut [f32; B],
         order: &mut [f32; B],
         margin: &mut [f32; B],
@@ -261,73 +262,114 @@ impl FusedPlan {
         });
         // Fixed-size views: no bounds checks in the pixel loop, so it vectorises.
         let wrapped: &[[f32; B]; N] = wrapped.try_into().expect("one wrapped map per frequency");
-        let weight: &[[f32; B]; N] = weight.try_into().expect("one weight map per frequency");
+        let weight_sq: &[[f32; B]; N] = weight_sq.try_into().expect("one weight map per frequency");
         let hi = self.hi.min(N - 1);
         let f_hi = fr[hi];
+        let gb_hi: [f32; D] = std::array::from_fn(|d| gb[d][hi]);
         let eps = self.eps;
         const INV_TAU: f32 = 1.0 / TAU;
-        for j in 0..B {
-            let u: [f32; N] = std::array::from_fn(|i| wrapped[i][j] * INV_TAU);
-            let mut e0 = [0f32; D];
-            let mut a = [0f32; D];
-            for d in 0..D {
+        // Every step below is a loop over the block's pixels `j` with a fixed body, so each
+        // vectorises (a per-pixel body holding the whole candidate search did not).
+        let mut u = [[0f32; B]; N];
+        for i in 0..N {
+            for j in 0..B {
+                u[i][j] = wrapped[i][j] * INV_TAU;
+            }
+        }
+        // Babai rounding: lattice coordinates c = C u, rounded point a, offset e0 = a − c.
+        let mut a = [[0f32; B]; D];
+        let mut e0 = [[0f32; B]; D];
+        for d in 0..D {
+            for j in 0..B {
                 let mut c = 0f32;
                 for i in 0..N {
-                    c += cm[d][i] * u[i];
+                    c += cm[d][i] * u[i][j];
                 }
-                a[d] = round(c);
-                e0[d] = a[d] - c;
+                a[d][j] = round(c);
+                e0[d][j] = a[d][j] - c;
             }
-            let mut best = f32::INFINITY;
-            let mut second = f32::INFINITY;
-            let mut bd = [0f32; D];
-            for cand in &cands {
-                let e: [f32; D] = std::array::from_fn(|d| e0[d] + cand[d]);
-                let mut q = 0f32;
-                for x in 0..D {
-                    let mut r = 0f32;
-                    for y in 0..D {
-                        r += gm[x][y] * e[y];
-                    }
-                    q += e[x] * r;
+        }
+        // q(e0 + c) = e0ᵀG e0 + 2 cᵀ(G e0) + cᵀG c: one product G e0 per pixel, then two
+        // multiply-adds per candidate.
+        let mut g = [[0f32; B]; D];
+        let mut base = [0f32; B];
+        for x in 0..D {
+            for j in 0..B {
+                let mut r = 0f32;
+                for y in 0..D {
+                    r += gm[x][y] * e0[y][j];
                 }
-                let better = q < best;
+                g[x][j] = r + r;
+                base[j] += e0[x][j] * r;
+            }
+        }
+        let cc: [f32; K] = std::array::from_fn(|ci| {
+            let c = &cands[ci];
+            (0..D).map(|x| c[x] * (0..D).map(|y| gm[x][y] * c[y]).sum::<f32>()).sum()
+        });
+        // Best and runner-up by min/max alone: each candidate's index is stored in the low
+        // mantissa bits of its (non-negative) distance, so the float order is kept and the
+        // winner's index comes back out of `best` (a relative perturbation below 2^-15,
+        // far below the noise). Cheaper than tracking the winner with selects.
+        let tag_bits = usize::BITS - (K - 1).leading_zeros();
+        let keep = !((1u32 << tag_bits) - 1);
+        let mut best = [f32::INFINITY; B];
+        let mut second = [f32::INFINITY; B];
+        for (ci, (cand, &ccv)) in cands.iter().zip(&cc).enumerate() {
+            let tag = ci as u32;
+            for j in 0..B {
+                let mut q = base[j] + ccv;
                 for d in 0..D {
-                    bd[d] = if better { cand[d] } else { bd[d] };
+                    q += cand[d] * g[d][j];
                 }
-                second = if better {
-                    best
-                } else if q < second {
-                    q
-                } else {
-                    second
-                };
-                best = if better { q } else { best };
+                let q = if q > 0.0 { q } else { 0.0 };
+                let q = f32::from_bits((q.to_bits() & keep) | tag);
+                let hi_q = if q > best[j] { q } else { best[j] };
+                second[j] = if hi_q < second[j] { hi_q } else { second[j] };
+                best[j] = if q < best[j] { q } else { best[j] };
             }
-            // Orders of every frequency, then the weighted fit.
-            let mut k = [0f32; N];
+        }
+        // The winner's offsets: base-3 digits of its index, minus one.
+        let mut bd = [[0f32; B]; D];
+        for j in 0..B {
+            let mut idx = (best[j].to_bits() & !keep) as f32;
             for d in 0..D {
-                let alpha = a[d] + bd[d];
+                // floor(idx / 3) for a small non-negative integer idx.
+                let q3 = round((idx - 1.0) * (1.0 / 3.0));
+                bd[d][j] = idx - 3.0 * q3 - 1.0;
+                idx = q3;
+            }
+        }
+        // Orders of every frequency, then the weighted fit.
+        for j in 0..B {
+            let mut k = [0f32; N];
+            let mut k_hi = 0f32;
+            for d in 0..D {
+                let alpha = a[d][j] + bd[d][j];
                 for i in 0..N {
                     k[i] += alpha * gb[d][i];
                 }
+                // Not `k[hi]`: a run-time index into `k` would keep the loop scalar.
+                k_hi += alpha * gb_hi[d];
             }
             let (mut num, mut den, mut wmin) = (0f32, 0f32, f32::INFINITY);
             for i in 0..N {
-                let w = weight[i][j] * weight[i][j];
-                num += w * fr[i] * (u[i] + k[i]);
+                let w = weight_sq[i][j];
+                num += w * fr[i] * (u[i][j] + k[i]);
                 den += w * fr[i] * fr[i];
                 wmin = if w < wmin { w } else { wmin };
             }
             let mut t = if den > 0.0 { num / den } else { 0.0 };
             let m = round(t + eps - 0.5);
             t -= m;
-            let k_hi = k[hi] - m * f_hi;
+            let k_hi = k_hi - m * f_hi;
             let wmin = if wmin > 0.0 { wmin } else { 0.0 };
+            // The residual cannot be negative; rounding in the expanded form can make it so.
+            let b1 = if best[j] > 0.0 { best[j] } else { 0.0 };
             phase[j] = TAU * f_hi * t;
             order[j] = k_hi;
-            margin[j] = (second - best) * wmin;
-            resid[j] = best * wmin;
+            margin[j] = (second[j] - best[j]) * wmin;
+            resid[j] = b1 * wmin;
         }
     }
 
@@ -423,7 +465,9 @@ pub(crate) fn chunk_generic(
         let m = B.min(len - x);
         for i in 0..n {
             wr[i][..m].copy_from_slice(&wrapped[i][start + x..start + x + m]);
-            wt[i][..m].copy_from_slice(&weight[i][start + x..start + x + m]);
+            for (d, &b) in wt[i][..m].iter_mut().zip(&weight[i][start + x..start + x + m]) {
+                *d = b * b;
+            }
         }
         let (mut p, mut o, mut g, mut r) = ([0f32; B], [0f32; B], [0f32; B], [0f32; B]);
         plan.unwrap_block::<B>(&wr[..n], &wt[..n], &mut p, &mut o, &mut g, &mut r);
@@ -446,6 +490,16 @@ pub struct ConfidenceSummary {
     pub valid: usize,
     /// Pixels masked because their confidence was below the threshold.
     pub flagged: usize,
+    /// Log-likelihood ratio per unit of raw margin, `1 / 2κ²` ([`Self::to_llr`]).
+    pub llr_per_margin: f32,
+}
+
+impl ConfidenceSummary {
+    /// Turns raw margins into confidences `Λ` (log-likelihood ratio, nats), in place.
+    pub fn to_llr(&self, margin: &mut [f32]) {
+        let k = self.llr_per_margin;
+        margin.par_chunks_mut(1 << 14).for_each(|c| c.iter_mut().for_each(|m| *m *= k));
+    }
 }
 
 /// Median of `χ²` with `k` degrees of freedom (Wilson–Hilferty).
@@ -454,13 +508,14 @@ fn chi2_median(k: usize) -> f32 {
     k * (1.0 - 2.0 / (9.0 * k)).powi(3)
 }
 
-/// Turns the raw margins into confidences `Λ` (log-likelihood ratio, nats), in place, and
-/// clears `valid` where `Λ < min_llr`.
+/// Clears `valid` where the confidence `Λ` (log-likelihood ratio, nats) of the raw `margin` is
+/// below `min_llr`; [`ConfidenceSummary::to_llr`] turns the margins themselves into `Λ` when
+/// a confidence map is wanted (a separate pass: the mask alone only reads the margins).
 ///
 /// `sigma`: the camera noise in grey levels if known; otherwise it is estimated from the median
 /// residual of the valid pixels (`n_freq − 1` degrees of freedom). `steps` is N of the N-step.
 pub fn finish_confidence(
-    margin: &mut [f32],
+    margin: &[f32],
     resid: &[f32],
     valid: &mut [bool],
     n_freq: usize,
@@ -472,13 +527,13 @@ pub fn finish_confidence(
     let kappa = match sigma {
         Some(s) => s * phase_factor,
         None => {
-            // Median over a subsample of the valid pixels (every 7th is plenty).
-            let mut r: Vec<f32> = resid
-                .iter()
-                .zip(valid.iter())
-                .step_by(7)
-                .filter(|&(x, &v)| v && x.is_finite())
-                .map(|(&x, _)| x)
+            // Median over a regular subsample of at most ~2^17 pixels: its relative standard
+            // error is below 0.5%, and the pass costs well under a millisecond at 5 Mpx.
+            let stride = (resid.len() >> 17).max(1) | 1;
+            let mut r: Vec<f32> = (0..resid.len())
+                .step_by(stride)
+                .filter(|&p| valid[p] && resid[p].is_finite())
+                .map(|p| resid[p])
                 .collect();
             if r.is_empty() {
                 f32::NAN
@@ -491,24 +546,30 @@ pub fn finish_confidence(
     };
     let kappa = if kappa.is_finite() && kappa > 0.0 { kappa } else { 1e-6 };
     let inv = 1.0 / (2.0 * kappa * kappa);
+    // Chunks with branch-free inner loops (they vectorise; a per-pixel `if` chain did not).
+    const CHUNK: usize = 1 << 14;
     let (v, f) = margin
-        .par_iter_mut()
-        .zip(valid.par_iter_mut())
+        .par_chunks(CHUNK)
+        .zip(valid.par_chunks_mut(CHUNK))
         .map(|(m, ok)| {
-            *m *= inv;
-            if *ok {
-                if !(*m >= min_llr) {
-                    *ok = false;
-                    (1usize, 1usize)
-                } else {
-                    (1, 0)
-                }
-            } else {
-                (0, 0)
+            let (mut v, mut f) = (0u32, 0u32);
+            for (&m, ok) in m.iter().zip(ok.iter_mut()) {
+                let was = *ok;
+                let pass = m * inv >= min_llr; // false for NaN too
+                v += u32::from(was);
+                f += u32::from(was & !pass);
+                *ok = was & pass;
             }
+            (v as usize, f as usize)
         })
         .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-    ConfidenceSummary { kappa, sigma: kappa / phase_factor, valid: v, flagged: f }
+    ConfidenceSummary {
+        kappa,
+        sigma: kappa / phase_factor,
+        valid: v,
+        flagged: f,
+        llr_per_margin: inv,
+    }
 }
 
 /// LLL reduction (δ = 0.99) of integer vectors under the metric of their projections.
@@ -721,7 +782,10 @@ mod tests {
         let mut margin: Vec<f32> = out.iter().map(|o| o.2).collect();
         let resid: Vec<f32> = out.iter().map(|o| o.3).collect();
         let mut valid = vec![true; ts.len()];
-        let s = finish_confidence(&mut margin, &resid, &mut valid, 3, 4, None, 12.0);
+        let s = finish_confidence(&margin, &resid, &mut valid, 3, 4, None, 12.0);
+        s.to_llr(&mut margin);
+        // The mask is exactly the confidence map's threshold.
+        assert!(margin.iter().zip(&valid).all(|(&m, &v)| v == (m >= 12.0)));
         // Estimated kappa ≈ noise / 2π (weights are 1, so B_eff = 1).
         let want = (noise / std::f64::consts::TAU) as f32;
         assert!((s.kappa - want).abs() < 0.1 * want, "kappa {} vs {want}", s.kappa);

@@ -13,7 +13,7 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde_json::json;
 
-use crate::decode::{DecodePlan, Decoded, Thresholds};
+use crate::decode::{DecodePlan, Decoded, FusedMaps, Thresholds};
 use crate::error::ReconError;
 use crate::fastmath::TAU;
 use crate::filters::Filter;
@@ -408,6 +408,63 @@ struct Wrapped {
     from_foundation: bool,
 }
 
+/// The fused decode's maps from the streaming pass ([`DecodePlan::decode_fused`]).
+struct FusedPass {
+    phase: Vec<f32>,
+    order: Vec<f32>,
+    margin: Vec<f32>,
+    resid: Vec<f32>,
+}
+
+/// The wrapped stage and the fused kernel in one streaming pass, when the foundation decoder
+/// plans the set and nothing has to change the wrapped phases in between (no gamma
+/// correction). `None` otherwise. The wrapped maps are only kept with `--intermediates`.
+fn fused_pass(
+    capture: &Capture,
+    opts: &ReconstructOptions,
+    plan: &FusedPlan,
+) -> Option<(Wrapped, FusedPass)> {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let n = w * h;
+    let pattern = &capture.spec.pattern;
+    let th = Thresholds {
+        min_modulation: opts.min_modulation,
+        saturation: opts.saturation.unwrap_or(capture.frames.full_scale()),
+        min_background: opts.min_background,
+    };
+    let dp = DecodePlan::new(pattern, w, h, UnwrapMethod::Auto, th).ok()?;
+    let mut decoded = Decoded::new(w, h);
+    let mut inter = opts.intermediates.then(|| dp.new_intermediates());
+    let mut fp = FusedPass {
+        phase: Vec::new(),
+        order: vec![0f32; n],
+        margin: vec![0f32; n],
+        resid: vec![0f32; n],
+    };
+    let maps = FusedMaps { order: &mut fp.order, margin: &mut fp.margin, resid: &mut fp.resid };
+    match &capture.frames.data {
+        FrameData::U8(f) => {
+            let r: Vec<&[u8]> = f.iter().map(Vec::as_slice).collect();
+            dp.decode_fused(plan, &r, &mut decoded, maps, inter.as_mut());
+        }
+        FrameData::U16(f) => {
+            let r: Vec<&[u16]> = f.iter().map(Vec::as_slice).collect();
+            dp.decode_fused(plan, &r, &mut decoded, maps, inter.as_mut());
+        }
+    }
+    fp.phase = decoded.phase;
+    let (wrapped, background) = inter.map(|i| (i.wrapped, i.background)).unwrap_or_default();
+    let st = Wrapped {
+        wrapped,
+        weight: Vec::new(),
+        valid: decoded.mask.iter().map(|&m| m != 0).collect(),
+        modulation: decoded.modulation,
+        background,
+        from_foundation: true,
+    };
+    Some((st, fp))
+}
+
 fn wrapped_stage(capture: &Capture, opts: &ReconstructOptions) -> Result<Wrapped, ReconError> {
     let (w, h) = (capture.frames.width, capture.frames.height);
     let pattern = &capture.spec.pattern;
@@ -542,7 +599,20 @@ pub fn decode_temporal(
     let pattern = &capture.spec.pattern;
     let freqs = pattern.frequencies.clone();
     let steps = pattern.steps as usize;
-    let mut st = wrapped_stage(capture, opts)?;
+    // Fused without gamma correction: one streaming pass, no full-size wrapped maps.
+    // (A set the fused decoder rejects takes the general path, which reports why.)
+    let fused_plan = match method {
+        Temporal::Fused => FusedPlan::new(&freqs).ok(),
+        _ => None,
+    };
+    let streamed = fused_plan
+        .as_ref()
+        .filter(|_| !suite.gamma_correct)
+        .and_then(|fp| fused_pass(capture, opts, fp));
+    let (mut st, mut streamed) = match streamed {
+        Some((st, fp)) => (st, Some(fp)),
+        None => (wrapped_stage(capture, opts)?, None),
+    };
     let mut warnings = Vec::new();
     let mut extra = serde_json::Map::new();
     let nvalid0 = st.valid.iter().filter(|&&v| v).count();
@@ -586,23 +656,32 @@ pub fn decode_temporal(
     let mut frequency = freqs[hi];
     match method {
         Temporal::Fused => {
-            let plan = FusedPlan::new(&freqs)?;
-            let wr: Vec<&[f32]> = st.wrapped.iter().map(Vec::as_slice).collect();
-            let wt: Vec<&[f32]> = st.weight.iter().map(Vec::as_slice).collect();
-            let mut resid = vec![0f32; n];
-            plan.decode(
-                &wr,
-                &wt,
-                FusedOut {
-                    phase: &mut phase,
-                    order: &mut order,
-                    margin: &mut confidence,
-                    resid: &mut resid,
-                },
-            );
+            let plan = match fused_plan {
+                Some(p) => p,
+                None => FusedPlan::new(&freqs)?,
+            };
+            let resid = if let Some(fp) = streamed.take() {
+                (phase, order, confidence) = (fp.phase, fp.order, fp.margin);
+                fp.resid
+            } else {
+                let wr: Vec<&[f32]> = st.wrapped.iter().map(Vec::as_slice).collect();
+                let wt: Vec<&[f32]> = st.weight.iter().map(Vec::as_slice).collect();
+                let mut resid = vec![0f32; n];
+                plan.decode(
+                    &wr,
+                    &wt,
+                    FusedOut {
+                        phase: &mut phase,
+                        order: &mut order,
+                        margin: &mut confidence,
+                        resid: &mut resid,
+                    },
+                );
+                resid
+            };
             let min = suite.min_confidence.unwrap_or(12.0);
             let s = finish_confidence(
-                &mut confidence,
+                &confidence,
                 &resid,
                 &mut valid,
                 freqs.len(),
@@ -610,6 +689,10 @@ pub fn decode_temporal(
                 suite.noise_sigma,
                 min,
             );
+            // The confidence map is only written with the intermediates.
+            if opts.intermediates {
+                s.to_llr(&mut confidence);
+            }
             if s.flagged > 0 {
                 warnings.push(format!(
                     "{:.2}% of valid pixels masked: fringe-order confidence (log-likelihood ratio) below {min}",
@@ -767,10 +850,13 @@ pub const WINDOWS: [WindowShape; 3] =
     [WindowShape::Rectangular, WindowShape::Hann, WindowShape::Gaussian];
 
 /// True when `dir` has a `[gray]` table in its `capture.toml`.
+///
+/// A present but malformed table counts too, so that `auto` picks Gray decoding and its
+/// loader reports what is wrong with the table instead of silently decoding without it.
 pub fn has_gray(dir: &Path) -> bool {
     let path = dir.join(crate::capture::CAPTURE_FILE);
     std::fs::read_to_string(&path)
         .ok()
-        .and_then(|t| GraySpec::from_capture_toml(&t, &path).ok().flatten())
-        .is_some()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("gray"))
 }

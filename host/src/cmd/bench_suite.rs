@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use fringe_recon::capture::PatternSpec;
-use fringe_recon::decode::{DecodePlan, Decoded, Thresholds, synthetic_frames_u8};
+use fringe_recon::decode::{DecodePlan, Decoded, FusedMaps, Thresholds, synthetic_frames_u8};
 use fringe_recon::ftp::{Ftp, FtpParams};
 use fringe_recon::fused::{FusedOut, FusedPlan, finish_confidence};
 use fringe_recon::spatial::{PoissonDct, least_squares, weighted_least_squares, wrapped_diff};
@@ -17,13 +17,15 @@ use super::bench::{Case, Runner};
 const TH: Thresholds = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
 
 /// The fused decode as `fringe reconstruct --unwrap fused` runs it: the foundation decoder's
-/// wrapped-phase stage (with intermediates), the fused kernel, and the confidence pass.
+/// streaming pass with the fused kernel inside it, then the confidence pass.
 pub struct FusedBench {
     plan: DecodePlan,
     fused: FusedPlan,
+    /// The fused decode (phase, modulation, mask).
     out: Decoded,
+    /// The heterodyne decode of [`Self::run_heterodyne`].
+    het: Decoded,
     inter: fringe_recon::decode::Intermediates,
-    phase: Vec<f32>,
     order: Vec<f32>,
     margin: Vec<f32>,
     resid: Vec<f32>,
@@ -41,8 +43,8 @@ impl FusedBench {
             plan,
             fused: FusedPlan::new(&p.frequencies)?,
             out: Decoded::new(w, h),
+            het: Decoded::new(w, h),
             inter,
-            phase: vec![0.0; n],
             order: vec![0.0; n],
             margin: vec![0.0; n],
             resid: vec![0.0; n],
@@ -52,23 +54,22 @@ impl FusedBench {
 
     /// One decode of `frames`.
     pub fn run(&mut self, frames: &[&[u8]]) {
-        self.plan.decode(frames, &mut self.out, Some(&mut self.inter));
-        let wr: Vec<&[f32]> = self.inter.wrapped.iter().map(Vec::as_slice).collect();
-        let m = self.out.modulation.as_slice();
-        self.fused.decode(
-            &wr,
-            &[m, m, m],
-            FusedOut {
-                phase: &mut self.phase,
-                order: &mut self.order,
-                margin: &mut self.margin,
-                resid: &mut self.resid,
-            },
+        self.plan.decode_fused(
+            &self.fused,
+            frames,
+            &mut self.out,
+            FusedMaps { order: &mut self.order, margin: &mut self.margin, resid: &mut self.resid },
+            None,
         );
         for (v, &k) in self.valid.iter_mut().zip(&self.out.mask) {
             *v = k != 0;
         }
-        finish_confidence(&mut self.margin, &self.resid, &mut self.valid, 3, 4, None, 12.0);
+        finish_confidence(&self.margin, &self.resid, &mut self.valid, 3, 4, None, 12.0);
+    }
+
+    /// The heterodyne decode of `frames` into `het`, with the wrapped phases kept.
+    pub fn run_heterodyne(&mut self, frames: &[&[u8]]) {
+        self.plan.decode(frames, &mut self.het, Some(&mut self.inter));
     }
 }
 
@@ -122,7 +123,7 @@ pub fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
             Ok(Box::new(move || {
                 let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
                 b.run(&refs);
-                std::hint::black_box(&b.phase);
+                std::hint::black_box(&b.out.phase);
             }) as Runner)
         }),
     });
@@ -139,23 +140,23 @@ fn fused_kernel_case(size: (usize, usize)) -> Case {
             let data = synthetic_frames_u8(&PatternSpec::dlp4500(&[73, 64, 56], 4), w, h);
             let mut b = FusedBench::new(w, h)?;
             let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
-            b.run(&refs);
+            b.run_heterodyne(&refs);
             drop(refs);
             drop(data);
             Ok(Box::new(move || {
                 let wr: Vec<&[f32]> = b.inter.wrapped.iter().map(Vec::as_slice).collect();
-                let m = b.out.modulation.as_slice();
+                let m = b.het.modulation.as_slice();
                 b.fused.decode(
                     &wr,
                     &[m, m, m],
                     FusedOut {
-                        phase: &mut b.phase,
+                        phase: &mut b.out.phase,
                         order: &mut b.order,
                         margin: &mut b.margin,
                         resid: &mut b.resid,
                     },
                 );
-                std::hint::black_box(&b.phase);
+                std::hint::black_box(&b.out.phase);
             }) as Runner)
         }),
     }
@@ -233,7 +234,8 @@ pub fn compare(json: bool, size: (usize, usize), repeat: usize) -> anyhow::Resul
         let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
         let mut fb = FusedBench::new(cw, ch)?;
         fb.run(&refs);
-        let het = &fb.out;
+        fb.run_heterodyne(&refs);
+        let het = &fb.het;
         let stats = |phase: &[f32], valid: &dyn Fn(usize) -> bool, align: bool| -> (f64, f64) {
             let mut e: Vec<f64> = (0..cw * ch)
                 .filter(|&p| valid(p) && phase[p].is_finite() && tphase[p].is_finite())
@@ -252,7 +254,7 @@ pub fn compare(json: bool, size: (usize, usize), repeat: usize) -> anyhow::Resul
             (rms, 1.0 - ok.len() as f64 / e.len().max(1) as f64)
         };
         let (het_rms, het_wrong) = stats(&het.phase, &|p| het.mask[p] != 0, false);
-        let (fused_rms, _) = stats(&fb.phase, &|p| fb.valid[p], false);
+        let (fused_rms, _) = stats(&fb.out.phase, &|p| fb.valid[p], false);
         // FTP on frame 0 (f = 73, step 0), weighted least-squares unwrapping.
         let frame: Vec<f32> = frames[0].iter().map(|&v| f32::from(v)).collect();
         let r = Ftp::new(cw, ch).run(&frame, None, None, 255.0, &FtpParams::default())?;
