@@ -187,6 +187,52 @@ fn build_from_patterns_and_flash_to_emulator() {
     assert!(text.contains("\"cmd\":\"0x0025\"") && text.contains("\"cmd\":\"0x0030\""));
 }
 
+/// `build` lays splash images out on the flash's 128 KiB sectors (PROTOCOL.md §5, M29W128GL)
+/// and says what the padding costs; `--layout packed` is TI's back-to-back layout. A change of
+/// one fringe frequency then rewrites one sector of a TI-sized image.
+#[test]
+fn build_lays_splash_images_out_on_sectors() {
+    let dir = tempfile::tempdir().unwrap();
+    let pats = dir.path().join("pats");
+    ok(&["patterns", "--out", p(&pats), "--frequencies", "70,64,59", "--steps", "4"]);
+    let base = dir.path().join("base.bin");
+    // Splash block at 0x15F170, 3 728 bytes short of the sector boundary 0x160000.
+    ok(&["firmware", "new", p(&base), "--app-code-bytes", "1276416"]);
+    assert!(ok(&["firmware", "info", p(&base)]).contains("splash block @0x15F170"));
+    let build = |pats: &Path, out: &Path, layout: &[&str]| {
+        let args = ["firmware", "build", "--base", p(&base), "--capture", p(pats)];
+        let rest = ["--exposure-us", "50000", "--out", p(out)];
+        ok(&[&args[..], &rest[..], layout].concat())
+    };
+    let new = dir.path().join("new.bin");
+    let out = build(&pats, &new, &[]);
+    assert!(
+        out.contains("layout sectors: splash block @0x160000 (moved from 0x15F170 to a sector boundary); 3728 bytes of 0xFF padding"),
+        "{out}"
+    );
+    let info = ok(&["firmware", "info", p(&new)]);
+    assert!(info.contains("splash block @0x160000: 4 images"), "{info}");
+    assert_eq!(info.matches("(0.4% of raw); sector 0x160000\n").count(), 4, "{info}");
+    assert!(info.contains("0 of 4 images span one sector more than their size needs"), "{info}");
+    let packed = dir.path().join("packed.bin");
+    build(&pats, &packed, &["--layout", "packed"]);
+    let info = ok(&["firmware", "info", p(&packed)]);
+    assert!(info.contains("splash block @0x15F170: 4 images"), "{info}");
+    assert!(info.contains("1 of 4 images span one sector more than their size needs"), "{info}");
+
+    // Flash it, then the same set with the third frequency changed: one sector rewritten.
+    let emu = dir.path().join("emu.bin");
+    let args = ["firmware", "flash", p(&new), "--device", "emulator", "--emulator-flash-out"];
+    ok(&[&args[..], &[p(&emu)]].concat());
+    let pats2 = dir.path().join("pats2");
+    ok(&["patterns", "--out", p(&pats2), "--frequencies", "70,64,61", "--steps", "4"]);
+    let new2 = dir.path().join("new2.bin");
+    build(&pats2, &new2, &[]);
+    let args = ["firmware", "flash", p(&new2), "--device", "emulator", "--emulator-flash"];
+    let out = ok(&[&args[..], &[p(&emu)]].concat());
+    assert!(out.contains("11 sectors, 1 written (1 erased), 10 unchanged"), "{out}");
+}
+
 /// One item of a recorded transcript, decoded independently of the crate's decoder.
 #[derive(Debug)]
 enum Item {

@@ -7,7 +7,9 @@
 
 use fringe_firmware::image::plan::startup_from_plan;
 use fringe_firmware::image::synthetic::{SyntheticOptions, base_image};
-use fringe_firmware::image::{Composite, CompressionChoice, FlashImage, ImageBuilder, SeqEntry};
+use fringe_firmware::image::{
+    Composite, CompressionChoice, FlashImage, ImageBuilder, SeqEntry, SplashLayout,
+};
 use fringe_firmware::sequence::BitDepth;
 use fringe_firmware::sequence::composite::pack_all;
 use fringe_firmware::sequence::plan::{PlanRequest, SequencePlan, plan};
@@ -39,11 +41,22 @@ fn paper_patterns(periods: [f64; 3], phase0: f64) -> Vec<Vec<u8>> {
     out
 }
 
-/// An image holding the patterns packed 3 per 8-bit composite, with the default sequence.
+/// An image holding the patterns packed 3 per 8-bit composite, with the default sequence,
+/// in TI's packed layout.
 fn build_image(app_code_len: usize, patterns: &[Vec<u8>]) -> (Vec<u8>, Vec<Vec<u32>>) {
+    build_image_in(SplashLayout::Packed, app_code_len, patterns)
+}
+
+/// [`build_image`] with the given splash layout.
+fn build_image_in(
+    layout: SplashLayout,
+    app_code_len: usize,
+    patterns: &[Vec<u8>],
+) -> (Vec<u8>, Vec<Vec<u32>>) {
     let base = base_image(&SyntheticOptions { app_code_len, tag: b"fringe test" });
     let parsed = FlashImage::parse(&base).unwrap();
     let mut b = ImageBuilder::from_image(&parsed);
+    b.set_layout(layout);
     let depth = BitDepth::new(8).unwrap();
     let refs: Vec<&[u8]> = patterns.iter().map(|p| p.as_slice()).collect();
     let comps = pack_all(depth, &refs).unwrap();
@@ -366,6 +379,38 @@ fn differential_detects_content_that_only_moved() {
     assert_eq!(flash_contents(&emu, b.len())[0x20000..], b[0x20000..]);
 }
 
+/// A pattern replaced by one whose byte sum is the same (cosine fringes of any frequency sum
+/// to ~127.5 per pixel over a line) leaves every sector's whole sum unchanged: the comparison
+/// must still see it. Before window cuts inside each splash image, this flash reported
+/// "verified" with 0 sectors written and left the old composite on the device.
+#[test]
+fn differential_sees_a_pattern_replaced_by_one_of_the_same_sum() {
+    let pats = paper_patterns([70.0, 64.0, 59.0], 0.0);
+    let row_sum = |p: &[u8]| p[..W].iter().map(|&v| v as u32).sum::<u32>();
+    // Pattern 9 (composite 3, green planes): frequency 59, step 0. Find another frequency
+    // with exactly its row sum.
+    let want = row_sum(&pats[9]);
+    let f = (30..120)
+        .map(|f| f as f64)
+        .find(|&f| f != 59.0 && row_sum(&paper_patterns([f, f, f], 0.0)[0]) == want)
+        .expect("a frequency with the same row sum");
+    let mut changed = pats.clone();
+    changed[9] = paper_patterns([f, f, f], 0.0)[0].clone();
+    for layout in [SplashLayout::Packed, SplashLayout::LIGHTCRAFTER] {
+        let (a, _) = build_image_in(layout, 256, &pats);
+        let (b, _) = build_image_in(layout, 256, &changed);
+        assert_eq!(a.len(), b.len());
+        assert_ne!(a, b);
+        for s in (0x20000..a.len()).step_by(0x20000) {
+            let e = (s + 0x20000).min(a.len());
+            let sum = |v: &[u8]| v[s..e].iter().map(|&x| x as u32).sum::<u32>();
+            assert_eq!(sum(&a), sum(&b), "sector 0x{s:X}: whole sums agree");
+        }
+        let (d, _) = differential_onto(&a, &b);
+        assert_eq!(d.sectors_written, 1, "{layout:?}");
+    }
+}
+
 /// Collects the flasher's notes.
 #[derive(Default)]
 struct Notes(Vec<String>);
@@ -433,44 +478,77 @@ fn link_cut_at_every_step_then_rerun_completes() {
     assert!(cuts > 500 && surfaced + 10 > cuts && busy_reruns > 10);
 }
 
-/// Virtual-clock throughput (1 ms per 64-byte report) on an image of TI's size.
+/// Placeholder application code that puts the splash block where TI's v4.4 image has it
+/// (0x15EFD0; here 0x15F170, 3 728 bytes short of the sector boundary 0x160000).
+const TI_SIZED_APP: usize = 0x157C00 - 0x20200;
+
+/// A checkerboard of `cell`-pixel squares (0/255): a projector-calibration target. Not
+/// 4-line periodic, so its composite is RLE-compressed, and its RLE size depends on where
+/// the cells of the composite's three patterns meet.
+fn checkerboard(cell: usize) -> Vec<u8> {
+    (0..W * H)
+        .map(|i| if (i % W / cell + i / W / cell).is_multiple_of(2) { 255 } else { 0 })
+        .collect()
+}
+
+/// Flashes `image` differentially onto an emulator holding `old`; returns the report and
+/// the virtual time it took. Checks the flash holds `image` afterwards.
+fn differential_onto(old: &[u8], image: &[u8]) -> (fringe_rig::flash::FlashReport, u64) {
+    let mut emu = Emulator::new().with_flash_image(old);
+    let t0 = emu.elapsed_ms();
+    let r = {
+        let mut dev = Device::new(&mut emu);
+        flash(&mut dev, image, &emu_opts(FlashMode::Differential), &mut NoProgress).unwrap()
+    };
+    assert!(flash_contents(&emu, image.len())[0x20000..] == image[0x20000..]);
+    (r, emu.elapsed_ms() - t0)
+}
+
+/// Virtual-clock throughput (1 ms per 64-byte report, 1 s per sector erase) on an image of
+/// TI's size in the sector-aware layout `fringe firmware build` writes: the full flash at
+/// the link + erase limit, and a one-pattern change at most 10% of it for each of the
+/// paper's 12 patterns and for a change that alters a composite's compressed size.
 #[test]
 fn throughput_full_and_one_pattern_change() {
-    // Placeholder app code so the splash block sits where TI's v4.4 image has it (~0x15F000).
-    let app = 0x157C00 - 0x20200;
-    let (old, _) = build_image(app, &paper_patterns([70.0, 64.0, 59.0], 0.3));
+    let layout = SplashLayout::LIGHTCRAFTER;
+    let app = TI_SIZED_APP;
+    let (old, _) = build_image_in(layout, app, &paper_patterns([70.0, 64.0, 59.0], 0.3));
     let pats = paper_patterns([70.0, 64.0, 59.0], 0.0);
-    let (image, _) = build_image(app, &pats);
-    let opts = |mode| FlashOptions { mode, timing: FlashTiming::none(), ..FlashOptions::default() };
+    let (image, _) = build_image_in(layout, app, &pats);
+    // The layout: splash block on the boundary 0x160000, the four composites in that sector.
+    let parsed = FlashImage::parse(&image).unwrap();
+    assert_eq!(parsed.splash_block().offset, 0x160000);
+    assert!(
+        parsed
+            .blobs()
+            .all(|b| b.offset >= 0x160000 && b.offset as usize + b.bytes.len() <= 0x180000)
+    );
+    assert!(image[0x15F170..0x160000].iter().all(|&b| b == 0xFF));
 
     // Full flash (TI's routine) over a device holding other firmware.
     let mut emu = Emulator::new().with_flash_image(&old);
     let t0 = emu.elapsed_ms();
     let full = {
         let mut dev = Device::new(&mut emu);
-        flash(&mut dev, &image, &opts(FlashMode::Full), &mut NoProgress).unwrap()
+        flash(&mut dev, &image, &emu_opts(FlashMode::Full), &mut NoProgress).unwrap()
     };
     let t_full = emu.elapsed_ms() - t0;
     let link = full.bytes_downloaded.div_ceil(64);
     let erase = full.sectors_erased as u64 * 1000; // emulator: 1 s per 128 KiB block erase
     let limit = link + erase;
     eprintln!(
-        "full: {} bytes, {} sectors erased, {t_full} ms; link limit {link} ms (bytes/64 per ms) + erase {erase} ms = {limit} ms; ratio {:.3}",
+        "full: {} bytes, {} sectors erased, {t_full} ms; link limit {link} ms (bytes/64 per ms, x{:.3}) + erase {erase} ms = {limit} ms; ratio {:.3}",
         full.bytes_downloaded,
         full.sectors_erased,
+        t_full as f64 / link as f64,
         t_full as f64 / limit as f64
     );
+    assert_eq!(full.bytes_downloaded as usize, image.len() - 0x20000);
     assert!(t_full as f64 <= 1.10 * limit as f64);
 
     // Differential onto an erased device: every sector differs, so after the comparison it is
     // TI's sequence (every sector erased, one download run); comparing costs little.
-    let mut fresh = Emulator::new();
-    let t0 = fresh.elapsed_ms();
-    let r = {
-        let mut dev = Device::new(&mut fresh);
-        flash(&mut dev, &image, &opts(FlashMode::Differential), &mut NoProgress).unwrap()
-    };
-    let t_fresh = fresh.elapsed_ms() - t0;
+    let (r, t_fresh) = differential_onto(&[], &image);
     let link = r.bytes_downloaded.div_ceil(64);
     let limit = link + r.sectors_erased as u64 * 1000;
     eprintln!(
@@ -480,48 +558,124 @@ fn throughput_full_and_one_pattern_change() {
         t_fresh as f64 / limit as f64
     );
     assert_eq!((r.sectors_erased, r.sectors_written), (r.sectors_total, r.sectors_total));
-    assert_eq!(r.bytes_downloaded, full.bytes_downloaded);
+    assert_eq!((r.bytes_downloaded, r.bytes_skipped), (full.bytes_downloaded, 0));
     assert!(t_fresh as f64 <= 1.10 * limit as f64);
 
-    // One pattern changed (pattern 11: last composite), differential.
-    let mut changed = pats.clone();
-    changed[11] = paper_patterns([59.0, 59.0, 59.0], 0.7)[3].clone();
-    let (image2, _) = build_image(app, &changed);
-    let t0 = emu.elapsed_ms();
-    let d = {
-        let mut dev = Device::new(&mut emu);
-        dev.reconnect().unwrap();
-        flash(&mut dev, &image2, &opts(FlashMode::Differential), &mut NoProgress).unwrap()
-    };
-    let t_diff = emu.elapsed_ms() - t0;
-    eprintln!(
-        "one-pattern change: {} of {} sectors rewritten, {} bytes, {t_diff} ms = {:.1}% of the full flash",
-        d.sectors_written,
-        d.sectors_total,
-        d.bytes_downloaded,
-        100.0 * t_diff as f64 / t_full as f64
-    );
-    assert!(t_diff as f64 <= 0.10 * t_full as f64);
-    assert_eq!(flash_contents(&emu, image2.len())[0x20000..], image2[0x20000..]);
+    // Each of the 12 patterns changed in turn (another frequency and phase), differentially
+    // onto the device holding `image`: one sector rewritten, at most 10% of the full flash.
+    let other = paper_patterns([61.0, 61.0, 61.0], 0.7);
+    let mut worst = 0.0f64;
+    for k in 0..pats.len() {
+        let mut changed = pats.clone();
+        changed[k] = other[k % 4].clone();
+        let (image2, _) = build_image_in(layout, app, &changed);
+        let (d, t) = differential_onto(&image, &image2);
+        let pct = 100.0 * t as f64 / t_full as f64;
+        eprintln!(
+            "pattern {k:>2} (composite {}): {} of {} sectors rewritten, {} bytes, {t} ms = {pct:.1}% of the full flash",
+            k / 3,
+            d.sectors_written,
+            d.sectors_total,
+            d.bytes_downloaded
+        );
+        assert_eq!((d.sectors_written, d.sectors_erased), (1, 1), "pattern {k}");
+        assert!(pct <= 10.0, "pattern {k}: {pct:.1}% of the full flash");
+        worst = worst.max(pct);
+    }
+    eprintln!("one-pattern change: at most {worst:.1}% of the full flash");
 
-    // Pattern 0 instead: composite 0 straddles the sector boundary at 0x160000, so two sectors
-    // (one full 128 KiB) are rewritten. Reported, not asserted.
-    let mut changed0 = changed.clone();
-    changed0[0] = paper_patterns([59.0, 59.0, 59.0], 0.7)[1].clone();
-    let (image3, _) = build_image(app, &changed0);
-    let t0 = emu.elapsed_ms();
-    let d = {
-        let mut dev = Device::new(&mut emu);
-        flash(&mut dev, &image3, &opts(FlashMode::Differential), &mut NoProgress).unwrap()
-    };
-    let t_diff0 = emu.elapsed_ms() - t0;
+    // The same change in composite 0 with TI's packed layout, for comparison (reported):
+    // composite 0 straddles 0x160000 there, so two sectors, one of them a full 128 KiB of
+    // application data, are rewritten.
+    let (packed, _) = build_image_in(SplashLayout::Packed, app, &pats);
+    let mut changed = pats.clone();
+    changed[0] = other[0].clone();
+    let (packed2, _) = build_image_in(SplashLayout::Packed, app, &changed);
+    let (d, t) = differential_onto(&packed, &packed2);
     eprintln!(
-        "one-pattern change in composite 0: {} of {} sectors rewritten, {t_diff0} ms = {:.1}% of the full flash",
+        "packed layout, pattern 0: {} sectors rewritten, {t} ms = {:.1}% of the full flash",
         d.sectors_written,
-        d.sectors_total,
-        100.0 * t_diff0 as f64 / t_full as f64
+        100.0 * t as f64 / t_full as f64
     );
-    assert_eq!(flash_contents(&emu, image3.len())[0x20000..], image3[0x20000..]);
+
+    // A change that alters a composite's compressed size: composite 0 holds three
+    // checkerboards (RLE); one of them gets another cell size, which changes where cells meet
+    // on every line and so the RLE size. The blob table changes too; it shares its sector
+    // with the composites, not with the application data.
+    let mut set = pats.clone();
+    set[..3].clone_from_slice(&[checkerboard(228), checkerboard(456), checkerboard(304)]);
+    let mut set2 = set.clone();
+    set2[1] = checkerboard(152);
+    let (a, _) = build_image_in(layout, app, &set);
+    let (b, _) = build_image_in(layout, app, &set2);
+    let blobs = |img: &[u8]| -> Vec<(u32, usize)> {
+        FlashImage::parse(img).unwrap().blobs().map(|b| (b.offset, b.bytes.len())).collect()
+    };
+    let (ba, bb) = (blobs(&a), blobs(&b));
+    let rle = fringe_firmware::image::Compression::Rle;
+    assert_eq!(FlashImage::parse(&a).unwrap().blobs().next().unwrap().header.compression, rle);
+    assert!(bb[0].1 > ba[0].1 + 4096, "RLE size {} → {}", ba[0].1, bb[0].1);
+    assert!(bb.iter().all(|&(o, n)| o >= 0x160000 && o as usize + n <= 0x180000));
+    for (from, to, what) in [(&a, &b, "grows"), (&b, &a, "shrinks")] {
+        let (d, t) = differential_onto(from, to);
+        let pct = 100.0 * t as f64 / t_full as f64;
+        eprintln!(
+            "composite 0 {what} ({} → {} bytes): {} of {} sectors rewritten, {} bytes, {t} ms = {pct:.1}% of the full flash",
+            if what == "grows" { ba[0].1 } else { bb[0].1 },
+            if what == "grows" { bb[0].1 } else { ba[0].1 },
+            d.sectors_written,
+            d.sectors_total,
+            d.bytes_downloaded
+        );
+        assert_eq!(d.sectors_written, 1, "{what}");
+        assert!(pct <= 10.0, "composite 0 {what}: {pct:.1}% of the full flash");
+    }
+}
+
+/// A partial update does not download the 0xFF padding of a sector it has just erased: a
+/// large image that the sector-aware layout moved to the next boundary leaves ~95 KB of
+/// padding after the composites; changing a composite sends only their bytes.
+#[test]
+fn partial_update_skips_erased_padding() {
+    let pats = paper_patterns([70.0, 64.0, 59.0], 0.0);
+    let noise: Vec<u32> = {
+        let mut s = 0x9E37_79B9u32;
+        (0..W * H)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 17;
+                s ^= s << 5;
+                s & 0xFF_FFFF
+            })
+            .collect()
+    };
+    let build = |pats: &[Vec<u8>]| {
+        let (img, _) = build_image_in(SplashLayout::LIGHTCRAFTER, TI_SIZED_APP, &pats[..9]);
+        let mut b = ImageBuilder::from_image(&FlashImage::parse(&img).unwrap());
+        b.set_layout(SplashLayout::LIGHTCRAFTER);
+        let c = Composite::from_rgb(W as u16, H as u16, &noise).unwrap();
+        b.append_splash(&c, CompressionChoice::Auto).unwrap(); // raw: 3 119 104 bytes
+        b.build().unwrap()
+    };
+    let a = build(&pats);
+    let mut changed = pats.clone();
+    changed[4] = paper_patterns([61.0, 61.0, 61.0], 0.7)[0].clone();
+    let b = build(&changed);
+    let big = FlashImage::parse(&b).unwrap().blob(3).unwrap().unwrap();
+    assert_eq!(big.offset, 0x180000, "moved to the boundary: 24 sectors instead of 25");
+    let data_end = 0x160000 + 12 + 8 * 4 + 3 * 10_976;
+    assert!(b[data_end..0x180000].iter().all(|&x| x == 0xFF));
+
+    let mut emu = Emulator::new().with_flash_image(&a);
+    let (d, log) = recorded_flash(&mut emu, &b, FlashMode::Differential);
+    assert_eq!((d.sectors_written, d.sectors_erased), (1, 1));
+    // Sent: the composites' sector up to the padding (rounded up to 64 bytes), not 128 KiB.
+    let last = b[..0x180000].iter().rposition(|&x| x != 0xFF).unwrap() + 1;
+    assert!(last > data_end - 64);
+    let sent = (last as u64).next_multiple_of(64) - 0x160000;
+    assert_eq!((d.bytes_downloaded, d.bytes_skipped), (sent, 0x20000 - sent));
+    assert!(log.iter().any(|l| l.starts_with("002c/40") && l.contains(&format!("size: {sent}"))));
+    assert_eq!(flash_contents(&emu, b.len())[0x20000..], b[0x20000..]);
 }
 
 /// Makes the emulator's flash report another manufacturer ID (reply bytes 10–11 of a

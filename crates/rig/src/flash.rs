@@ -39,15 +39,31 @@
 //! [`FlashMode::Differential`] (the default of `fringe firmware flash` on a device) asks the
 //! device for checksums of each sector's part of the image after step 4 (`0x0029` start,
 //! `0x002C` length, `0x0026`, poll, read) and erases and downloads only sectors that differ,
-//! then checks the whole range as step 8. The device's checksum is a plain byte sum, blind to
-//! bytes that merely move (a phase-shifted fringe row has the same sum), so each sector is
-//! checked as [`PROBES_PER_SECTOR`] prefix sums at irregular lengths, not one sum: content
-//! that moves changes the partial sums. The cost is a few reports per sector against ~2000 to
-//! rewrite one. When only some sectors differ, a differing sector whose sum is 0xFF × its
+//! then checks the whole range as step 8.
+//!
+//! The device's checksum is a plain byte sum. It cannot see bytes that merely move (a
+//! phase-shifted fringe row has the same sum), nor a pattern replaced by one with the same
+//! sum. The second case is the normal one for fringes: a cosine pattern of any frequency sums
+//! to almost exactly 127.5 per pixel over whole lines. So when a sector's whole sum agrees, it
+//! is checked again as the sums of windows between cut points ([`probe_cuts`]). There are
+//! [`GENERIC_CUTS`] cuts at irregular fractions of the sector, and two more at odd offsets
+//! inside every splash image of the new image that the sector holds. The sum of a partial
+//! line changes with the pattern's frequency and phase even when the sum of whole lines does
+//! not. The cost is a few reports per window, against ~2000 to rewrite a sector. A change that
+//! keeps the sum of every window (two bytes swapped inside one window, say a permutation of
+//! the startup sequence's LUT entries) still goes unseen: sums cannot rule that out.
+//!
+//! When only some sectors differ, a differing sector whose sum is 0xFF × its
 //! length is exactly all-0xFF (no byte exceeds 0xFF and 255 × 128 KiB cannot wrap a u32): it
 //! is already erased and is programmed without erasing (saving the part's ~1 s block erase).
 //! When **every** sector differs, the rest is exactly TI's steps 5–9: every sector erased,
 //! one `0x0029`/`0x002C`/`0x0025…` run over the whole image, the checksum of that run.
+//! When only some differ, each run of adjacent rewritten sectors gets its own `0x0029`/`0x002C`
+//! pair. The run also leaves out the 0xFF stretches of at least [`SKIP_ERASED_MIN`] bytes
+//! (the padding of a sector-aware image layout, erased space in the application area):
+//! those sectors have just been erased, or were found blank, so the flash already holds
+//! 0xFF there. Each piece after a gap costs one more address/size pair, 4 reports, against 64
+//! bytes a report saved. The final checksum covers the skipped bytes too.
 //!
 //! Differential flashing needs the device's checksums: a dry run (no device, replies from the
 //! emulator model) therefore records TI's full upload sequence ([`FlashMode::Full`]) unless
@@ -74,8 +90,17 @@ use fringe_protocol::{Device, DeviceError, Transport};
 pub const FLASH_START: u32 = layout::BOOTLOADER_SIZE;
 /// Largest download chunk (`0x0025` payload).
 pub const CHUNK: usize = DownloadData::MAX_LEN;
-/// Prefix-sum probes per sector in differential mode (the last is the whole sector part).
-pub const PROBES_PER_SECTOR: usize = 3;
+/// Cuts at irregular fractions of every sector compared in differential mode; splash images
+/// add their own (see [`probe_cuts`]).
+pub const GENERIC_CUTS: usize = 2;
+/// Shortest run of 0xFF bytes a partial differential update leaves out of a rewritten
+/// sector (see the module docs). An extra `0x0029`/`0x002C` pair costs 4 reports, the time
+/// of 256 downloaded bytes; this threshold is well above that.
+pub const SKIP_ERASED_MIN: u32 = 4096;
+/// Pieces of a download after a skipped 0xFF run start and end on multiples of this (or at
+/// a sector part's ends). That is a conservative choice, not a documented requirement:
+/// TI's routine only ever starts at 0x20000.
+const SKIP_ALIGN: u32 = 64;
 
 /// Sector layout of a flash part.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -342,6 +367,9 @@ pub struct FlashReport {
     pub sectors_skipped: u32,
     /// Image bytes sent with `0x0025`.
     pub bytes_downloaded: u64,
+    /// Bytes of rewritten sectors not sent because they are 0xFF and the flash there is
+    /// erased (partial differential updates only; see [`SKIP_ERASED_MIN`]).
+    pub bytes_skipped: u64,
     /// `0x0025` messages.
     pub download_messages: u64,
     /// Checksum computations requested.
@@ -605,15 +633,66 @@ impl<T: Transport> Flasher<'_, '_, T> {
     }
 }
 
-/// Probe lengths for one sector part of `len` bytes: irregular prefix lengths, the last = `len`.
-/// The whole length is checked first; the partial ones only when the whole sums agree.
-fn probe_lengths(len: u32, sector: u32) -> [u32; PROBES_PER_SECTOR] {
-    // Irregular fractions (not multiples of a line or pixel): 0.382…, 0.7236… of the length,
-    // offset by a sector-dependent odd number, so periodic content shifted in place changes a
-    // partial sum.
-    let a = ((len as u64 * 382) / 1000) as u32 + (sector * 2 + 1) % 97;
-    let b = ((len as u64 * 7236) / 10000) as u32 + (sector * 6 + 5) % 89;
-    [a.clamp(1, len), b.clamp(1, len), len]
+/// Window boundaries for checking the sector part `[a, e)` of sector `sector` once its whole
+/// sum agrees: the windows are `[a, c0)`, `[c0, c1)`, … `[cn, e)`. The sum of the last window
+/// follows from the whole sum, so it is not asked for.
+///
+/// * [`GENERIC_CUTS`] cuts at irregular fractions of the part (0.382…, 0.7236…), offset by a
+///   sector-dependent odd number. They are not multiples of a line or a pixel, so periodic
+///   content shifted in place changes a window sum.
+/// * Two cuts inside each of the new image's splash images (`images`: file offset ranges)
+///   that overlap the part, at odd offsets from the image start (0.2763… and 0.618… of the
+///   overlap). Pixel lines start at even offsets, so each cut splits a line, and a replaced
+///   pattern changes the sums of the partial lines even when it keeps the image's total.
+pub fn probe_cuts(a: u32, e: u32, sector: u32, images: &[(u32, u32)]) -> Vec<u32> {
+    let len = e.saturating_sub(a);
+    let c0 = ((len as u64 * 382) / 1000) as u32 + (sector * 2 + 1) % 97;
+    let c1 = ((len as u64 * 7236) / 10000) as u32 + (sector * 6 + 5) % 89;
+    let mut cuts = vec![a.saturating_add(c0), a.saturating_add(c1)];
+    for &(s, t) in images {
+        let (s, t) = (s.max(a), t.min(e));
+        if t < s + 3 {
+            continue;
+        }
+        let n = (t - s) as u64;
+        for frac in [2763, 6180] {
+            cuts.push(s + ((n * frac / 10_000) as u32 | 1).min(t - s - 1));
+        }
+    }
+    cuts.retain(|&c| c > a && c < e);
+    cuts.sort_unstable();
+    cuts.dedup();
+    cuts
+}
+
+/// Appends to `out` the pieces of `image[a..e]` (one sector part) left once its 0xFF runs of at
+/// least [`SKIP_ERASED_MIN`] bytes are taken out. Piece boundaries inside the part are
+/// multiples of [`SKIP_ALIGN`], and only whole 0xFF bytes are skipped.
+fn data_pieces(image: &[u8], a: u32, e: u32, out: &mut Vec<(u32, u32)>) {
+    let mut piece = a; // start of the piece being collected
+    let mut i = a;
+    while i < e {
+        if image[i as usize] != 0xFF {
+            i += 1;
+            continue;
+        }
+        let run = i;
+        while i < e && image[i as usize] == 0xFF {
+            i += 1;
+        }
+        // Shrink the run to aligned bounds (the part's own ends need no alignment).
+        let from = if run == a { a } else { run.next_multiple_of(SKIP_ALIGN) };
+        let to = if i == e { e } else { i / SKIP_ALIGN * SKIP_ALIGN };
+        if to > from && to - from >= SKIP_ERASED_MIN {
+            if from > piece {
+                out.push((piece, from));
+            }
+            piece = to;
+        }
+    }
+    if e > piece {
+        out.push((piece, e));
+    }
 }
 
 /// Waits `ms` through the transport (nothing recorded for 0).
@@ -631,6 +710,14 @@ pub fn flash<T: Transport>(
     progress: &mut dyn FlashProgress,
 ) -> Result<FlashReport, FlashError<T::Error>> {
     check_image::<T::Error>(image)?;
+    // The new image's splash images (file offset ranges): the comparison cuts inside them.
+    let images: Vec<(u32, u32)> = match opts.mode {
+        FlashMode::Full => Vec::new(),
+        _ => FlashImage::parse(image)?
+            .blobs()
+            .map(|b| (b.offset, b.offset + b.bytes.len() as u32))
+            .collect(),
+    };
     let len = image.len() as u32;
     let t = opts.timing;
     let mut f = Flasher { dev, opts: *opts, progress, checksums: 0 };
@@ -680,6 +767,7 @@ pub fn flash<T: Transport>(
         sectors_erased: 0,
         sectors_skipped: 0,
         bytes_downloaded: 0,
+        bytes_skipped: 0,
         download_messages: 0,
         checksums: 0,
         checksum: host_sum,
@@ -709,16 +797,17 @@ pub fn flash<T: Transport>(
                 let n = e - a;
                 let whole = f.device_sum(a, n)?;
                 if whole == byte_sum(&image[a as usize..e as usize]) {
-                    // Same sum: confirm with partial sums (content that only moved).
-                    let mut same = true;
-                    for l in probe_lengths(n, s).into_iter().filter(|&l| l < n) {
-                        if f.device_sum(a, l)? != byte_sum(&image[a as usize..(a + l) as usize]) {
-                            same = false;
+                    // Same sum: confirm with window sums (content that moved, or a pattern
+                    // replaced by one of the same sum).
+                    let mut from = a;
+                    for c in probe_cuts(a, e, s, &images) {
+                        if f.device_sum(from, c - from)?
+                            != byte_sum(&image[from as usize..c as usize])
+                        {
+                            dirty.push((s, true));
                             break;
                         }
-                    }
-                    if !same {
-                        dirty.push((s, true));
+                        from = c;
                     }
                 } else {
                     // A sum of 0xFF per byte means every byte is 0xFF (no byte exceeds it, no
@@ -756,29 +845,34 @@ pub fn flash<T: Transport>(
         report.sectors_erased = erase.len() as u32;
         let dirty: Vec<u32> = dirty.iter().map(|d| d.0).collect();
         report.sectors_written = dirty.len() as u32;
-        // S2 steps 7–8: address, size, download — one run per group of adjacent sectors
-        // (a single run over [0x20000, end) when every sector is rewritten, as S2).
-        let total: u64 = dirty
-            .iter()
-            .map(|&s| {
-                let (a, e) = sector_part(s);
-                (e - a) as u64
-            })
-            .sum();
-        f.progress.begin(Phase::Downloading, total);
-        let mut i = 0;
-        while i < dirty.len() {
-            let mut j = i;
-            while j + 1 < dirty.len() && dirty[j + 1] == dirty[j] + 1 {
-                j += 1;
+        // S2 steps 7–8: address, size, download. Every sector rewritten: one run over
+        // [0x20000, end), as S2. Otherwise one run per group of adjacent sectors, without
+        // their long 0xFF stretches.
+        let partial = (dirty.len() as u32) < report.sectors_total;
+        let mut runs: Vec<(u32, u32)> = Vec::new();
+        for &s in &dirty {
+            let (a, e) = sector_part(s);
+            let before = runs.len();
+            if partial {
+                data_pieces(image, a, e, &mut runs);
+            } else {
+                runs.push((a, e));
             }
-            let (a, _) = sector_part(dirty[i]);
-            let (_, e) = sector_part(dirty[j]);
+            report.bytes_skipped +=
+                (e - a) as u64 - runs[before..].iter().map(|r| (r.1 - r.0) as u64).sum::<u64>();
+            // Join with the previous sector's last piece when they touch.
+            if before > 0 && runs.len() > before && runs[before - 1].1 == runs[before].0 {
+                runs[before - 1].1 = runs[before].1;
+                runs.remove(before);
+            }
+        }
+        let total: u64 = runs.iter().map(|r| (r.1 - r.0) as u64).sum();
+        f.progress.begin(Phase::Downloading, total);
+        for &(a, e) in &runs {
             f.set_address(a)?;
             f.set_size(e - a)?;
             f.download(&image[a as usize..e as usize], &mut report)?;
             whole_range_set = (a, e) == (FLASH_START, len);
-            i = j + 1;
         }
     }
 
@@ -817,7 +911,7 @@ impl fmt::Display for FlashReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "{} {}: {} sectors, {} written ({} erased), {} unchanged; {} bytes downloaded in {} messages; checksum 0x{:08X} {}",
+            "{} {}: {} sectors, {} written ({} erased), {} unchanged; {} bytes downloaded in {} messages",
             self.part.vendor,
             self.part.name,
             self.sectors_total,
@@ -826,6 +920,13 @@ impl fmt::Display for FlashReport {
             self.sectors_skipped,
             self.bytes_downloaded,
             self.download_messages,
+        )?;
+        if self.bytes_skipped > 0 {
+            write!(f, " ({} bytes already erased not sent)", self.bytes_skipped)?;
+        }
+        write!(
+            f,
+            "; checksum 0x{:08X} {}",
             self.checksum,
             if self.verified { "verified" } else { "NOT verified" }
         )
@@ -862,6 +963,68 @@ mod tests {
         assert_eq!(s29.sector_of(0x20000), 9);
         assert_eq!(s29.sector_of(0xF000), 7);
         assert!(FlashPart::lookup(0x0020, 0x2249).is_none());
+    }
+
+    /// Pieces of a sector part: every non-0xFF byte covered, only 0xFF runs of at least
+    /// `SKIP_ERASED_MIN` skipped, inner boundaries aligned.
+    #[test]
+    fn data_pieces_skip_only_long_erased_runs() {
+        let min = SKIP_ERASED_MIN as usize;
+        let a = 0x4_0000u32;
+        let len = 0x2_0000usize;
+        let mut img = vec![0u8; a as usize + len];
+        let pieces = |img: &[u8], e: u32| {
+            let mut v = Vec::new();
+            data_pieces(img, a, e, &mut v);
+            v
+        };
+        let e = a + len as u32;
+        assert_eq!(pieces(&img, e), [(a, e)]);
+        // A run one byte short of the threshold is sent.
+        img[a as usize + 1000..a as usize + 1000 + min - 1].fill(0xFF);
+        assert_eq!(pieces(&img, e), [(a, e)]);
+        // Trailing padding (a sector-aware layout's gap), leading padding, one in the middle.
+        img[a as usize + 1000..a as usize + 1000 + min - 1].fill(0);
+        img[a as usize + 70_001..].fill(0xFF);
+        img[a as usize..a as usize + 5000].fill(0xFF);
+        img[a as usize + 20_003..a as usize + 40_010].fill(0xFF);
+        let v = pieces(&img, e);
+        assert_eq!(v, [(a + 4992, a + 20_032), (a + 40_000, a + 70_016)]);
+        // Every skipped byte is 0xFF, every piece boundary inside the part aligned.
+        let mut covered = vec![false; len];
+        for &(s, t) in &v {
+            covered[(s - a) as usize..(t - a) as usize].fill(true);
+            for x in [s, t] {
+                assert!(x == a || x == e || x % SKIP_ALIGN == 0, "0x{x:X}");
+            }
+        }
+        assert!((0..len).all(|i| covered[i] || img[a as usize + i] == 0xFF));
+        // An odd part end (the file end) needs no alignment; an all-0xFF part sends nothing.
+        assert_eq!(pieces(&img, a + 30_001), [(a + 4992, a + 20_032)]);
+        img[a as usize..].fill(0xFF);
+        assert!(pieces(&img, e).is_empty());
+    }
+
+    /// Cuts lie strictly inside the part, two in every image it holds, at odd offsets from
+    /// the image start (never on a pixel-line start).
+    #[test]
+    fn probe_cuts_split_every_image() {
+        let (a, e) = (0x16_0000u32, 0x16_ABA0u32);
+        let imgs: Vec<(u32, u32)> =
+            (0..4).map(|i| (a + 44 + i * 10_976, a + 44 + (i + 1) * 10_976)).collect();
+        let cuts = probe_cuts(a, e, 11, &imgs);
+        assert!(cuts.windows(2).all(|w| w[0] < w[1]) && cuts.iter().all(|&c| a < c && c < e));
+        for &(s, t) in &imgs {
+            let inside: Vec<u32> = cuts.iter().copied().filter(|&c| s < c && c < t).collect();
+            assert!(inside.len() >= 2, "image at 0x{s:X}: {inside:?}");
+            assert!(inside.iter().any(|&c| (c - s) % 2 == 1));
+        }
+        // An image reaching into the part from the previous sector is cut where it overlaps.
+        let cuts = probe_cuts(a, e, 11, &[(a - 5000, a + 3000)]);
+        assert_eq!(cuts.iter().filter(|&&c| c < a + 3000).count(), 2);
+        // No images: the generic cuts only; a tiny part: none outside it.
+        assert_eq!(probe_cuts(a, e, 11, &[]).len(), GENERIC_CUTS);
+        assert!(probe_cuts(a, a + 1, 11, &[(a, a + 1)]).is_empty());
     }
 
     #[test]

@@ -358,7 +358,7 @@ pub fn write_startup(cfg: &mut [u8], seq: &StartupSequence<'_>) -> Result<(), Im
 
 /// Fills `cfg` (≥ [`CONFIG_MIN_SIZE`]) with TI's documented defaults (§4.5 "TI default"
 /// column; other bytes 0): video mode, LED currents 0x97/0x78/0x7D, 500 ms exposure/period,
-/// flash source, trigger mode 1, three LUT entries 0x061800, 0x022804, 0x024808, image LUT [1].
+/// flash source, trigger mode 1, three LUT entries 0x061800, 0x022804, 0x024808, image LUT \[1\].
 pub fn write_ti_defaults(cfg: &mut [u8], tag: &[u8]) -> Result<(), ImageError> {
     if cfg.len() < CONFIG_MIN_SIZE {
         return Err(ImageError::BufferTooSmall { need: CONFIG_MIN_SIZE, have: cfg.len() });

@@ -24,6 +24,12 @@ pub const FLASH_TABLE_SIZE: usize = 464;
 pub const MAX_IMAGE_BYTES: usize = 31_457_280;
 /// An unused 32-bit field.
 pub const UNUSED: u32 = 0xFFFF_FFFF;
+/// Erase sector of the LightCrafter 4500's flash: the M29W128GL has uniform 128 KiB sectors
+/// (PROTOCOL.md §5); a multiple of the S29GL032A's 64 KiB main sectors, and 0xFA000000 (CS2)
+/// is a multiple of it.
+pub const SECTOR_SIZE: u32 = 0x2_0000;
+/// Byte offset of `Splash_Data[0].address` inside the flash table.
+pub const SPLASH_DATA_FIELD: usize = 176;
 
 pub(crate) fn read_u32(
     data: &[u8],

@@ -13,10 +13,25 @@
 //!          ├──────────────────────────┤ ← Splash_Data[0].address
 //!          │ splash block: sig1 sig2 N│  0x12345678 0x87654321, N ≤ 256
 //!          │ N × {address, size}      │
-//!          │ blob 0: "Splc" hdr + data│  back to back; a blob never straddles
+//!          │ blob 0: "Splc" hdr + data│  TI: back to back; a blob never straddles
 //!          │ blob 1 …                 │  0xFA000000 (CS1/CS2): moved there, gap 0xFF
 //!          └──────────────────────────┘ end of file
 //! ```
+//!
+//! # Layout for differential flashing
+//! By default `ImageBuilder` lays a new splash block out as TI's builder does
+//! ([`SplashLayout::Packed`]). [`SplashLayout::Sectors`], which `fringe firmware build`
+//! uses, places the block and its images on the flash's 128 KiB erase sectors instead, so
+//! that a change to one image rewrites as few sectors as possible:
+//! * the block moves to a sector boundary when the padding is smaller than the data it would
+//!   share that sector with;
+//! * an image never spans more sectors than its size needs (one that fits in a sector never
+//!   straddles a boundary).
+//!
+//! All gaps hold 0xFF, and the rules are in [`placement`]. With the paper's twelve 8-bit
+//! patterns (four 4-line composites) on a TI-sized image, every composite ends up in one
+//! sector, and changing one pattern rewrites that sector alone. [`FlashImage::sector_use`]
+//! reports how an image's splash data sits on sectors and how much padding it carries.
 //!
 //! Everything in the core works on caller buffers and never panics on input: malformed
 //! images give an [`ImageError`] naming the offset and the field, e.g.
@@ -33,13 +48,17 @@
 //!    images, default sequence).
 //! 3. `fringe firmware build --base DLPR350PROM_v4.4.0.bin --capture DIR --bit-depth 8
 //!    --exposure-us 50000 --out NEW.bin` — replaces the splash images with the composites of
-//!    the capture's patterns and sets the default startup sequence.
+//!    the capture's patterns and sets the default startup sequence. The splash block moves to
+//!    0x160000 (4 144 bytes of 0xFF padding, printed) so that each composite sits in one
+//!    sector ([`SplashLayout::Sectors`]); `--layout packed` keeps TI's placement.
 //! 4. `fringe firmware flash NEW.bin` — programs everything after the bootloader, only the
-//!    sectors that changed.
+//!    sectors that changed. After a change of one pattern that is the one sector holding its
+//!    composite.
 
 pub mod config;
 pub mod error;
 pub mod layout;
+pub mod placement;
 pub mod plan;
 pub mod splash;
 
@@ -53,6 +72,7 @@ pub use build::ImageBuilder;
 pub use config::{AppConfig, ConfigLayout, SeqEntry, StartupSequence};
 pub use error::{ImageError, Place, RleProblem};
 pub use layout::{FlashTable, Region};
+pub use placement::{SectorUse, SplashLayout};
 pub use splash::{Composite, Compression, CompressionChoice, SplashHeader};
 
 use layout::{BOOTLOADER_SIZE, CS3_REMAP, FLASH_BASE, FLASH_TABLE_OFFSET, UNUSED, read_u32};

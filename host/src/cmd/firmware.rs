@@ -6,12 +6,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::{Subcommand, ValueEnum};
-use fringe_firmware::image::layout::TABLE_GROUPS;
+use fringe_firmware::image::layout::{SECTOR_SIZE, TABLE_GROUPS};
+use fringe_firmware::image::placement::sectors_spanned;
 use fringe_firmware::image::plan::startup_from_plan;
 use fringe_firmware::image::splash::{PATTERN_HEIGHT, PATTERN_WIDTH, brg_to_rgb_in_place};
 use fringe_firmware::image::synthetic::{SyntheticOptions, minimal_image};
 use fringe_firmware::image::{
-    self, Composite, Compression, CompressionChoice, FlashImage, ImageBuilder, SeqEntry,
+    self, Composite, Compression, CompressionChoice, FlashImage, ImageBuilder, SectorUse, SeqEntry,
+    SplashLayout,
 };
 use fringe_firmware::sequence::BitDepth;
 use fringe_firmware::sequence::composite::pack_all;
@@ -32,7 +34,8 @@ enum FirmwareCommand {
     Extract(ExtractArgs),
     /// Make a minimal synthetic image following the documented layout (for the emulator).
     New(NewArgs),
-    /// Build a new image from a base image, patterns or composites, and a default sequence.
+    /// Build a new image from a base image, patterns or composites, and a default sequence;
+    /// splash images are laid out on the flash's erase sectors (see --layout).
     Build(BuildArgs),
     /// Flash an image to the projector (or the emulator): differential, verified, resumable.
     Flash(flash::FlashArgs),
@@ -105,20 +108,34 @@ pub fn describe(img: &FlashImage<'_>) -> String {
     let _ = writeln!(s, "splash block @0x{:X}: {} images", sb.offset, sb.count);
     let _ =
         writeln!(s, "  {:>3}  {:>9}  {:>9}  {:<11} size", "#", "offset", "bytes", "compression");
+    let sector = SECTOR_SIZE as u64;
     for i in 0..sb.count {
         match img.blob(i) {
             Ok(Some(b)) => {
                 let raw = b.header.width as usize * b.header.height as usize * 3;
+                let (off, len) = (b.offset as u64, b.bytes.len() as u64);
+                let span = sectors_spanned(off, len, sector);
+                let first = off / sector * sector;
                 let _ = writeln!(
                     s,
-                    "  {:>3}  0x{:07X}  {:>9}  {:<11} {}x{} ({:.1}% of raw)",
+                    "  {:>3}  0x{:07X}  {:>9}  {:<11} {}x{} ({:.1}% of raw); {}{}",
                     i,
                     b.offset,
                     b.bytes.len(),
                     b.header.compression.name(),
                     b.header.width,
                     b.header.height,
-                    100.0 * b.header.byte_count as f64 / raw as f64
+                    100.0 * b.header.byte_count as f64 / raw as f64,
+                    if span == 1 {
+                        format!("sector 0x{first:X}")
+                    } else {
+                        format!("sectors 0x{first:X}..0x{:X}", first + (span - 1) * sector)
+                    },
+                    if span > len.div_ceil(sector) {
+                        " (one more than its size needs)"
+                    } else {
+                        ""
+                    }
                 );
             }
             Ok(None) => {
@@ -128,6 +145,9 @@ pub fn describe(img: &FlashImage<'_>) -> String {
                 let _ = writeln!(s, "  {i:>3}  error: {e}");
             }
         }
+    }
+    if let Ok(sz) = SECTOR_SIZE.try_into() {
+        let _ = writeln!(s, "  {}", sector_summary(&img.sector_use(sz)));
     }
     if (sb.data_end as usize) < bytes.len() {
         let _ = writeln!(
@@ -182,6 +202,35 @@ pub fn describe(img: &FlashImage<'_>) -> String {
             let _ = writeln!(s, "default sequence: {e}");
         }
     }
+    s
+}
+
+/// One line on how the splash data sits on erase sectors (`info` and `build`).
+fn sector_summary(u: &SectorUse) -> String {
+    let mut s = format!(
+        "sectors of {} KiB: splash block @0x{:X} {}",
+        u.sector_size / 1024,
+        u.block_offset,
+        if u.block_aligned { "on a sector boundary" } else { "inside a sector" }
+    );
+    if u.padding_before_block > 0 {
+        let _ = write!(s, " ({} bytes of 0xFF before it)", u.padding_before_block);
+    }
+    let _ = write!(
+        s,
+        "; {} bytes between images; {} of {} images span one sector more than their size needs",
+        u.padding_between, u.extra_sector, u.images
+    );
+    if u.extra_sector > 0 {
+        s += " (a change to one rewrites an extra sector)";
+    }
+    let _ = write!(
+        s,
+        "; splash data in {} sector{}, {} bytes free at the end of the last",
+        u.sectors,
+        if u.sectors == 1 { "" } else { "s" },
+        u.free_in_last_sector
+    );
     s
 }
 
@@ -297,8 +346,9 @@ struct NewArgs {
     /// Splash images (912x1140 PNG/BMP, 24-bit); default: one image of vertical stripes.
     #[arg(long = "splash")]
     splash: Vec<PathBuf>,
-    /// Size of the placeholder application code. 256 gives a ~170 KiB image; 1371600 puts the
-    /// splash block near where TI's v4.4 image has it (0x15EFD0), for realistic flash times.
+    /// Size of the placeholder application code. 256 gives a ~170 KiB image; 1276416 puts the
+    /// splash block at 0x15F170, near where TI's v4.4 image has it (0x15EFD0), for realistic
+    /// flash times.
     #[arg(long, default_value_t = 256)]
     app_code_bytes: usize,
     /// Compression of the splash images.
@@ -334,6 +384,19 @@ impl NewArgs {
         );
         Ok(())
     }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum LayoutArg {
+    /// On the flash's 128 KiB erase sectors, so a differential flash of a one-image change
+    /// rewrites as few sectors as possible. The splash block moves to the next sector
+    /// boundary when the 0xFF padding that needs is smaller than the base-image data it would
+    /// share that sector with. No image spans more sectors than its size needs (one that fits
+    /// in a sector never straddles a boundary). Gaps hold 0xFF; a full flash sends them, a
+    /// differential one skips runs of 4 KiB or more.
+    Sectors,
+    /// TI's builder: the splash block stays where the base has it, images back to back.
+    Packed,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -387,6 +450,9 @@ struct BuildArgs {
     /// Compression of the new splash images.
     #[arg(long, value_enum, default_value = "auto")]
     compression: CompressionArg,
+    /// Placement of the splash images in flash (the padding is printed).
+    #[arg(long, value_enum, default_value = "sectors")]
+    layout: LayoutArg,
     /// Output image.
     #[arg(long)]
     out: PathBuf,
@@ -430,6 +496,10 @@ impl BuildArgs {
         let base = load(&self.base)?;
         let img = parse(&self.base, &base)?;
         let mut b = ImageBuilder::from_image(&img);
+        b.set_layout(match self.layout {
+            LayoutArg::Sectors => SplashLayout::LIGHTCRAFTER,
+            LayoutArg::Packed => SplashLayout::Packed,
+        });
         let depth = BitDepth::new(self.bit_depth)
             .with_context(|| format!("--bit-depth {} is outside 1..=8", self.bit_depth))?;
         let mut new: Vec<(Vec<u8>, Option<Vec<u32>>)> = Vec::new(); // (brg, planes)
@@ -505,10 +575,29 @@ impl BuildArgs {
         }
         let out = b.build()?;
         // Check what we wrote parses back.
-        FlashImage::parse(&out).context("internal: the built image does not parse")?;
+        let built = FlashImage::parse(&out).context("internal: the built image does not parse")?;
         image::write_atomic(&self.out, &out)
             .with_context(|| format!("writing {}", self.out.display()))?;
         println!("{}: {} bytes", self.out.display(), out.len());
+        let moved = built.splash_block().offset as u64 - img.splash_block().offset as u64;
+        let u = built.sector_use(SECTOR_SIZE.try_into()?);
+        let padding = moved + u.padding_between;
+        println!(
+            "layout {}: splash block @0x{:X}{}; {padding} bytes of 0xFF padding ({moved} before the splash block, {} between images: ~{} ms of link time in a full flash; a differential one skips runs of 4 KiB or more)",
+            match self.layout {
+                LayoutArg::Sectors => "sectors",
+                LayoutArg::Packed => "packed",
+            },
+            u.block_offset,
+            if moved > 0 {
+                format!(" (moved from 0x{:X} to a sector boundary)", img.splash_block().offset)
+            } else {
+                String::new()
+            },
+            u.padding_between,
+            padding.div_ceil(64)
+        );
+        println!("  {}", sector_summary(&u));
         Ok(())
     }
 }
