@@ -308,21 +308,44 @@ impl FusedPlan {
             (0..D).map(|x| c[x] * (0..D).map(|y| gm[x][y] * c[y]).sum::<f32>()).sum()
         });
         // Best and runner-up by min/max alone: each candidate's index is stored in the low
-        // mantissa bits of its (non-negative) distance, so the float order is kept and the
+        // mantissa bits of its distance, so the float order is kept and the
         // winner's index comes back out of `best` (a relative perturbation below 2^-15,
         // far below the noise). Cheaper than tracking the winner with selects.
         let tag_bits = usize::BITS - (K - 1).leading_zeros();
         let keep = !((1u32 << tag_bits) - 1);
         let mut best = [f32::INFINITY; B];
         let mut second = [f32::INFINITY; B];
-        for (ci, (cand, &ccv)) in cands.iter().zip(&cc).enumerate() {
+        if D == 2 {
+            // Three frequencies (the paper's case): the nine candidates c ∈ {−1,0,1}² unrolled,
+            // so `c·g` is sums, not products (the same values as the general loop).
+            let cc9: &[f32; 9] = cc[..].try_into().expect("nine candidates for D = 2");
+            for j in 0..B {
+                let (q0, q1) = (g[0][j], g[D - 1][j]);
+                let rows = [base[j] - q1, base[j], base[j] + q1];
+                let cols = [-q0, 0.0, q0];
+                let (mut bst, mut snd) = (f32::INFINITY, f32::INFINITY);
+                for (c1, &r) in rows.iter().enumerate() {
+                    for (c0, &c) in cols.iter().enumerate() {
+                        let ci = 3 * c1 + c0;
+                        let q = (r + c) + cc9[ci];
+                        let q = f32::from_bits((q.to_bits() & keep) | ci as u32);
+                        let hi_q = if q > bst { q } else { bst };
+                        snd = if hi_q < snd { hi_q } else { snd };
+                        bst = if q < bst { q } else { bst };
+                    }
+                }
+                best[j] = bst;
+                second[j] = snd;
+            }
+        }
+        for (ci, (cand, &ccv)) in cands.iter().zip(&cc).enumerate().filter(|_| D != 2) {
             let tag = ci as u32;
             for j in 0..B {
                 let mut q = base[j] + ccv;
                 for d in 0..D {
                     q += cand[d] * g[d][j];
                 }
-                let q = if q > 0.0 { q } else { 0.0 };
+                // (Float compares: a tiny negative q from rounding stays in order.)
                 let q = f32::from_bits((q.to_bits() & keep) | tag);
                 let hi_q = if q > best[j] { q } else { best[j] };
                 second[j] = if hi_q < second[j] { hi_q } else { second[j] };
@@ -527,9 +550,9 @@ pub fn finish_confidence(
     let kappa = match sigma {
         Some(s) => s * phase_factor,
         None => {
-            // Median over a regular subsample of at most ~2^17 pixels: its relative standard
-            // error is below 0.5%, and the pass costs well under a millisecond at 5 Mpx.
-            let stride = (resid.len() >> 17).max(1) | 1;
+            // Median over a regular subsample of at most ~2^15 pixels (relative standard
+            // error about 1%, for a threshold in nats that hardly moves the mask).
+            let stride = (resid.len() >> 15).max(1) | 1;
             let mut r: Vec<f32> = (0..resid.len())
                 .step_by(stride)
                 .filter(|&p| valid[p] && resid[p].is_finite())
@@ -552,15 +575,12 @@ pub fn finish_confidence(
         .par_chunks(CHUNK)
         .zip(valid.par_chunks_mut(CHUNK))
         .map(|(m, ok)| {
-            let (mut v, mut f) = (0u32, 0u32);
+            let before = ok.iter().filter(|&&b| b).count();
             for (&m, ok) in m.iter().zip(ok.iter_mut()) {
-                let was = *ok;
-                let pass = m * inv >= min_llr; // false for NaN too
-                v += u32::from(was);
-                f += u32::from(was & !pass);
-                *ok = was & pass;
+                *ok &= m * inv >= min_llr; // false for NaN too
             }
-            (v as usize, f as usize)
+            let after = ok.iter().filter(|&&b| b).count();
+            (before, before - after)
         })
         .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     ConfidenceSummary {
