@@ -48,7 +48,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// Restores the default action of SIGPIPE (Rust ignores it), so that output piped into a
+/// reader that stops early (`fringe bench | head -3`) ends the process quietly, like any Unix
+/// tool, instead of making `println!` panic on the closed pipe.
+#[cfg(unix)]
+fn default_sigpipe() {
+    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    default_sigpipe();
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
