@@ -88,6 +88,14 @@ impl LedSelect {
     }
 }
 
+/// Patterns of depth 1…8 in one 24-bit image (§3.3), indexed by `depth − 1`.
+pub const PATTERNS_PER_IMAGE: [u8; 8] = [24, 12, 8, 6, 4, 4, 3, 3];
+
+/// Minimum exposure in µs of a monochrome pattern of depth 1…8 (§3.4; TI SDK, x3d_camera and a
+/// MATLAB wrapper agree), indexed by `depth − 1`. The one copy of this table: the sequence
+/// planner (`fringe-firmware`) uses it too.
+pub const MIN_EXPOSURE_US: [u32; 8] = [235, 700, 1570, 1700, 2000, 2500, 4500, 8333];
+
 /// Bit depth of a pattern, 1…8.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct BitDepth(u8);
@@ -106,13 +114,13 @@ impl BitDepth {
 
     /// Patterns of this depth in one 24-bit image: 24, 12, 8, 6, 4, 4, 3, 3 (§3.3).
     pub const fn patterns_per_image(self) -> u8 {
-        [24, 12, 8, 6, 4, 4, 3, 3][(self.0 - 1) as usize]
+        PATTERNS_PER_IMAGE[(self.0 - 1) as usize]
     }
 
     /// Minimum exposure in µs for a monochrome pattern of this depth (§3.4):
     /// 235, 700, 1570, 1700, 2000, 2500, 4500, 8333.
     pub const fn min_exposure_us(self) -> u32 {
-        [235, 700, 1570, 1700, 2000, 2500, 4500, 8333][(self.0 - 1) as usize]
+        MIN_EXPOSURE_US[(self.0 - 1) as usize]
     }
 }
 

@@ -3,6 +3,8 @@
 use core::fmt;
 use core::ops::Range;
 
+use fringe_protocol::lut::MIN_EXPOSURE_US;
+
 /// Bit depth of one pattern, 1…8 bit planes.
 ///
 /// Everything the DLPC350 derives from the depth lives here: how many patterns fit in one
@@ -16,8 +18,6 @@ const SLOT_WIDTH: [u8; 8] = [1, 2, 3, 4, 6, 6, 8, 8];
 /// Offset of the first slot per depth 1…8: 5- and 7-bit patterns are MSB-aligned in their
 /// 6- and 8-bit slots, so their lowest plane is unused.
 const SLOT_OFFSET: [u8; 8] = [0, 0, 0, 0, 1, 0, 1, 0];
-/// Minimum exposure in µs per depth 1…8 (TI SDK, x3d_camera and a MATLAB wrapper agree).
-const MIN_EXPOSURE_US: [u32; 8] = [235, 700, 1570, 1700, 2000, 2500, 4500, 8333];
 
 impl BitDepth {
     /// 1-bit (binary) patterns.
@@ -111,4 +111,21 @@ pub fn write_planes(f: &mut dyn fmt::Write, planes: Range<u8>) -> fmt::Result {
         hi = lo;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The slot map's pattern count is the fact sheet's table, and both crates' depths agree.
+    #[test]
+    fn slot_map_matches_the_protocol_tables() {
+        for d in BitDepth::all() {
+            let p = fringe_protocol::lut::BitDepth::new(d.bits()).unwrap();
+            assert_eq!(d.patterns_per_image(), p.patterns_per_image(), "{d}");
+            assert_eq!(d.min_exposure_us(), p.min_exposure_us(), "{d}");
+            let last = d.planes(d.patterns_per_image() - 1).unwrap();
+            assert!(last.end <= 24 && d.planes(d.patterns_per_image()).is_none(), "{d}");
+        }
+    }
 }
