@@ -27,6 +27,25 @@
 //! The lobe that is kept is the one whose phase increases with the camera `x` (vertical fringes):
 //! a camera and projector side by side see the pattern without mirror, so this is `+Φ`.
 //! Horizontal fringes are handled by transposing the frame.
+//!
+//! # Implementation
+//!
+//! [`Ftp::run`] makes five passes, each parallel over rows or columns, with its inner loops
+//! compiled for AVX2 or AVX-512 when the CPU has them (chosen at run time, like
+//! [`crate::decode`]):
+//!
+//! 1. the statistics of the valid pixels, over fixed bands of rows;
+//! 2. the forward row FFTs, each task converting its rows (mean, mask, second frame),
+//!    transforming and unpacking them and adding their power to the lobe-detection profile;
+//! 3. lobe detection (a few columns);
+//! 4. the band's column FFTs, window and inverse column FFTs, in blocks of adjacent columns
+//!    gathered one cache line per row;
+//! 5. the inverse row FFTs, each followed at once by `atan2` and the modulation of its row, so
+//!    that the complex analytic signal is never stored.
+//!
+//! The half spectrum is kept in the two output buffers until pass 5 overwrites them: nothing
+//! frame-sized is allocated besides the outputs. Every sum is taken in a fixed order, so the
+//! result does not depend on the number of threads.
 
 use std::f32::consts::PI;
 use std::sync::Arc;
@@ -35,6 +54,7 @@ use rayon::prelude::*;
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 
+use crate::decode::SimdPath;
 use crate::fastmath::atan2;
 use crate::grid::Grid;
 
@@ -211,6 +231,8 @@ pub struct Ftp {
     row_inv: Arc<dyn Fft<f32>>,
     col_fwd: Arc<dyn Fft<f32>>,
     col_inv: Arc<dyn Fft<f32>>,
+    /// The compiled version of the vectorised kernels that this CPU runs.
+    simd: SimdPath,
 }
 
 impl std::fmt::Debug for Ftp {
@@ -237,6 +259,7 @@ impl Ftp {
             row_inv: planner.plan_fft_inverse(width.max(1)),
             col_fwd: planner.plan_fft_forward(height.max(1)),
             col_inv: planner.plan_fft_inverse(height.max(1)),
+            simd: SimdPath::detect(),
         }
     }
 
@@ -277,26 +300,21 @@ impl Ftp {
             return Err(FtpError::Shape(format!("frame {w}x{h} is too small (need 8x8)")));
         }
         let mut warnings = Vec::new();
-        // Statistics of the valid pixels.
-        let valid = |i: usize| mask.is_none_or(|m| m[i]);
-        let (mut count, mut sum, mut sum2, mut sat) = (0usize, 0f64, 0f64, 0usize);
-        for (i, &v) in frame.iter().enumerate() {
-            if valid(i) && v.is_finite() {
-                count += 1;
-                sum += f64::from(v);
-                sum2 += f64::from(v) * f64::from(v);
-                if v >= saturation {
-                    sat += 1;
-                }
-            }
-        }
-        let mean = if count > 0 { sum / count as f64 } else { 0.0 };
-        let std = if count > 0 { (sum2 / count as f64 - mean * mean).max(0.0).sqrt() } else { 0.0 };
+        let scale_second = match second {
+            Some((_, ZeroOrder::PiShifted)) => 0.5,
+            _ => 1.0,
+        };
+        let second = second.map(|(s, _)| (s, scale_second));
+        let stats = self.stats(frame, mask, second, saturation);
+        let count = stats.count;
+        let mean = if count > 0 { stats.sum / count as f64 } else { 0.0 };
+        let std =
+            if count > 0 { (stats.sum2 / count as f64 - mean * mean).max(0.0).sqrt() } else { 0.0 };
         if count < 64 || std <= 0.5 {
             return Err(FtpError::Blank { std: std as f32, valid: count });
         }
-        if sat > 0 {
-            let frac = sat as f64 / count as f64;
+        if stats.saturated > 0 {
+            let frac = stats.saturated as f64 / count as f64;
             if frac > 0.001 {
                 warnings.push(format!(
                     "{:.2}% of valid pixels are saturated (>= {saturation}); their fringes are clipped",
@@ -304,37 +322,21 @@ impl Ftp {
                 ));
             }
         }
-        // Zero-order cancellation input.
-        let scale_second = match second {
-            Some((_, ZeroOrder::PiShifted)) => 0.5,
-            _ => 1.0,
+        // Zero-order cancellation: subtract the mean of the frame, or of the scaled difference.
+        let offset = match second {
+            Some(_) => (stats.sum_diff / count as f64) as f32,
+            None => mean as f32,
         };
-        let mut input = vec![0f32; n];
-        match second {
-            Some((s, _)) => {
-                for i in 0..n {
-                    if valid(i) && frame[i].is_finite() && s[i].is_finite() {
-                        input[i] = (frame[i] - s[i]) * scale_second;
-                    }
-                }
-                let m: f64 = input.iter().map(|&v| f64::from(v)).sum::<f64>() / count as f64;
-                for (i, v) in input.iter_mut().enumerate() {
-                    if valid(i) && frame[i].is_finite() {
-                        *v -= m as f32;
-                    }
-                }
-            }
-            None => {
-                for i in 0..n {
-                    if valid(i) && frame[i].is_finite() {
-                        input[i] = frame[i] - mean as f32;
-                    }
-                }
-            }
-        }
+        let input = Input { frame, mask, second, offset, width: w };
 
+        // The outputs, which first hold the half spectrum (real parts in `wrapped`, imaginary
+        // parts in `modulation`; `H·(W/2+1) ≤ W·H` values each) until the last pass overwrites
+        // it: no frame-sized intermediate is allocated.
         let hw = w / 2 + 1;
-        let half = self.rows_forward(&input);
+        let mut wrapped = vec![0f32; n];
+        let mut modulation = vec![0f32; n];
+        let profile = self.rows_forward(&input, &mut wrapped, &mut modulation);
+        let (re, im) = (&wrapped[..h * hw], &modulation[..h * hw]);
 
         // Lobe detection: row power profile peak away from DC.
         let (center, peak_ratio) = match params.center {
@@ -349,7 +351,7 @@ impl Ftp {
                 }
                 (c, f32::INFINITY)
             }
-            None => self.detect(&half, params.min_peak_ratio)?,
+            None => self.detect(re, im, &profile, params.min_peak_ratio)?,
         };
         let dist = ((center[0] / w as f32).powi(2) + (center[1] / h as f32).powi(2)).sqrt();
         let radius = match params.radius {
@@ -372,38 +374,41 @@ impl Ftp {
         // Band of columns the window touches.
         let u_lo = ((center[0] - radius[0]).floor().max(0.0)) as usize;
         let u_hi = ((center[0] + radius[0]).ceil() as usize).min(hw - 1);
-        let analytic = self.filter_and_invert(&half, u_lo, u_hi, &window);
+        let band = self.filter_band(re, im, u_lo, u_hi, &window);
+        let spectrum = params.spectrum.then(|| self.log_spectrum_from_half(re, im));
 
-        // Phase and modulation.
+        // Inverse row FFTs, phase and modulation, row by row (overwriting the half spectrum).
         let carrier = [center[0] / w as f32, center[1] / h as f32];
         let norm = 2.0 / (n as f32);
-        let mut wrapped = vec![0f32; n];
-        let mut modulation = vec![0f32; n];
         let remove = params.remove_carrier;
-        wrapped
-            .par_chunks_mut(w)
-            .zip(modulation.par_chunks_mut(w))
-            .zip(analytic.par_chunks(w))
-            .enumerate()
-            .for_each(|(y, ((ph, md), g))| {
-                let cy = 2.0 * PI * carrier[1] * y as f32;
-                for x in 0..w {
-                    let i = y * w + x;
-                    if !(mask.is_none_or(|m| m[i]) && frame[i].is_finite()) {
-                        ph[x] = f32::NAN;
-                        md[x] = 0.0;
-                        continue;
-                    }
-                    let c = g[x];
-                    let mut p = atan2(c.im, c.re);
-                    if remove {
-                        p = wrap(p - (2.0 * PI * carrier[0] * x as f32 + cy));
-                    }
-                    ph[x] = p;
-                    md[x] = (c.re * c.re + c.im * c.im).sqrt() * norm;
+        let all_valid = count == n;
+        let scratch_len = self.row_inv.get_inplace_scratch_len();
+        let zero = Complex32::new(0.0, 0.0);
+        wrapped.par_chunks_mut(w).zip(modulation.par_chunks_mut(w)).enumerate().for_each_init(
+            || (vec![zero; w], vec![zero; scratch_len]),
+            |(g, scratch), (y, (ph, md))| {
+                // Only the band is non-zero in this row's spectrum.
+                g.fill(zero);
+                for (b, dst) in g[u_lo..=u_hi].chunks_mut(BAND_LANES).enumerate() {
+                    let src = (b * h + y) * BAND_LANES;
+                    dst.copy_from_slice(&band[src..src + dst.len()]);
                 }
-            });
-        let spectrum = params.spectrum.then(|| self.log_spectrum_from_half(&half));
+                self.row_inv.process_with_scratch(g, scratch);
+                let cy = 2.0 * PI * carrier[1] * y as f32;
+                let rows = y * w..(y + 1) * w;
+                // Pixels to blank: none when every pixel counted as valid.
+                let check = (!all_valid).then(|| (&frame[rows.clone()], mask.map(|m| &m[rows])));
+                phase_row(
+                    self.simd,
+                    g,
+                    check,
+                    norm,
+                    remove.then_some([2.0 * PI * carrier[0], cy]),
+                    ph,
+                    md,
+                );
+            },
+        );
         Ok(FtpResult {
             wrapped: Grid::from_vec(w, h, wrapped).expect("size"),
             modulation: Grid::from_vec(w, h, modulation).expect("size"),
@@ -415,73 +420,76 @@ impl Ftp {
         })
     }
 
-    /// Row FFTs of a real image, two rows per complex FFT: the half spectrum `u = 0..=W/2` of every
-    /// row, row-major `H × (W/2+1)`.
-    fn rows_forward(&self, input: &[f32]) -> Vec<Complex32> {
-        let (w, h) = (self.width, self.height);
-        let hw = w / 2 + 1;
-        let mut half = vec![Complex32::new(0.0, 0.0); h * hw];
-        let scratch_len = self.row_fwd.get_inplace_scratch_len();
-        half.par_chunks_mut(2 * hw).enumerate().for_each_init(
-            || (vec![Complex32::new(0.0, 0.0); w], vec![Complex32::new(0.0, 0.0); scratch_len]),
-            |(buf, scratch), (pair, out)| {
-                let y0 = 2 * pair;
-                let a = &input[y0 * w..(y0 + 1) * w];
-                let b = (y0 + 1 < h).then(|| &input[(y0 + 1) * w..(y0 + 2) * w]);
-                match b {
-                    Some(b) => {
-                        for x in 0..w {
-                            buf[x] = Complex32::new(a[x], b[x]);
-                        }
-                    }
-                    None => {
-                        for x in 0..w {
-                            buf[x] = Complex32::new(a[x], 0.0);
-                        }
-                    }
-                }
-                self.row_fwd.process_with_scratch(buf, scratch);
-                let (oa, ob) = out.split_at_mut(hw.min(out.len()));
-                for u in 0..hw {
-                    let z = buf[u];
-                    let zc = buf[(w - u) % w].conj();
-                    oa[u] = (z + zc) * 0.5;
-                    if !ob.is_empty() {
-                        // (z - zc) / 2i = (z - zc) * (-i/2)
-                        let d = z - zc;
-                        ob[u] = Complex32::new(d.im * 0.5, -d.re * 0.5);
-                    }
-                }
-            },
-        );
-        half
-    }
-
-    /// Finds the +1 order lobe in the half spectrum: `(centre, peak ratio)`.
-    fn detect(&self, half: &[Complex32], min_ratio: f32) -> Result<([f32; 2], f32), FtpError> {
-        let (w, h) = (self.width, self.height);
-        let hw = w / 2 + 1;
-        // Power profile along u, summed over rows.
-        let profile = half
-            .par_chunks(hw)
-            .fold(
-                || vec![0f64; hw],
-                |mut acc, row| {
-                    for (a, c) in acc.iter_mut().zip(row) {
-                        *a += f64::from(c.norm_sqr());
-                    }
-                    acc
+    /// Statistics of the valid pixels, in parallel over fixed bands of rows and summed in band
+    /// order, so the result does not depend on the number of threads.
+    fn stats(
+        &self,
+        frame: &[f32],
+        mask: Option<&[bool]>,
+        second: Option<(&[f32], f32)>,
+        saturation: f32,
+    ) -> Stats {
+        let w = self.width;
+        let bands: Vec<Stats> = (0..self.height.div_ceil(STATS_ROWS))
+            .into_par_iter()
+            .map_init(
+                || ColumnSums::new(w),
+                |sums, b| {
+                    let r = b * STATS_ROWS * w..((b + 1) * STATS_ROWS).min(self.height) * w;
+                    let m = mask.map(|m| &m[r.clone()]);
+                    let s = second.map(|(s, k)| (&s[r.clone()], k));
+                    stats_kernel(self.simd, &frame[r], m, s, saturation, sums)
                 },
             )
-            .reduce(
-                || vec![0f64; hw],
-                |mut a, b| {
-                    for (x, y) in a.iter_mut().zip(b) {
-                        *x += y;
-                    }
-                    a
+            .collect();
+        bands.into_iter().fold(Stats::default(), Stats::merge)
+    }
+
+    /// Row FFTs of `input`, two real rows per complex FFT: writes the half spectrum
+    /// `u = 0..=W/2` of every row into `re` and `im` (real and imaginary parts, row-major
+    /// `H × (W/2+1)`) and returns the power profile `Σ_y |F(u, y)|²` for lobe detection.
+    ///
+    /// Each task converts, transforms and unpacks [`ROW_GROUP`] rows in its own buffers
+    /// ([`forward_rows`]), and the groups' profiles are summed in order (independent of the
+    /// thread count).
+    fn rows_forward(&self, input: &Input<'_>, re: &mut [f32], im: &mut [f32]) -> Vec<f64> {
+        let (w, h) = (self.width, self.height);
+        let hw = w / 2 + 1;
+        let scratch_len = self.row_fwd.get_inplace_scratch_len();
+        let group = ROW_GROUP * hw;
+        let profiles: Vec<Vec<f64>> = re[..h * hw]
+            .par_chunks_mut(group)
+            .zip(im[..h * hw].par_chunks_mut(group))
+            .enumerate()
+            .map_init(
+                || RowScratch::new(w, scratch_len),
+                |s, (g, (re, im))| {
+                    let mut profile = vec![0f64; hw];
+                    forward_rows(self.simd, self, input, g * ROW_GROUP, re, im, s, &mut profile);
+                    profile
                 },
-            );
+            )
+            .collect();
+        let mut profile = vec![0f64; hw];
+        for p in profiles {
+            for (a, b) in profile.iter_mut().zip(p) {
+                *a += b;
+            }
+        }
+        profile
+    }
+
+    /// Finds the +1 order lobe from the row power `profile` and the half spectrum `re`, `im`:
+    /// `(centre, peak ratio)`.
+    fn detect(
+        &self,
+        re: &[f32],
+        im: &[f32],
+        profile: &[f64],
+        min_ratio: f32,
+    ) -> Result<([f32; 2], f32), FtpError> {
+        let (w, h) = (self.width, self.height);
+        let hw = w / 2 + 1;
         // Skip the zero order: start after the profile stops falling from DC (at least 2 bins).
         let mut u_min = 2usize;
         while u_min + 1 < hw && profile[u_min + 1] < profile[u_min] {
@@ -498,14 +506,12 @@ impl Ftp {
         let lo = u0.saturating_sub(2).max(1);
         let hi = (u0 + 2).min(hw - 1);
         let mut best = (0usize, 0usize, 0f32);
-        let mut col = vec![Complex32::new(0.0, 0.0); h];
+        let mut col = vec![Complex32::new(0.0, 0.0); (hi + 1 - lo) * h];
+        gather_columns(re, im, hw, lo, hi + 1 - lo, &mut col);
         let mut scratch = vec![Complex32::new(0.0, 0.0); self.col_fwd.get_inplace_scratch_len()];
         let mut cols: Vec<Vec<f32>> = Vec::new();
-        for u in lo..=hi {
-            for y in 0..h {
-                col[y] = half[y * hw + u];
-            }
-            self.col_fwd.process_with_scratch(&mut col, &mut scratch);
+        for (u, col) in (lo..=hi).zip(col.chunks_mut(h)) {
+            self.col_fwd.process_with_scratch(col, &mut scratch);
             let p: Vec<f32> = col.iter().map(|c| c.norm_sqr()).collect();
             for (v, &pv) in p.iter().enumerate() {
                 if pv > best.2 {
@@ -537,11 +543,16 @@ impl Ftp {
         Ok(([bu as f32 + du, v_signed + dv], ratio))
     }
 
-    /// Column FFT, window, inverse column FFT for columns `u_lo..=u_hi`, then inverse row FFTs:
-    /// the (unnormalised) analytic signal, row-major `H × W`.
-    fn filter_and_invert(
+    /// Column FFT, window and inverse column FFT for the band of columns `u_lo..=u_hi` of the
+    /// half spectrum `re`, `im`.
+    ///
+    /// Parallel over blocks of [`BAND_LANES`] adjacent columns, each gathered from one short
+    /// run per row. The result is block-major: `[block][y][lane]`, so that row `y` of block
+    /// `b` (columns `u_lo + b·BAND_LANES…`) is contiguous for the inverse row FFTs.
+    fn filter_band(
         &self,
-        half: &[Complex32],
+        re: &[f32],
+        im: &[f32],
         u_lo: usize,
         u_hi: usize,
         win: &WindowInfo,
@@ -549,59 +560,83 @@ impl Ftp {
         let (w, h) = (self.width, self.height);
         let hw = w / 2 + 1;
         let nb = u_hi + 1 - u_lo;
-        let mut band = vec![Complex32::new(0.0, 0.0); nb * h]; // column-major
+        let mut band = vec![Complex32::new(0.0, 0.0); nb.div_ceil(BAND_LANES) * h * BAND_LANES];
         let scratch_len =
             self.col_fwd.get_inplace_scratch_len().max(self.col_inv.get_inplace_scratch_len());
-        band.par_chunks_mut(h).enumerate().for_each_init(
-            || vec![Complex32::new(0.0, 0.0); scratch_len],
-            |scratch, (j, col)| {
-                let u = u_lo + j;
-                for y in 0..h {
-                    col[y] = half[y * hw + u];
-                }
-                self.col_fwd.process_with_scratch(col, scratch);
-                let du = (u as f32 - win.center[0]) / win.radius[0];
-                let mut any = false;
-                for (v, c) in col.iter_mut().enumerate() {
-                    let vs = if v > h / 2 { v as f32 - h as f32 } else { v as f32 };
-                    let dv = (vs - win.center[1]) / win.radius[1];
-                    let wt = win.shape.weight((du * du + dv * dv).sqrt());
-                    *c *= wt;
-                    any |= wt > 0.0;
-                }
-                if any {
-                    self.col_inv.process_with_scratch(col, scratch);
-                } else {
-                    col.fill(Complex32::new(0.0, 0.0));
+        band.par_chunks_mut(h * BAND_LANES).enumerate().for_each_init(
+            || {
+                let cols = vec![Complex32::new(0.0, 0.0); BAND_LANES * h];
+                (cols, vec![Complex32::new(0.0, 0.0); scratch_len])
+            },
+            |(cols, scratch), (b, out)| {
+                let u0 = u_lo + b * BAND_LANES;
+                let lanes = BAND_LANES.min(nb - b * BAND_LANES);
+                gather_columns(re, im, hw, u0, lanes, cols);
+                for (l, col) in cols.chunks_mut(h).take(lanes).enumerate() {
+                    self.filter_column(col, u0 + l, win, scratch);
+                    for (y, &c) in col.iter().enumerate() {
+                        out[y * BAND_LANES + l] = c;
+                    }
                 }
             },
         );
-        let mut out = vec![Complex32::new(0.0, 0.0); w * h];
-        let scratch_len = self.row_inv.get_inplace_scratch_len();
-        out.par_chunks_mut(w).enumerate().for_each_init(
-            || vec![Complex32::new(0.0, 0.0); scratch_len],
-            |scratch, (y, row)| {
-                for j in 0..nb {
-                    row[u_lo + j] = band[j * h + y];
-                }
-                self.row_inv.process_with_scratch(row, scratch);
-            },
-        );
-        out
+        band
+    }
+
+    /// Column FFT, window and inverse column FFT of column `u` in place; all zero when the
+    /// window misses the column.
+    ///
+    /// The window weight is only evaluated where `|dv| < 1` (elsewhere `ρ ≥ 1` and the weight
+    /// is zero), and a column with `|du| ≥ 1` is not transformed at all.
+    fn filter_column(
+        &self,
+        col: &mut [Complex32],
+        u: usize,
+        win: &WindowInfo,
+        scratch: &mut [Complex32],
+    ) {
+        let h = self.height;
+        let zero = Complex32::new(0.0, 0.0);
+        let du = (u as f32 - win.center[0]) / win.radius[0];
+        if !(du.abs() < 1.0) {
+            col.fill(zero);
+            return;
+        }
+        self.col_fwd.process_with_scratch(col, scratch);
+        let mut any = false;
+        for (v, c) in col.iter_mut().enumerate() {
+            let vs = if v > h / 2 { v as f32 - h as f32 } else { v as f32 };
+            let dv = (vs - win.center[1]) / win.radius[1];
+            if dv.abs() < 1.0 {
+                let wt = win.shape.weight((du * du + dv * dv).sqrt());
+                *c *= wt;
+                any |= wt > 0.0;
+            } else {
+                *c = zero;
+            }
+        }
+        if any {
+            self.col_inv.process_with_scratch(col, scratch);
+        } else {
+            col.fill(zero);
+        }
     }
 
     /// `log10(1 + |G|)` of the full fft-shifted spectrum from the half spectrum of the rows.
-    fn log_spectrum_from_half(&self, half: &[Complex32]) -> Grid<f32> {
+    fn log_spectrum_from_half(&self, re: &[f32], im: &[f32]) -> Grid<f32> {
         let (w, h) = (self.width, self.height);
         let hw = w / 2 + 1;
         let mut cols = vec![0f32; hw * h]; // column-major log magnitudes
         let scratch_len = self.col_fwd.get_inplace_scratch_len();
-        cols.par_chunks_mut(h).enumerate().for_each_init(
-            || (vec![Complex32::new(0.0, 0.0); h], vec![Complex32::new(0.0, 0.0); scratch_len]),
-            |(buf, scratch), (u, out)| {
-                for y in 0..h {
-                    buf[y] = half[y * hw + u];
-                }
+        cols.par_chunks_mut(h * BAND_LANES).enumerate().for_each_init(
+            || {
+                let buf = vec![Complex32::new(0.0, 0.0); BAND_LANES * h];
+                (buf, vec![Complex32::new(0.0, 0.0); scratch_len])
+            },
+            |(buf, scratch), (b, out)| {
+                let lanes = out.len() / h;
+                gather_columns(re, im, hw, b * BAND_LANES, lanes, buf);
+                let buf = &mut buf[..lanes * h];
                 self.col_fwd.process_with_scratch(buf, scratch);
                 for (o, c) in out.iter_mut().zip(buf.iter()) {
                     *o = (1.0 + c.norm()).log10();
@@ -625,12 +660,428 @@ impl Ftp {
         Grid::from_vec(w, h, data).expect("size")
     }
 
-    /// The log-magnitude spectrum of a frame (mean removed), fft-shifted, for display.
+    /// The log-magnitude spectrum of a frame (mean removed, non-finite values zeroed),
+    /// fft-shifted, for display.
     pub fn log_spectrum(&self, frame: &[f32]) -> Grid<f32> {
         let mean = frame.iter().map(|&v| f64::from(v)).sum::<f64>() / frame.len().max(1) as f64;
-        let input: Vec<f32> = frame.iter().map(|&v| v - mean as f32).collect();
-        let half = self.rows_forward(&input);
-        self.log_spectrum_from_half(&half)
+        let input =
+            Input { frame, mask: None, second: None, offset: mean as f32, width: self.width };
+        let mut re = vec![0f32; self.width * self.height];
+        let mut im = vec![0f32; self.width * self.height];
+        self.rows_forward(&input, &mut re, &mut im);
+        self.log_spectrum_from_half(&re, &im)
+    }
+}
+
+/// Rows of the frame per task of the statistics pass.
+const STATS_ROWS: usize = 64;
+
+/// Rows per task of the forward row FFTs (even: rows are transformed in pairs).
+const ROW_GROUP: usize = 16;
+
+/// Adjacent band columns filtered per task: 8 complex values are one 64-byte cache line.
+const BAND_LANES: usize = 8;
+
+/// The frame as the row FFTs read it: zero order removed, invalid pixels zeroed.
+struct Input<'a> {
+    /// The frame, row-major.
+    frame: &'a [f32],
+    /// True = valid.
+    mask: Option<&'a [bool]>,
+    /// The second frame and its scale (½ for a π-shifted frame, 1 for a background).
+    second: Option<(&'a [f32], f32)>,
+    /// Subtracted from every valid pixel: the mean of the frame, or of the scaled difference.
+    offset: f32,
+    /// Row length.
+    width: usize,
+}
+
+impl Input<'_> {
+    /// Row `y` into `out`: `I − offset`, or `(I − I₂)·scale − offset` with a second frame
+    /// (`−offset` where only the second frame is not finite), and 0 where the pixel is masked
+    /// or `I` is not finite.
+    fn load_row(&self, y: usize, out: &mut [f32]) {
+        let r = y * self.width..(y + 1) * self.width;
+        let (frame, off) = (&self.frame[r.clone()], self.offset);
+        let mask = self.mask.map(|m| &m[r.clone()]);
+        match (mask, self.second) {
+            (None, None) => {
+                for (o, &v) in out.iter_mut().zip(frame) {
+                    *o = if v.is_finite() { v - off } else { 0.0 };
+                }
+            }
+            (Some(mask), None) => {
+                for ((o, &v), &ok) in out.iter_mut().zip(frame).zip(mask) {
+                    *o = if ok && v.is_finite() { v - off } else { 0.0 };
+                }
+            }
+            (mask, Some((second, scale))) => {
+                let second = &second[r];
+                for x in 0..out.len() {
+                    let (v, s) = (frame[x], second[x]);
+                    let d = if s.is_finite() { (v - s) * scale } else { 0.0 };
+                    let ok = mask.is_none_or(|m| m[x]) && v.is_finite();
+                    out[x] = if ok { d - off } else { 0.0 };
+                }
+            }
+        }
+    }
+}
+
+/// Per-thread buffers of the forward row FFTs.
+struct RowScratch {
+    /// The two real rows of a pair.
+    a: Vec<f32>,
+    b: Vec<f32>,
+    /// Their packed complex row `a + i b`, transformed in place.
+    buf: Vec<Complex32>,
+    scratch: Vec<Complex32>,
+}
+
+impl RowScratch {
+    fn new(w: usize, scratch_len: usize) -> Self {
+        Self {
+            a: vec![0.0; w],
+            b: vec![0.0; w],
+            buf: vec![Complex32::new(0.0, 0.0); w],
+            scratch: vec![Complex32::new(0.0, 0.0); scratch_len],
+        }
+    }
+}
+
+/// Copies columns `u0..u0 + lanes` of the half spectrum `re`, `im` (row length `hw`) into
+/// `cols`, column after column (`cols[l·H + y]`, `H = re.len() / hw`): one short contiguous
+/// run per row rather than one cache line per value.
+fn gather_columns(
+    re: &[f32],
+    im: &[f32],
+    hw: usize,
+    u0: usize,
+    lanes: usize,
+    cols: &mut [Complex32],
+) {
+    let h = re.len() / hw;
+    for (y, (re, im)) in re.chunks_exact(hw).zip(im.chunks_exact(hw)).enumerate() {
+        for (l, (&r, &i)) in re[u0..u0 + lanes].iter().zip(&im[u0..u0 + lanes]).enumerate() {
+            cols[l * h + y] = Complex32::new(r, i);
+        }
+    }
+}
+
+/// Sums over the valid pixels (not masked, finite) of part of a frame.
+#[derive(Debug, Clone, Copy, Default)]
+struct Stats {
+    /// Valid pixels.
+    count: usize,
+    /// Valid pixels at or above the saturation level.
+    saturated: usize,
+    /// `Σ I`.
+    sum: f64,
+    /// `Σ I²`.
+    sum2: f64,
+    /// `Σ (I − I₂)·scale` over the pixels where the second frame is finite too.
+    sum_diff: f64,
+}
+
+impl Stats {
+    fn merge(self, o: Self) -> Self {
+        Self {
+            count: self.count + o.count,
+            saturated: self.saturated + o.saturated,
+            sum: self.sum + o.sum,
+            sum2: self.sum2 + o.sum2,
+            sum_diff: self.sum_diff + o.sum_diff,
+        }
+    }
+}
+
+/// Defines `$name(path, args…)`, which runs the `#[inline(always)]` kernel `$kernel` compiled
+/// for the instruction set `path` names (as [`crate::decode`] does). `path` must be supported
+/// by this CPU: [`SimdPath::detect`], or a path checked with [`SimdPath::is_supported`].
+macro_rules! simd_dispatch {
+    ($(#[$doc:meta])* fn $name:ident = $kernel:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?) => {
+        $(#[$doc])*
+        #[allow(clippy::too_many_arguments)]
+        fn $name(path: SimdPath, $($arg: $ty),*) $(-> $ret)? {
+            debug_assert!(path.is_supported());
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma")]
+            #[allow(clippy::too_many_arguments)]
+            unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
+                $kernel($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,avx2,fma")]
+            #[allow(clippy::too_many_arguments)]
+            unsafe fn avx512($($arg: $ty),*) $(-> $ret)? {
+                $kernel($($arg),*)
+            }
+            match path {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `path` is supported (see above): this CPU has AVX2 and FMA.
+                SimdPath::Avx2 => unsafe { avx2($($arg),*) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: as above, with AVX-512 F/BW/VL/DQ.
+                SimdPath::Avx512 => unsafe { avx512($($arg),*) },
+                _ => $kernel($($arg),*),
+            }
+        }
+    };
+}
+
+simd_dispatch! {
+    /// [`Stats`] of whole rows of `frame` (and the difference to `second`), vectorised.
+    fn stats_kernel = stats_generic(
+        frame: &[f32],
+        mask: Option<&[bool]>,
+        second: Option<(&[f32], f32)>,
+        saturation: f32,
+        sums: &mut ColumnSums,
+    ) -> Stats
+}
+
+simd_dispatch! {
+    /// Phase and modulation of one row of the analytic signal, vectorised.
+    fn phase_row = phase_generic(
+        g: &[Complex32],
+        check: Option<(&[f32], Option<&[bool]>)>,
+        norm: f32,
+        carrier: Option<[f32; 2]>,
+        ph: &mut [f32],
+        md: &mut [f32],
+    )
+}
+
+simd_dispatch! {
+    /// [`forward_rows_generic`], vectorised.
+    fn forward_rows = forward_rows_generic(
+        plan: &Ftp,
+        input: &Input<'_>,
+        y0: usize,
+        re: &mut [f32],
+        im: &mut [f32],
+        s: &mut RowScratch,
+        profile: &mut [f64],
+    )
+}
+
+/// Forward FFTs of the rows `y0…` whose half spectra `re`, `im` hold (whole rows), two real
+/// rows per complex FFT, adding their power to `profile`.
+#[inline(always)]
+fn forward_rows_generic(
+    plan: &Ftp,
+    input: &Input<'_>,
+    y0: usize,
+    re: &mut [f32],
+    im: &mut [f32],
+    s: &mut RowScratch,
+    profile: &mut [f64],
+) {
+    let hw = plan.width / 2 + 1;
+    for (p, (re, im)) in re.chunks_mut(2 * hw).zip(im.chunks_mut(2 * hw)).enumerate() {
+        let y = y0 + 2 * p;
+        let pair = y + 1 < plan.height;
+        input.load_row(y, &mut s.a);
+        if pair {
+            input.load_row(y + 1, &mut s.b);
+        } else {
+            s.b.fill(0.0);
+        }
+        for ((z, &a), &b) in s.buf.iter_mut().zip(&s.a).zip(&s.b) {
+            *z = Complex32::new(a, b);
+        }
+        plan.row_fwd.process_with_scratch(&mut s.buf, &mut s.scratch);
+        let (re_a, re_b) = re.split_at_mut(hw);
+        let (im_a, im_b) = im.split_at_mut(hw);
+        unpack(&s.buf, re_a, im_a, pair.then_some((re_b, im_b)), profile);
+    }
+}
+
+/// Splits the FFT `Z` of a packed row pair `a + i b` into the half spectra
+/// `A[u] = (Z[u] + Z*[−u])/2` and `B[u] = (Z[u] − Z*[−u])/2i`, `u = 0..hw` (only `A` when
+/// `b` is `None`), adding `|A|²` then `|B|²` to `profile`.
+#[inline(always)]
+fn unpack(
+    z: &[Complex32],
+    re_a: &mut [f32],
+    im_a: &mut [f32],
+    b: Option<(&mut [f32], &mut [f32])>,
+    profile: &mut [f64],
+) {
+    let (w, hw) = (z.len(), re_a.len());
+    let a_of = |z: Complex32, zc: Complex32| (z + zc) * 0.5;
+    // (z - zc) / 2i = (z - zc) * (-i/2)
+    let b_of = |z: Complex32, zc: Complex32| {
+        let d = z - zc;
+        Complex32::new(d.im * 0.5, -d.re * 0.5)
+    };
+    // Z[−u] is Z[0] for u = 0, then Z[w − u]: the buffer read backwards, in a loop of its own.
+    match b {
+        Some((re_b, im_b)) => {
+            let mut put = |u: usize, zc: Complex32| {
+                let (a, b) = (a_of(z[u], zc), b_of(z[u], zc));
+                (re_a[u], im_a[u]) = (a.re, a.im);
+                (re_b[u], im_b[u]) = (b.re, b.im);
+                profile[u] += f64::from(a.norm_sqr());
+                profile[u] += f64::from(b.norm_sqr());
+            };
+            put(0, z[0].conj());
+            for u in 1..hw {
+                put(u, z[w - u].conj());
+            }
+        }
+        None => {
+            let mut put = |u: usize, zc: Complex32| {
+                let a = a_of(z[u], zc);
+                (re_a[u], im_a[u]) = (a.re, a.im);
+                profile[u] += f64::from(a.norm_sqr());
+            };
+            put(0, z[0].conj());
+            for u in 1..hw {
+                put(u, z[w - u].conj());
+            }
+        }
+    }
+}
+
+/// [`Stats`] of whole rows of `frame` where `mask` is true and the value finite, with
+/// `Σ (I − I₂)·scale` over the pixels where the second frame is finite too.
+#[inline(always)]
+fn stats_generic(
+    frame: &[f32],
+    mask: Option<&[bool]>,
+    second: Option<(&[f32], f32)>,
+    saturation: f32,
+    sums: &mut ColumnSums,
+) -> Stats {
+    let w = sums.sum.len();
+    sums.clear();
+    for (y, row) in frame.chunks_exact(w).enumerate() {
+        let r = y * w..(y + 1) * w;
+        let mask = mask.map(|m| &m[r.clone()]);
+        sums.add_row(row, mask, saturation);
+        if let Some((s, k)) = second {
+            sums.add_diff(row, mask, &s[r], k);
+        }
+    }
+    sums.total()
+}
+
+/// Per-column sums over a band of rows for [`stats_generic`]: element-wise adds along a row
+/// vectorise, where one running `f64` sum could not (the compiler may not reorder it).
+struct ColumnSums {
+    count: Vec<u64>,
+    saturated: Vec<u64>,
+    sum: Vec<f64>,
+    sum2: Vec<f64>,
+    sum_diff: Vec<f64>,
+}
+
+impl ColumnSums {
+    fn new(w: usize) -> Self {
+        Self {
+            count: vec![0; w],
+            saturated: vec![0; w],
+            sum: vec![0.0; w],
+            sum2: vec![0.0; w],
+            sum_diff: vec![0.0; w],
+        }
+    }
+
+    fn clear(&mut self) {
+        self.count.fill(0);
+        self.saturated.fill(0);
+        self.sum.fill(0.0);
+        self.sum2.fill(0.0);
+        self.sum_diff.fill(0.0);
+    }
+
+    /// Adds the valid values of `row`.
+    #[inline(always)]
+    fn add_row(&mut self, row: &[f32], mask: Option<&[bool]>, saturation: f32) {
+        let w = row.len();
+        let (count, saturated) = (&mut self.count[..w], &mut self.saturated[..w]);
+        let (sum, sum2) = (&mut self.sum[..w], &mut self.sum2[..w]);
+        let mut add = |x: usize, ok: bool| {
+            let v = if ok { f64::from(row[x]) } else { 0.0 };
+            count[x] += u64::from(ok);
+            saturated[x] += u64::from(ok & (row[x] >= saturation));
+            sum[x] += v;
+            sum2[x] += v * v;
+        };
+        match mask {
+            None => (0..w).for_each(|x| add(x, row[x].is_finite())),
+            Some(m) => (0..w).for_each(|x| add(x, m[x] & row[x].is_finite())),
+        }
+    }
+
+    /// Adds `(I − I₂)·k` where the pixel is valid and `I₂` finite.
+    #[inline(always)]
+    fn add_diff(&mut self, row: &[f32], mask: Option<&[bool]>, second: &[f32], k: f32) {
+        let (sum_diff, second) = (&mut self.sum_diff[..row.len()], &second[..row.len()]);
+        for x in 0..row.len() {
+            let (v, s) = (row[x], second[x]);
+            let ok = mask.is_none_or(|m| m[x]) & v.is_finite() & s.is_finite();
+            sum_diff[x] += if ok { f64::from((v - s) * k) } else { 0.0 };
+        }
+    }
+
+    /// The columns added up in order.
+    fn total(&self) -> Stats {
+        Stats {
+            count: self.count.iter().sum::<u64>() as usize,
+            saturated: self.saturated.iter().sum::<u64>() as usize,
+            sum: self.sum.iter().sum(),
+            sum2: self.sum2.iter().sum(),
+            sum_diff: self.sum_diff.iter().sum(),
+        }
+    }
+}
+
+/// Wrapped phase `atan2(Im g, Re g)` (minus the carrier `kx·x + cy` if given) and modulation
+/// `|g|·norm` of one row; with `check = Some((frame, mask))`, NaN and 0 where the pixel is
+/// masked or the frame is not finite.
+#[inline(always)]
+fn phase_generic(
+    g: &[Complex32],
+    check: Option<(&[f32], Option<&[bool]>)>,
+    norm: f32,
+    carrier: Option<[f32; 2]>,
+    ph: &mut [f32],
+    md: &mut [f32],
+) {
+    // Every pixel first, in branch-free loops, then the invalid ones.
+    match carrier {
+        None => {
+            for ((p, m), c) in ph.iter_mut().zip(md.iter_mut()).zip(g) {
+                *p = atan2(c.im, c.re);
+                *m = (c.re * c.re + c.im * c.im).sqrt() * norm;
+            }
+        }
+        Some([kx, cy]) => {
+            for (x, ((p, m), c)) in ph.iter_mut().zip(md.iter_mut()).zip(g).enumerate() {
+                // `x` fits in i32 (frames are far narrower), whose conversion vectorises.
+                *p = wrap(atan2(c.im, c.re) - (kx * x as i32 as f32 + cy));
+                *m = (c.re * c.re + c.im * c.im).sqrt() * norm;
+            }
+        }
+    }
+    let blank = |p: &mut f32, m: &mut f32, ok: bool| {
+        *p = if ok { *p } else { f32::NAN };
+        *m = if ok { *m } else { 0.0 };
+    };
+    match check {
+        None => {}
+        Some((frame, None)) => {
+            for ((p, m), v) in ph.iter_mut().zip(md.iter_mut()).zip(frame) {
+                blank(p, m, v.is_finite());
+            }
+        }
+        Some((frame, Some(mask))) => {
+            for (((p, m), v), &ok) in ph.iter_mut().zip(md.iter_mut()).zip(frame).zip(mask) {
+                blank(p, m, ok && v.is_finite());
+            }
+        }
     }
 }
 
@@ -789,6 +1240,92 @@ mod tests {
         let at = |dx: isize| *s.at((w as isize / 2 + dx) as usize, h / 2);
         assert!(at(16) > at(40) + 1.0 && (at(16) - at(-16)).abs() < 1e-3);
         assert!((r.window.center[0] - 16.0).abs() < 1.0);
+    }
+
+    /// The slow, obvious FTP of the zero-mean `input` with `win`: full 2-D complex FFTs,
+    /// the window over the half plane `u ≤ W/2`, and `atan2` in `f64`:
+    /// `(wrapped phase, modulation)`.
+    fn reference(input: &[f32], w: usize, h: usize, win: &WindowInfo) -> (Vec<f64>, Vec<f64>) {
+        let mut planner = FftPlanner::<f32>::new();
+        let (row_f, col_f) = (planner.plan_fft_forward(w), planner.plan_fft_forward(h));
+        let (row_i, col_i) = (planner.plan_fft_inverse(w), planner.plan_fft_inverse(h));
+        let mut g: Vec<Complex32> = input.iter().map(|&v| Complex32::new(v, 0.0)).collect();
+        let columns = |g: &mut Vec<Complex32>, fft: &Arc<dyn Fft<f32>>| {
+            let mut t = transpose(g, w, h);
+            fft.process(&mut t);
+            *g = transpose(&t, h, w);
+        };
+        row_f.process(&mut g);
+        columns(&mut g, &col_f);
+        for (i, c) in g.iter_mut().enumerate() {
+            let (u, v) = (i % w, i / w);
+            let vs = if v > h / 2 { v as f32 - h as f32 } else { v as f32 };
+            let du = (u as f32 - win.center[0]) / win.radius[0];
+            let dv = (vs - win.center[1]) / win.radius[1];
+            let wt = if u <= w / 2 { win.shape.weight((du * du + dv * dv).sqrt()) } else { 0.0 };
+            *c *= wt;
+        }
+        columns(&mut g, &col_i);
+        row_i.process(&mut g);
+        let norm = 2.0 / (w * h) as f64;
+        g.iter()
+            .map(|c| {
+                let (re, im) = (f64::from(c.re), f64::from(c.im));
+                (im.atan2(re), re.hypot(im) * norm)
+            })
+            .unzip()
+    }
+
+    /// Largest phase (rad) and relative modulation differences to [`reference`] over the
+    /// valid pixels; checks the invalid ones are NaN and 0.
+    fn compare(r: &FtpResult, input: &[f32], valid: &[bool], w: usize, h: usize) -> (f64, f64) {
+        let (ph, md) = reference(input, w, h, &r.window);
+        let (mut dph, mut dmd) = (0f64, 0f64);
+        for i in 0..w * h {
+            let (p, m) = (r.wrapped.data[i], r.modulation.data[i]);
+            if !valid[i] {
+                assert!(p.is_nan() && m == 0.0, "pixel {i}: {p} {m}");
+                continue;
+            }
+            let d = f64::from(p) - ph[i];
+            dph = dph.max((d - TAU64 * (d / TAU64).round()).abs());
+            dmd = dmd.max((f64::from(m) - md[i]).abs() / md.iter().cloned().fold(0.0, f64::max));
+        }
+        (dph, dmd)
+    }
+
+    const TAU64: f64 = std::f64::consts::TAU;
+
+    #[test]
+    fn matches_a_plain_full_spectrum_reference() {
+        // Odd sizes (an unpaired last row, no Nyquist column), a mask, non-finite pixels.
+        let (w, h) = (203, 97);
+        let (img, _) = scene(w, h, 9.0, 1.0, 5);
+        let ftp = Ftp::new(w, h);
+
+        let r = ftp.run(&img, None, None, 255.0, &FtpParams::default()).unwrap();
+        let mean = img.iter().map(|&v| f64::from(v)).sum::<f64>() / (w * h) as f64;
+        let input: Vec<f32> = img.iter().map(|&v| v - mean as f32).collect();
+        let (dph, dmd) = compare(&r, &input, &vec![true; w * h], w, h);
+        assert!(dph < 2e-5 && dmd < 1e-5, "phase {dph:e}, modulation {dmd:e}");
+
+        let mut frame = img.clone();
+        frame[3 * w + 40] = f32::NAN;
+        frame[60 * w + 7] = f32::INFINITY;
+        let mask: Vec<bool> = (0..w * h).map(|i| (i % w) as f32 > 0.1 * (i / w) as f32).collect();
+        let background: Vec<f32> =
+            (0..w * h).map(|i| 120.0 + 20.0 * ((i % w) as f32 / w as f32)).collect();
+        let p = FtpParams { window: WindowShape::Gaussian, ..FtpParams::default() };
+        let second = Some((&background[..], ZeroOrder::Background));
+        let r = ftp.run(&frame, Some(&mask), second, 255.0, &p).unwrap();
+        let valid: Vec<bool> = (0..w * h).map(|i| mask[i] && frame[i].is_finite()).collect();
+        let diff: Vec<f32> = (0..w * h).map(|i| frame[i] - background[i]).collect();
+        let m = (0..w * h).filter(|&i| valid[i]).map(|i| f64::from(diff[i])).sum::<f64>()
+            / valid.iter().filter(|&&v| v).count() as f64;
+        let input: Vec<f32> =
+            (0..w * h).map(|i| if valid[i] { diff[i] - m as f32 } else { 0.0 }).collect();
+        let (dph, dmd) = compare(&r, &input, &valid, w, h);
+        assert!(dph < 2e-5 && dmd < 1e-5, "phase {dph:e}, modulation {dmd:e}");
     }
 
     #[test]
