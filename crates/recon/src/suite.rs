@@ -457,7 +457,7 @@ fn fused_pass(
     let st = Wrapped {
         wrapped,
         weight: Vec::new(),
-        valid: decoded.mask.iter().map(|&m| m != 0).collect(),
+        valid: decoded.mask.par_iter().map(|&m| m != 0).collect(),
         modulation: decoded.modulation,
         background,
         from_foundation: true,

@@ -11,6 +11,7 @@ use fringe_recon::ftp::{Ftp, FtpParams};
 use fringe_recon::fused::{FusedOut, FusedPlan, finish_confidence};
 use fringe_recon::spatial::{PoissonDct, least_squares, weighted_least_squares, wrapped_diff};
 use fringe_recon::unwrap::UnwrapMethod;
+use rayon::prelude::*;
 
 use super::bench::{Case, Runner};
 
@@ -61,9 +62,7 @@ impl FusedBench {
             FusedMaps { order: &mut self.order, margin: &mut self.margin, resid: &mut self.resid },
             None,
         );
-        for (v, &k) in self.valid.iter_mut().zip(&self.out.mask) {
-            *v = k != 0;
-        }
+        self.valid.par_iter_mut().zip(self.out.mask.par_iter()).for_each(|(v, &k)| *v = k != 0);
         finish_confidence(&self.margin, &self.resid, &mut self.valid, 3, 4, None, 12.0);
     }
 
