@@ -212,6 +212,8 @@ pub struct DecodePlan {
     height: usize,
     steps: usize,
     nfreq: usize,
+    /// The capture's frequencies, capture order.
+    freqs: Vec<u32>,
     cos_w: Vec<f32>,
     sin_w: Vec<f32>,
     /// Pattern offset reduced into `(−π, π]`.
@@ -303,6 +305,7 @@ impl DecodePlan {
             height,
             steps: n,
             nfreq: pattern.frequencies.len(),
+            freqs: pattern.frequencies.clone(),
             cos_w,
             sin_w,
             offset: off as f32,
@@ -425,7 +428,7 @@ impl DecodePlan {
             fz.order.len() == n && fz.margin.len() == n && fz.resid.len() == n,
             "decode: fused output size does not match plan"
         );
-        assert_eq!(fused.frequencies().len(), self.nfreq, "decode: fused plan for another set");
+        assert_eq!(fused.frequencies(), &self.freqs[..], "decode: fused plan for another set");
         out.width = self.width;
         out.height = self.height;
         let bands = split_bands(self, out, inter, Some((fused, fz)));
@@ -1099,6 +1102,25 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A fused plan for the same frequencies in another order is refused, not misread.
+    #[test]
+    #[should_panic(expected = "fused plan for another set")]
+    fn fused_plan_must_match_the_capture_order() {
+        let p = pattern(&[73, 64, 56], 4, 1, 0.0);
+        let plan = DecodePlan::new(&p, 4, 1, UnwrapMethod::Auto, LOOSE).unwrap();
+        let fused = FusedPlan::new(&[73, 56, 64]).unwrap();
+        let frames = vec![vec![0u8; 4]; 12];
+        let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
+        let (mut or, mut mg, mut rs) = (vec![0f32; 4], vec![0f32; 4], vec![0f32; 4]);
+        plan.decode_fused(
+            &fused,
+            &refs,
+            &mut Decoded::new(4, 1),
+            FusedMaps { order: &mut or, margin: &mut mg, resid: &mut rs },
+            None,
+        );
     }
 
     /// The straightforward per-pixel heterodyne of the paper, in f64, written from eqs. 10 and
