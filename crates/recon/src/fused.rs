@@ -328,7 +328,9 @@ impl FusedPlan {
                     for (c0, &c) in cols.iter().enumerate() {
                         let ci = 3 * c1 + c0;
                         let q = (r + c) + cc9[ci];
-                        let q = f32::from_bits((q.to_bits() & keep) | ci as u32);
+                        // Tagged with the two offsets in two bits each (decoded by masks).
+                        let tag = (c1 << 2 | c0) as u32;
+                        let q = f32::from_bits((q.to_bits() & keep) | tag);
                         let hi_q = if q > bst { q } else { bst };
                         snd = if hi_q < snd { hi_q } else { snd };
                         bst = if q < bst { q } else { bst };
@@ -352,15 +354,24 @@ impl FusedPlan {
                 best[j] = if q < best[j] { q } else { best[j] };
             }
         }
-        // The winner's offsets: base-3 digits of its index, minus one.
+        // The winner's offsets: base-3 digits of its index, minus one (for D = 2 two 2-bit
+        // fields).
         let mut bd = [[0f32; B]; D];
-        for j in 0..B {
-            let mut idx = (best[j].to_bits() & !keep) as f32;
-            for d in 0..D {
-                // floor(idx / 3) for a small non-negative integer idx.
-                let q3 = round((idx - 1.0) * (1.0 / 3.0));
-                bd[d][j] = idx - 3.0 * q3 - 1.0;
-                idx = q3;
+        if D == 2 {
+            for j in 0..B {
+                let t = best[j].to_bits() & !keep;
+                bd[0][j] = (t & 3) as f32 - 1.0;
+                bd[D - 1][j] = (t >> 2) as f32 - 1.0;
+            }
+        } else {
+            for j in 0..B {
+                let mut idx = (best[j].to_bits() & !keep) as f32;
+                for d in 0..D {
+                    // floor(idx / 3) for a small non-negative integer idx.
+                    let q3 = round((idx - 1.0) * (1.0 / 3.0));
+                    bd[d][j] = idx - 3.0 * q3 - 1.0;
+                    idx = q3;
+                }
             }
         }
         // Orders of every frequency, then the weighted fit.
