@@ -489,15 +489,28 @@ pub(crate) struct Band<'a> {
     modulation: &'a mut [f32],
     mask: &'a mut [u8],
     inter: Option<InterBand<'a>>,
-    fused: Option<FusedBand<'a>>,
+    fused: Option<FusedSlices<'a>>,
 }
 
-/// The fused decoder's plan and its extra outputs for one band.
-struct FusedBand<'a> {
+/// The fused decoder's plan and its extra outputs for one band or one row of it.
+struct FusedSlices<'a> {
     plan: &'a FusedPlan,
-    order: &'a mut [f32],
-    margin: &'a mut [f32],
-    resid: &'a mut [f32],
+    maps: FusedMaps<'a>,
+}
+
+impl FusedSlices<'_> {
+    /// The outputs of pixels `r` (relative to this band).
+    fn part(&mut self, r: std::ops::Range<usize>) -> FusedSlices<'_> {
+        let m = &mut self.maps;
+        FusedSlices {
+            plan: self.plan,
+            maps: FusedMaps {
+                order: &mut m.order[r.clone()],
+                margin: &mut m.margin[r.clone()],
+                resid: &mut m.resid[r],
+            },
+        }
+    }
 }
 
 struct InterBand<'a> {
@@ -551,11 +564,9 @@ fn split_bands<'a>(
             order: take(or, len),
             background: take(bg, len),
         });
-        let fb = fused.as_mut().map(|(fp, or, mg, rs)| FusedBand {
+        let fb = fused.as_mut().map(|(fp, or, mg, rs)| FusedSlices {
             plan: fp,
-            order: take(or, len),
-            margin: take(mg, len),
-            resid: take(rs, len),
+            maps: FusedMaps { order: take(or, len), margin: take(mg, len), resid: take(rs, len) },
         });
         bands.push(Band {
             y0,
@@ -606,12 +617,7 @@ fn band_generic<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'
                 order: &mut ib.order[o.clone()],
                 background: &mut ib.background[o.clone()],
             }),
-            fused: band.fused.as_mut().map(|fb| FusedRow {
-                plan: fb.plan,
-                order: &mut fb.order[o.clone()],
-                margin: &mut fb.margin[o.clone()],
-                resid: &mut fb.resid[o.clone()],
-            }),
+            fused: band.fused.as_mut().map(|fb| fb.part(o.clone())),
         };
         // Fixed-size variants: only as many wrapped-phase rows as frequencies (no zeroing of
         // unused ones), and no intermediate stores when none are asked for.
@@ -648,14 +654,7 @@ struct RowOut<'a> {
     modulation: &'a mut [f32],
     mask: &'a mut [u8],
     inter: Option<InterRow<'a>>,
-    fused: Option<FusedRow<'a>>,
-}
-
-struct FusedRow<'a> {
-    plan: &'a FusedPlan,
-    order: &'a mut [f32],
-    margin: &'a mut [f32],
-    resid: &'a mut [f32],
+    fused: Option<FusedSlices<'a>>,
 }
 
 struct InterRow<'a> {
@@ -835,10 +834,10 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
     const INV_TAU: f32 = 1.0 / TAU;
     if let Some(fr) = out.fused.as_mut() {
         let nf = p.nfreq;
-        let margin: &mut [f32; B] = arr_mut(fr.margin, x0);
-        let resid: &mut [f32; B] = arr_mut(fr.resid, x0);
+        let margin: &mut [f32; B] = arr_mut(fr.maps.margin, x0);
+        let resid: &mut [f32; B] = arr_mut(fr.maps.resid, x0);
         fr.plan.unwrap_block::<B>(&wr[..nf], &wt[..nf], &mut abs, &mut order, margin, resid);
-        *arr_mut::<f32, B>(fr.order, x0) = order;
+        *arr_mut::<f32, B>(fr.maps.order, x0) = order;
     } else {
         match &p.scheme {
             Scheme::Heterodyne3 { idx, swap, .. } => {
