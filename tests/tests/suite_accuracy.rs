@@ -3,9 +3,9 @@
 //! and FTP at σ = 2.
 
 use fringe_recon::capture::PatternSpec;
-use fringe_recon::decode::{DecodePlan, Decoded, FusedMaps, Thresholds};
+use fringe_recon::decode::{DecodePlan, Decoded, Thresholds};
 use fringe_recon::ftp::{Ftp, FtpParams};
-use fringe_recon::fused::{FusedPlan, finish_confidence};
+use fringe_recon::fused::{ConfidenceTest, FusedPlan};
 use fringe_recon::patterns::PatternSet;
 use fringe_recon::spatial::{PoissonDct, weighted_least_squares, wrapped_diff};
 use fringe_recon::unwrap::UnwrapMethod;
@@ -39,19 +39,30 @@ fn fused_stats(sigma: f64) -> FusedStats {
     let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
     let n = w * h;
     let fused = FusedPlan::new(&spec.frequencies).unwrap();
-    let (mut or, mut mg, mut rs) = (vec![0f32; n], vec![0f32; n], vec![0f32; n]);
-    // The streaming decode `fringe reconstruct --unwrap fused` runs.
-    plan.decode_fused(
-        &fused,
-        &refs,
-        &mut dec,
-        FusedMaps { order: &mut or, margin: &mut mg, resid: &mut rs },
-        None,
-    );
-    let ph = &dec.phase;
-    let mut valid: Vec<bool> = dec.mask.iter().map(|&m| m != 0).collect();
-    let before = valid.clone();
-    let s = finish_confidence(&mg, &rs, &mut valid, 3, 4, None, 12.0);
+    // The streaming decode `fringe reconstruct --unwrap fused` runs, with its confidence test...
+    let mut conf = vec![0f32; n];
+    let test = ConfidenceTest { sigma: None, min_llr: 12.0 };
+    let s = plan.decode_fused(&fused, &refs, &mut dec, &mut conf, test, None);
+    let valid: Vec<bool> = dec.mask.iter().map(|&m| m != 0).collect();
+    // ...and without it (every decoded pixel's phase, to count wrong orders among them).
+    let mut all = Decoded::new(w, h);
+    let mut conf_all = vec![0f32; n];
+    let keep = ConfidenceTest { sigma: None, min_llr: f32::NEG_INFINITY };
+    let s_all = plan.decode_fused(&fused, &refs, &mut all, &mut conf_all, keep, None);
+    assert_eq!((s_all.flagged, s_all.valid, s_all.kappa), (0, s.valid, s.kappa));
+    assert_eq!(conf_all, conf, "the confidence map does not depend on the threshold");
+    let before: Vec<bool> = all.mask.iter().map(|&m| m != 0).collect();
+    for p in 0..n {
+        // The test masks exactly the pixels whose confidence is below the threshold.
+        assert_eq!(valid[p], before[p] && conf[p] >= 12.0, "pixel {p}");
+        if valid[p] {
+            assert_eq!(dec.phase[p].to_bits(), all.phase[p].to_bits(), "pixel {p}");
+        } else {
+            assert!(dec.phase[p].is_nan(), "pixel {p}: masked but not NaN");
+        }
+    }
+    assert_eq!(before.iter().zip(&valid).filter(|(b, v)| **b && !**v).count(), s.flagged);
+    let ph = &all.phase;
     let f2: f64 = [73f64, 64.0, 56.0].iter().map(|f| f * f).sum();
     let (mut se, mut sb, mut ok, mut lit, mut wrong, mut wrong_unflagged) =
         (0f64, 0f64, 0usize, 0usize, 0usize, 0usize);

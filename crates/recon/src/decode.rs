@@ -24,7 +24,7 @@ use rayon::prelude::*;
 use crate::capture::PatternSpec;
 use crate::error::ReconError;
 use crate::fastmath::{TAU, atan2, round, wrap_positive};
-use crate::fused::FusedPlan;
+use crate::fused::{ConfidenceSummary, ConfidenceTest, FusedPlan};
 use crate::unwrap::{Scheme, UnwrapMethod};
 
 /// Pixels per block of the inner loops.
@@ -33,6 +33,14 @@ pub const BLOCK: usize = 64;
 pub const MAX_FREQUENCIES: usize = 8;
 /// Rows per parallel work item.
 const BAND_ROWS: usize = 8;
+/// Pixels the fused decoder's noise pre-pass samples (whole rows, spread over the image):
+/// the median residual then has a relative standard error of about 1%.
+const NOISE_SAMPLE_PIXELS: usize = 1 << 15;
+/// Fewest rows of that sample, so it sees the whole height of the scene.
+const NOISE_SAMPLE_MIN_ROWS: usize = 16;
+/// Fewest valid pixels the sample needs; with fewer (a small object) it takes four times
+/// the rows, up to all of them.
+const NOISE_SAMPLE_MIN_VALID: usize = 1 << 12;
 
 /// A camera sample type the decoder reads directly (`u8` or `u16`; sealed).
 pub trait Sample: Copy + Send + Sync + private::Sealed {
@@ -58,32 +66,58 @@ mod private {
     /// built at a lower optimisation level.
     #[allow(private_interfaces)]
     pub trait Sealed: Sized {
-        fn run_bands(plan: &DecodePlan, path: SimdPath, frames: &[&[Self]], bands: Vec<Band<'_>>);
+        fn run_bands(
+            plan: &DecodePlan,
+            path: SimdPath,
+            frames: &[&[Self]],
+            bands: Vec<Band<'_>>,
+        ) -> (usize, usize);
     }
     #[allow(private_interfaces)]
     impl Sealed for u8 {
-        fn run_bands(plan: &DecodePlan, path: SimdPath, frames: &[&[u8]], bands: Vec<Band<'_>>) {
-            super::run_bands(plan, path, frames, bands);
+        fn run_bands(
+            plan: &DecodePlan,
+            path: SimdPath,
+            frames: &[&[u8]],
+            bands: Vec<Band<'_>>,
+        ) -> (usize, usize) {
+            super::run_bands(plan, path, frames, bands)
         }
     }
     #[allow(private_interfaces)]
     impl Sealed for u16 {
-        fn run_bands(plan: &DecodePlan, path: SimdPath, frames: &[&[u16]], bands: Vec<Band<'_>>) {
-            super::run_bands(plan, path, frames, bands);
+        fn run_bands(
+            plan: &DecodePlan,
+            path: SimdPath,
+            frames: &[&[u16]],
+            bands: Vec<Band<'_>>,
+        ) -> (usize, usize) {
+            super::run_bands(plan, path, frames, bands)
         }
     }
 }
 
-fn run_bands<T: Sample>(plan: &DecodePlan, path: SimdPath, frames: &[&[T]], bands: Vec<Band<'_>>) {
-    bands.into_par_iter().for_each(|mut band| match path {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `decode_with` asserted that this CPU supports AVX2 and FMA.
-        SimdPath::Avx2 => unsafe { band_avx2(plan, frames, &mut band) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `decode_with` asserted that this CPU supports AVX-512 F/BW/VL/DQ, AVX2, FMA.
-        SimdPath::Avx512 => unsafe { band_avx512(plan, frames, &mut band) },
-        _ => band_portable(plan, frames, &mut band),
-    });
+/// Runs every band; returns the fused confidence test's counts summed over the bands
+/// (`(0, 0)` without the fused decoder).
+fn run_bands<T: Sample>(
+    plan: &DecodePlan,
+    path: SimdPath,
+    frames: &[&[T]],
+    bands: Vec<Band<'_>>,
+) -> (usize, usize) {
+    bands
+        .into_par_iter()
+        .map(|mut band| match path {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `decode_with` asserted that this CPU supports AVX2 and FMA.
+            SimdPath::Avx2 => unsafe { band_avx2(plan, frames, &mut band) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `decode_with` asserted that this CPU supports AVX-512 F/BW/VL/DQ, AVX2,
+            // FMA.
+            SimdPath::Avx512 => unsafe { band_avx512(plan, frames, &mut band) },
+            _ => band_portable(plan, frames, &mut band),
+        })
+        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
 }
 
 /// Which compiled version of the kernel runs.
@@ -191,18 +225,6 @@ pub struct Intermediates {
     pub order: Vec<f32>,
     /// Background `A` of the highest frequency, grey levels.
     pub background: Vec<f32>,
-}
-
-/// The fused decoder's per-pixel outputs besides the phase ([`DecodePlan::decode_fused`]),
-/// each `width × height` row-major.
-#[derive(Debug)]
-pub struct FusedMaps<'a> {
-    /// Fringe order of the highest frequency.
-    pub order: &'a mut [f32],
-    /// Raw margin to the runner-up order hypothesis (see [`crate::fused::FusedOut::margin`]).
-    pub margin: &'a mut [f32],
-    /// Raw residual (see [`crate::fused::FusedOut::resid`]).
-    pub resid: &'a mut [f32],
 }
 
 /// A decode plan: steps, weights, unwrapping scheme and thresholds for one image size.
@@ -382,40 +404,50 @@ impl DecodePlan {
     }
 
     /// Decodes `frames` like [`Self::decode`], but unwraps with the fused maximum-likelihood
-    /// decoder `fused` ([`crate::fused`]) inside the same streaming pass, so no full-size
-    /// wrapped-phase map is ever built: `out.phase` is the fused phase of the highest frequency
-    /// (NaN where invalid), and `fz` receives the order, raw margin and residual of every pixel
-    /// (finish them with [`crate::fused::finish_confidence`]). The inverse-variance weights
-    /// are each frequency's own modulation `B_i²`. With `inter`, the wrapped phases, order
-    /// and background are filled as by [`Self::decode`]; the beat maps are left untouched.
+    /// decoder `fused` ([`crate::fused`]) and applies its confidence test, all inside the same
+    /// streaming pass, so no full-size wrapped-phase or margin map is ever built.
+    ///
+    /// `out.phase` is the fused phase of the highest frequency and `confidence` receives every
+    /// pixel's fringe-order confidence `Λ` (log-likelihood ratio against the runner-up order,
+    /// nats). A pixel whose `Λ` is below `test.min_llr` is masked like one that fails the
+    /// modulation test (mask 0, phase NaN; its `Λ` is still written). The inverse-variance
+    /// weights are each frequency's own modulation `B_i²`. When `test.sigma` is `None` the
+    /// noise is first estimated on a sample of whole rows spread over the image (about 2^15
+    /// pixels: the median residual of its valid pixels), so the whole image is read once more
+    /// only where a small object leaves that sample nearly empty. With `inter`, the wrapped
+    /// phases, the fused order and the background are filled as by [`Self::decode`]; the beat
+    /// maps are left untouched.
     ///
     /// # Panics
-    /// As [`Self::decode`], if `fused` was planned for other frequencies, or if a `fz` slice
+    /// As [`Self::decode`], if `fused` was planned for other frequencies, or if `confidence`
     /// is not `width × height` long.
     pub fn decode_fused<T: Sample>(
         &self,
         fused: &FusedPlan,
         frames: &[&[T]],
         out: &mut Decoded,
-        fz: FusedMaps<'_>,
+        confidence: &mut [f32],
+        test: ConfidenceTest,
         inter: Option<&mut Intermediates>,
-    ) {
-        self.decode_fused_with(SimdPath::detect(), fused, frames, out, fz, inter);
+    ) -> ConfidenceSummary {
+        self.decode_fused_with(SimdPath::detect(), fused, frames, out, confidence, test, inter)
     }
 
     /// [`Self::decode_fused`] on a chosen path (for tests and benchmarks).
     ///
     /// # Panics
     /// As [`Self::decode_fused`], and if `path` is not supported by this CPU.
+    #[allow(clippy::too_many_arguments)]
     pub fn decode_fused_with<T: Sample>(
         &self,
         path: SimdPath,
         fused: &FusedPlan,
         frames: &[&[T]],
         out: &mut Decoded,
-        fz: FusedMaps<'_>,
+        confidence: &mut [f32],
+        test: ConfidenceTest,
         inter: Option<&mut Intermediates>,
-    ) {
+    ) -> ConfidenceSummary {
         assert!(path.is_supported(), "SIMD path {path:?} not supported by this CPU");
         let n = self.width * self.height;
         assert_eq!(frames.len(), self.frame_count(), "decode: wrong number of frames");
@@ -424,15 +456,71 @@ impl DecodePlan {
             out.phase.len() == n && out.modulation.len() == n && out.mask.len() == n,
             "decode: output size does not match plan"
         );
-        assert!(
-            fz.order.len() == n && fz.margin.len() == n && fz.resid.len() == n,
-            "decode: fused output size does not match plan"
-        );
+        assert!(confidence.len() == n, "decode: fused output size does not match plan");
         assert_eq!(fused.frequencies(), &self.freqs[..], "decode: fused plan for another set");
+        let kappa = match test.sigma {
+            Some(_) => test.kappa(&mut [], self.nfreq, self.steps),
+            None => self.sample_kappa(path, fused, frames, &test),
+        };
+        let k = ConfidenceTest::summary(kappa, self.steps, 0, 0).llr_per_margin;
         out.width = self.width;
         out.height = self.height;
-        let bands = split_bands(self, out, inter, Some((fused, fz)));
-        T::run_bands(self, path, frames, bands);
+        let fz = FusedArgs { plan: fused, confidence, llr: Some((k, test.min_llr)) };
+        let bands = split_bands(self, out, inter, Some(fz));
+        let (valid, flagged) = T::run_bands(self, path, frames, bands);
+        ConfidenceTest::summary(kappa, self.steps, valid, flagged)
+    }
+
+    /// The noise pre-pass of [`Self::decode_fused`]: `κ` from the median residual of the
+    /// valid pixels of whole rows spread evenly over the image.
+    fn sample_kappa<T: Sample>(
+        &self,
+        path: SimdPath,
+        fused: &FusedPlan,
+        frames: &[&[T]],
+        test: &ConfidenceTest,
+    ) -> f32 {
+        let (w, h) = (self.width, self.height);
+        let mut rows = NOISE_SAMPLE_PIXELS.div_ceil(w.max(1)).max(NOISE_SAMPLE_MIN_ROWS).min(h);
+        loop {
+            let n = rows * w;
+            let mut d = Decoded::new(w, rows);
+            let (mut margin, mut resid) = (vec![0f32; n], vec![0f32; n]);
+            let bands: Vec<Band<'_>> = d
+                .phase
+                .chunks_mut(w)
+                .zip(d.modulation.chunks_mut(w))
+                .zip(d.mask.chunks_mut(w))
+                .zip(margin.chunks_mut(w).zip(resid.chunks_mut(w)))
+                .enumerate()
+                .map(|(i, (((phase, modulation), mask), (mg, rs)))| Band {
+                    // Row centres of `rows` equal slices of the height: distinct rows.
+                    y0: (2 * i + 1) * h / (2 * rows),
+                    rows: 1,
+                    phase,
+                    modulation,
+                    mask,
+                    inter: None,
+                    fused: Some(FusedSlices {
+                        plan: fused,
+                        confidence: mg,
+                        resid: Some(rs),
+                        llr: None,
+                    }),
+                })
+                .collect();
+            T::run_bands(self, path, frames, bands);
+            let mut sample: Vec<f32> = resid
+                .iter()
+                .zip(&d.mask)
+                .filter(|&(r, &m)| m != 0 && r.is_finite())
+                .map(|(&r, _)| r)
+                .collect();
+            if sample.len() >= NOISE_SAMPLE_MIN_VALID || rows == h {
+                return test.kappa(&mut sample, self.nfreq, self.steps);
+            }
+            rows = (rows * 4).min(h);
+        }
     }
 }
 
@@ -492,23 +580,32 @@ pub(crate) struct Band<'a> {
     fused: Option<FusedSlices<'a>>,
 }
 
-/// The fused decoder's plan and its extra outputs for one band or one row of it.
+/// The fused decoder's plan, its confidence test and its extra outputs for the whole image.
+struct FusedArgs<'a> {
+    plan: &'a FusedPlan,
+    confidence: &'a mut [f32],
+    /// `(Λ per unit of raw margin, min Λ)`: the confidence test.
+    llr: Option<(f32, f32)>,
+}
+
+/// [`FusedArgs`] for one band or one row of it.
 struct FusedSlices<'a> {
     plan: &'a FusedPlan,
-    maps: FusedMaps<'a>,
+    /// `Λ` with a test in `llr`, else the raw margin.
+    confidence: &'a mut [f32],
+    /// Raw residuals, when wanted (the noise pre-pass).
+    resid: Option<&'a mut [f32]>,
+    llr: Option<(f32, f32)>,
 }
 
 impl FusedSlices<'_> {
     /// The outputs of pixels `r` (relative to this band).
     fn part(&mut self, r: std::ops::Range<usize>) -> FusedSlices<'_> {
-        let m = &mut self.maps;
         FusedSlices {
             plan: self.plan,
-            maps: FusedMaps {
-                order: &mut m.order[r.clone()],
-                margin: &mut m.margin[r.clone()],
-                resid: &mut m.resid[r],
-            },
+            confidence: &mut self.confidence[r.clone()],
+            resid: self.resid.as_mut().map(|s| &mut s[r]),
+            llr: self.llr,
         }
     }
 }
@@ -530,9 +627,8 @@ fn split_bands<'a>(
     plan: &DecodePlan,
     out: &'a mut Decoded,
     inter: Option<&'a mut Intermediates>,
-    fused: Option<(&'a FusedPlan, FusedMaps<'a>)>,
+    mut fused: Option<FusedArgs<'a>>,
 ) -> Vec<Band<'a>> {
-    let mut fused = fused.map(|(fp, fo)| (fp, fo.order, fo.margin, fo.resid));
     let (w, h) = (plan.width, plan.height);
     let mut phase = out.phase.as_mut_slice();
     let mut modulation = out.modulation.as_mut_slice();
@@ -564,9 +660,11 @@ fn split_bands<'a>(
             order: take(or, len),
             background: take(bg, len),
         });
-        let fb = fused.as_mut().map(|(fp, or, mg, rs)| FusedSlices {
-            plan: fp,
-            maps: FusedMaps { order: take(or, len), margin: take(mg, len), resid: take(rs, len) },
+        let fb = fused.as_mut().map(|f| FusedSlices {
+            plan: f.plan,
+            confidence: take(&mut f.confidence, len),
+            resid: None,
+            llr: f.llr,
         });
         bands.push(Band {
             y0,
@@ -584,23 +682,41 @@ fn split_bands<'a>(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn band_avx2<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'_>) {
-    band_generic(plan, frames, band);
+unsafe fn band_avx2<T: Sample>(
+    plan: &DecodePlan,
+    frames: &[&[T]],
+    band: &mut Band<'_>,
+) -> (usize, usize) {
+    band_generic(plan, frames, band)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,avx2,fma")]
-unsafe fn band_avx512<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'_>) {
-    band_generic(plan, frames, band);
+unsafe fn band_avx512<T: Sample>(
+    plan: &DecodePlan,
+    frames: &[&[T]],
+    band: &mut Band<'_>,
+) -> (usize, usize) {
+    band_generic(plan, frames, band)
 }
 
-fn band_portable<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'_>) {
-    band_generic(plan, frames, band);
+fn band_portable<T: Sample>(
+    plan: &DecodePlan,
+    frames: &[&[T]],
+    band: &mut Band<'_>,
+) -> (usize, usize) {
+    band_generic(plan, frames, band)
 }
 
+/// Decodes one band; returns the fused confidence test's `(valid, flagged)` pixel counts.
 #[inline(always)]
-fn band_generic<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'_>) {
+fn band_generic<T: Sample>(
+    plan: &DecodePlan,
+    frames: &[&[T]],
+    band: &mut Band<'_>,
+) -> (usize, usize) {
     let w = plan.width;
+    let mut counts = (0, 0);
     let mut rows: Vec<&[T]> = Vec::with_capacity(frames.len());
     for r in 0..band.rows {
         let y = band.y0 + r;
@@ -618,6 +734,7 @@ fn band_generic<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'
                 background: &mut ib.background[o.clone()],
             }),
             fused: band.fused.as_mut().map(|fb| fb.part(o.clone())),
+            counts: (0, 0),
         };
         // Fixed-size variants: only as many wrapped-phase rows as frequencies (no zeroing of
         // unused ones), and no intermediate stores when none are asked for.
@@ -627,7 +744,10 @@ fn band_generic<T: Sample>(plan: &DecodePlan, frames: &[&[T]], band: &mut Band<'
             (false, false) => row::<T, MAX_FREQUENCIES, false>(plan, &rows, &mut out),
             (false, true) => row::<T, MAX_FREQUENCIES, true>(plan, &rows, &mut out),
         }
+        counts.0 += out.counts.0;
+        counts.1 += out.counts.1;
     }
+    counts
 }
 
 /// One row: full blocks, then the tail pixel by pixel.
@@ -655,6 +775,8 @@ struct RowOut<'a> {
     mask: &'a mut [u8],
     inter: Option<InterRow<'a>>,
     fused: Option<FusedSlices<'a>>,
+    /// Pixels valid before the fused confidence test, and of those masked by it.
+    counts: (usize, usize),
 }
 
 struct InterRow<'a> {
@@ -832,12 +954,32 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
     let mut order = [0.0f32; B];
     let mut beats = [[0.0f32; B]; 3];
     const INV_TAU: f32 = 1.0 / TAU;
+    // The fused confidence test (true where it passes or is not run).
+    let mut confident = [true; B];
     if let Some(fr) = out.fused.as_mut() {
         let nf = p.nfreq;
-        let margin: &mut [f32; B] = arr_mut(fr.maps.margin, x0);
-        let resid: &mut [f32; B] = arr_mut(fr.maps.resid, x0);
-        fr.plan.unwrap_block::<B>(&wr[..nf], &wt[..nf], &mut abs, &mut order, margin, resid);
-        *arr_mut::<f32, B>(fr.maps.order, x0) = order;
+        let (mut margin, mut resid) = ([0f32; B], [0f32; B]);
+        fr.plan.unwrap_block::<B>(
+            &wr[..nf],
+            &wt[..nf],
+            &mut abs,
+            &mut order,
+            &mut margin,
+            &mut resid,
+        );
+        if let Some(rs) = fr.resid.as_deref_mut() {
+            *arr_mut::<f32, B>(rs, x0) = resid;
+        }
+        let conf: &mut [f32; B] = arr_mut(fr.confidence, x0);
+        match fr.llr {
+            Some((k, min)) => {
+                for j in 0..B {
+                    conf[j] = margin[j] * k;
+                    confident[j] = conf[j] >= min; // false for NaN too
+                }
+            }
+            None => *conf = margin,
+        }
     } else {
         match &p.scheme {
             Scheme::Heterodyne3 { idx, swap, .. } => {
@@ -896,11 +1038,22 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
     let phase: &mut [f32; B] = arr_mut(out.phase, x0);
     let modulation: &mut [f32; B] = arr_mut(out.modulation, x0);
     let mask: &mut [u8; B] = arr_mut(out.mask, x0);
+    let mut measured = [false; B];
     for j in 0..B {
-        let valid = ok[j] && vmax[j] < p.saturation && sum_hi[j] >= p.sum_min;
+        measured[j] = ok[j] && vmax[j] < p.saturation && sum_hi[j] >= p.sum_min;
+        let valid = measured[j] && confident[j];
         phase[j] = if valid { abs[j] } else { f32::NAN };
         modulation[j] = c2s2_hi[j].sqrt() * p.b_scale;
         mask[j] = if valid { 255 } else { 0 };
+    }
+    if fused {
+        let (mut v, mut f) = (0u32, 0u32);
+        for j in 0..B {
+            v += u32::from(measured[j]);
+            f += u32::from(measured[j] && !confident[j]);
+        }
+        out.counts.0 += v as usize;
+        out.counts.1 += f as usize;
     }
     if let Some(ir) = out.inter.as_mut().filter(|_| INTER) {
         for (fi, dst) in ir.wrapped.iter_mut().enumerate() {
@@ -922,7 +1075,7 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
 mod tests {
     use super::*;
     use crate::capture::Orientation;
-    use crate::fused::FusedOut;
+    use crate::fused::{ConfidenceTest, FusedOut};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -1071,20 +1224,26 @@ mod tests {
             );
             for path in SimdPath::ALL.into_iter().filter(|p| p.is_supported()) {
                 let mut d = Decoded::new(w, h);
-                let (mut or, mut mg, mut rs) = (vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+                let mut conf = vec![0f32; n];
                 let mut inter2 = plan.new_intermediates();
-                plan.decode_fused_with(
+                // A known σ and no threshold: the confidence is the margin times 1/2κ².
+                let test = ConfidenceTest { sigma: Some(300.0), min_llr: f32::NEG_INFINITY };
+                let s = plan.decode_fused_with(
                     path,
                     &fused,
                     &refs,
                     &mut d,
-                    FusedMaps { order: &mut or, margin: &mut mg, resid: &mut rs },
+                    &mut conf,
+                    test,
                     Some(&mut inter2),
                 );
+                let kappa = 300.0 * (2.0 / steps as f32).sqrt() / TAU;
+                assert!((s.kappa - kappa).abs() < 1e-6 * kappa, "{} vs {kappa}", s.kappa);
+                assert_eq!((s.valid, s.flagged), (n, 0), "{freqs:?} {path:?}");
                 assert_eq!(d.mask, d0.mask, "{freqs:?} {path:?}");
-                assert_eq!(or, or0, "{freqs:?} {path:?}: orders");
                 assert_eq!(inter2.wrapped, inter.wrapped, "{freqs:?} {path:?}");
-                assert_eq!(inter2.order, or, "{freqs:?} {path:?}");
+                assert_eq!(inter2.order, or0, "{freqs:?} {path:?}: orders");
+                let mg: Vec<f32> = conf.iter().map(|c| c / s.llr_per_margin).collect();
                 for i in 0..n {
                     // The weights differ a little (per-frequency B_i² against one map).
                     let dp = (d.phase[i] - ph0[i]).abs();
@@ -1103,6 +1262,64 @@ mod tests {
         }
     }
 
+    /// The confidence test inside the pass: the noise pre-pass finds the camera's σ, the mask
+    /// is exactly "measured and Λ ≥ threshold", a known σ gives the same result, and a small
+    /// object (few valid pixels in the sampled rows) makes the pre-pass take more rows.
+    #[test]
+    fn fused_confidence_test_in_the_pass() {
+        let th =
+            Thresholds { min_modulation: 500.0, saturation: f32::INFINITY, min_background: 0.0 };
+        let sigma = 150.0;
+        let p = pattern(&[73, 64, 56], 4, 1, 0.0);
+        let fused = FusedPlan::new(&p.frequencies).unwrap();
+        // (w, h, rows lit): the whole image, then a band of 100 rows in 4096.
+        for (w, h, lit) in [(300usize, 200usize, 0..200), (64, 4096, 2000..2100)] {
+            let n = w * h;
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let phi1: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * 0.98 * TAU64).collect();
+            let a = vec![30000.0; n];
+            let b: Vec<f64> = (0..n)
+                .map(
+                    |i| if lit.contains(&(i / w)) { rng.random_range(1000.0..3000.0) } else { 0.0 },
+                )
+                .collect();
+            let frames = to_u16(&render(&p, &phi1, &a, &b, sigma, &mut rng));
+            let refs: Vec<&[u16]> = frames.iter().map(Vec::as_slice).collect();
+            let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Auto, th).unwrap();
+            let decode = |test: ConfidenceTest| {
+                let mut d = Decoded::new(w, h);
+                let mut conf = vec![0f32; n];
+                let s = plan.decode_fused(&fused, &refs, &mut d, &mut conf, test, None);
+                (d, conf, s)
+            };
+            let (d, conf, s) = decode(ConfidenceTest { sigma: None, min_llr: 12.0 });
+            let lit_px = lit.len() * w;
+            assert_eq!(s.valid, lit_px, "{w}x{h}: every lit pixel is measured");
+            assert!((s.sigma - sigma as f32).abs() < 0.05 * sigma as f32, "σ {}", s.sigma);
+            assert!(s.flagged > 0 && s.flagged < lit_px / 5, "{} flagged", s.flagged);
+            let (d_all, conf_all, s_all) =
+                decode(ConfidenceTest { sigma: None, min_llr: f32::NEG_INFINITY });
+            assert_eq!((s_all.kappa, s_all.flagged), (s.kappa, 0));
+            assert_eq!(conf_all, conf);
+            let mut flagged = 0;
+            for i in 0..n {
+                let measured = d_all.mask[i] != 0;
+                let keep = measured && conf[i] >= 12.0;
+                assert_eq!(d.mask[i] != 0, keep, "px {i}");
+                assert_eq!(d.phase[i].is_nan(), !keep, "px {i}");
+                flagged += usize::from(measured && !keep);
+            }
+            assert_eq!(flagged, s.flagged);
+            // The same σ given: the same test.
+            let (d_known, conf_known, _) =
+                decode(ConfidenceTest { sigma: Some(s.sigma), min_llr: 12.0 });
+            assert_eq!(d_known.mask, d.mask);
+            for (x, y) in conf_known.iter().zip(&conf) {
+                assert!((x - y).abs() <= 1e-5 * y.abs().max(1.0), "{x} vs {y}");
+            }
+        }
+    }
+
     /// A fused plan for the same frequencies in another order is refused, not misread.
     #[test]
     #[should_panic(expected = "fused plan for another set")]
@@ -1112,14 +1329,8 @@ mod tests {
         let fused = FusedPlan::new(&[73, 56, 64]).unwrap();
         let frames = vec![vec![0u8; 4]; 12];
         let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
-        let (mut or, mut mg, mut rs) = (vec![0f32; 4], vec![0f32; 4], vec![0f32; 4]);
-        plan.decode_fused(
-            &fused,
-            &refs,
-            &mut Decoded::new(4, 1),
-            FusedMaps { order: &mut or, margin: &mut mg, resid: &mut rs },
-            None,
-        );
+        let test = ConfidenceTest { sigma: None, min_llr: 12.0 };
+        plan.decode_fused(&fused, &refs, &mut Decoded::new(4, 1), &mut [0f32; 4], test, None);
     }
 
     /// The straightforward per-pixel heterodyne of the paper, in f64, written from eqs. 10 and

@@ -542,9 +542,61 @@ fn chi2_median(k: usize) -> f32 {
     k * (1.0 - 2.0 / (9.0 * k)).powi(3)
 }
 
+/// The confidence test of the fused decoder: the camera noise (known, or estimated from the
+/// residuals) and the smallest confidence `Λ` (log-likelihood ratio, nats) a pixel keeps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConfidenceTest {
+    /// Camera noise σ in grey levels if known; `None` estimates it from the median residual.
+    pub sigma: Option<f32>,
+    /// Pixels whose confidence is below this are masked.
+    pub min_llr: f32,
+}
+
+impl ConfidenceTest {
+    /// `sqrt(2/N)/2π`: phase noise in cycles per grey level of camera noise, times `B`.
+    pub(crate) fn phase_factor(steps: usize) -> f32 {
+        (2.0 / steps as f32).sqrt() / TAU
+    }
+
+    /// The phase-noise scale `κ` (see [`ConfidenceSummary::kappa`]): from `sigma` when known,
+    /// else from the median of `resid` (valid pixels' raw residuals, reordered in place;
+    /// `n_freq − 1` degrees of freedom). Never zero or NaN: with nothing to estimate from it
+    /// is tiny, so every pixel fails the test rather than passing it.
+    pub(crate) fn kappa(&self, resid: &mut [f32], n_freq: usize, steps: usize) -> f32 {
+        let kappa = match self.sigma {
+            Some(s) => s * Self::phase_factor(steps),
+            None if resid.is_empty() => f32::NAN,
+            None => {
+                let mid = resid.len() / 2;
+                let med = *resid.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+                (med / chi2_median(n_freq - 1)).sqrt()
+            }
+        };
+        if kappa.is_finite() && kappa > 0.0 { kappa } else { 1e-6 }
+    }
+
+    /// The summary of a test run with `kappa` that found `valid` pixels and masked `flagged`.
+    pub(crate) fn summary(
+        kappa: f32,
+        steps: usize,
+        valid: usize,
+        flagged: usize,
+    ) -> ConfidenceSummary {
+        ConfidenceSummary {
+            kappa,
+            sigma: kappa / Self::phase_factor(steps),
+            valid,
+            flagged,
+            llr_per_margin: 1.0 / (2.0 * kappa * kappa),
+        }
+    }
+}
+
 /// Clears `valid` where the confidence `Λ` (log-likelihood ratio, nats) of the raw `margin` is
 /// below `min_llr`; [`ConfidenceSummary::to_llr`] turns the margins themselves into `Λ` when
 /// a confidence map is wanted (a separate pass: the mask alone only reads the margins).
+/// (The streaming decode applies the same test in its pass:
+/// [`crate::decode::DecodePlan::decode_fused`].)
 ///
 /// `sigma`: the camera noise in grey levels if known; otherwise it is estimated from the median
 /// residual of the valid pixels (`n_freq − 1` degrees of freedom). `steps` is N of the N-step.
@@ -557,28 +609,21 @@ pub fn finish_confidence(
     sigma: Option<f32>,
     min_llr: f32,
 ) -> ConfidenceSummary {
-    let phase_factor = (2.0 / steps as f32).sqrt() / TAU;
-    let kappa = match sigma {
-        Some(s) => s * phase_factor,
+    let test = ConfidenceTest { sigma, min_llr };
+    // Median over a regular subsample of at most ~2^15 pixels (relative standard error about
+    // 1%, for a threshold in nats that hardly moves the mask).
+    let mut sample: Vec<f32> = match sigma {
+        Some(_) => Vec::new(),
         None => {
-            // Median over a regular subsample of at most ~2^15 pixels (relative standard
-            // error about 1%, for a threshold in nats that hardly moves the mask).
             let stride = (resid.len() >> 15).max(1) | 1;
-            let mut r: Vec<f32> = (0..resid.len())
+            (0..resid.len())
                 .step_by(stride)
                 .filter(|&p| valid[p] && resid[p].is_finite())
                 .map(|p| resid[p])
-                .collect();
-            if r.is_empty() {
-                f32::NAN
-            } else {
-                let mid = r.len() / 2;
-                let med = *r.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
-                (med / chi2_median(n_freq - 1)).sqrt()
-            }
+                .collect()
         }
     };
-    let kappa = if kappa.is_finite() && kappa > 0.0 { kappa } else { 1e-6 };
+    let kappa = test.kappa(&mut sample, n_freq, steps);
     let inv = 1.0 / (2.0 * kappa * kappa);
     // Chunks with branch-free inner loops (they vectorise; a per-pixel `if` chain did not).
     const CHUNK: usize = 1 << 14;
@@ -594,13 +639,7 @@ pub fn finish_confidence(
             (before, before - after)
         })
         .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-    ConfidenceSummary {
-        kappa,
-        sigma: kappa / phase_factor,
-        valid: v,
-        flagged: f,
-        llr_per_margin: inv,
-    }
+    ConfidenceTest::summary(kappa, steps, v, f)
 }
 
 /// LLL reduction (δ = 0.99) of integer vectors under the metric of their projections.

@@ -13,13 +13,13 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde_json::json;
 
-use crate::decode::{DecodePlan, Decoded, FusedMaps, Thresholds};
+use crate::decode::{DecodePlan, Decoded, Thresholds};
 use crate::error::ReconError;
 use crate::fastmath::TAU;
 use crate::filters::Filter;
 use crate::frames::{FrameData, FrameSet, image_path};
 use crate::ftp::{Ftp, FtpParams, WindowShape, ZeroOrder};
-use crate::fused::{FusedOut, FusedPlan, finish_confidence};
+use crate::fused::{ConfidenceSummary, ConfidenceTest, FusedOut, FusedPlan, finish_confidence};
 use crate::gamma::{RippleCorrection, ripple_amplitude};
 use crate::graycode::GraySpec;
 use crate::number_theory::NumberTheoreticPlan;
@@ -411,18 +411,22 @@ struct Wrapped {
 /// The fused decode's maps from the streaming pass ([`DecodePlan::decode_fused`]).
 struct FusedPass {
     phase: Vec<f32>,
+    /// Fringe orders (only with `--intermediates`, else empty).
     order: Vec<f32>,
-    margin: Vec<f32>,
-    resid: Vec<f32>,
+    /// Confidence `Λ`, nats.
+    confidence: Vec<f32>,
+    summary: ConfidenceSummary,
 }
 
-/// The wrapped stage and the fused kernel in one streaming pass, when the foundation decoder
-/// plans the set and nothing has to change the wrapped phases in between (no gamma
-/// correction). `None` otherwise. The wrapped maps are only kept with `--intermediates`.
+/// The wrapped stage, the fused kernel and its confidence test in one streaming pass, when the
+/// foundation decoder plans the set and nothing has to change the wrapped phases in between
+/// (no gamma correction). `None` otherwise. The wrapped maps are only kept with
+/// `--intermediates`. The returned validity already excludes the pixels the test masked.
 fn fused_pass(
     capture: &Capture,
     opts: &ReconstructOptions,
     plan: &FusedPlan,
+    test: ConfidenceTest,
 ) -> Option<(Wrapped, FusedPass)> {
     let (w, h) = (capture.frames.width, capture.frames.height);
     let n = w * h;
@@ -435,25 +439,20 @@ fn fused_pass(
     let dp = DecodePlan::new(pattern, w, h, UnwrapMethod::Auto, th).ok()?;
     let mut decoded = Decoded::new(w, h);
     let mut inter = opts.intermediates.then(|| dp.new_intermediates());
-    let mut fp = FusedPass {
-        phase: Vec::new(),
-        order: vec![0f32; n],
-        margin: vec![0f32; n],
-        resid: vec![0f32; n],
-    };
-    let maps = FusedMaps { order: &mut fp.order, margin: &mut fp.margin, resid: &mut fp.resid };
-    match &capture.frames.data {
+    let mut confidence = vec![0f32; n];
+    let summary = match &capture.frames.data {
         FrameData::U8(f) => {
             let r: Vec<&[u8]> = f.iter().map(Vec::as_slice).collect();
-            dp.decode_fused(plan, &r, &mut decoded, maps, inter.as_mut());
+            dp.decode_fused(plan, &r, &mut decoded, &mut confidence, test, inter.as_mut())
         }
         FrameData::U16(f) => {
             let r: Vec<&[u16]> = f.iter().map(Vec::as_slice).collect();
-            dp.decode_fused(plan, &r, &mut decoded, maps, inter.as_mut());
+            dp.decode_fused(plan, &r, &mut decoded, &mut confidence, test, inter.as_mut())
         }
-    }
-    fp.phase = decoded.phase;
-    let (wrapped, background) = inter.map(|i| (i.wrapped, i.background)).unwrap_or_default();
+    };
+    let (wrapped, background, order) =
+        inter.map(|i| (i.wrapped, i.background, i.order)).unwrap_or_default();
+    let fp = FusedPass { phase: decoded.phase, order, confidence, summary };
     let st = Wrapped {
         wrapped,
         weight: Vec::new(),
@@ -605,17 +604,23 @@ pub fn decode_temporal(
         Temporal::Fused => FusedPlan::new(&freqs).ok(),
         _ => None,
     };
+    let test =
+        ConfidenceTest { sigma: suite.noise_sigma, min_llr: suite.min_confidence.unwrap_or(12.0) };
     let streamed = fused_plan
         .as_ref()
         .filter(|_| !suite.gamma_correct)
-        .and_then(|fp| fused_pass(capture, opts, fp));
+        .and_then(|fp| fused_pass(capture, opts, fp, test));
     let (mut st, mut streamed) = match streamed {
         Some((st, fp)) => (st, Some(fp)),
         None => (wrapped_stage(capture, opts)?, None),
     };
     let mut warnings = Vec::new();
     let mut extra = serde_json::Map::new();
-    let nvalid0 = st.valid.iter().filter(|&&v| v).count();
+    // (The streamed fused pass has already applied its confidence test to `st.valid`.)
+    let nvalid0 = match &streamed {
+        Some(fp) => fp.summary.valid,
+        None => st.valid.iter().filter(|&&v| v).count(),
+    };
     if nvalid0 == 0 {
         return Err(ReconError::Option(format!(
             "no pixel passes the modulation threshold {} (and saturation test): the mask has no valid pixels",
@@ -660,9 +665,13 @@ pub fn decode_temporal(
                 Some(p) => p,
                 None => FusedPlan::new(&freqs)?,
             };
-            let resid = if let Some(fp) = streamed.take() {
-                (phase, order, confidence) = (fp.phase, fp.order, fp.margin);
-                fp.resid
+            let min = test.min_llr;
+            let s = if let Some(fp) = streamed.take() {
+                (phase, confidence) = (fp.phase, fp.confidence);
+                if opts.intermediates {
+                    order = fp.order;
+                }
+                fp.summary
             } else {
                 let wr: Vec<&[f32]> = st.wrapped.iter().map(Vec::as_slice).collect();
                 let wt: Vec<&[f32]> = st.weight.iter().map(Vec::as_slice).collect();
@@ -677,22 +686,21 @@ pub fn decode_temporal(
                         resid: &mut resid,
                     },
                 );
-                resid
+                let s = finish_confidence(
+                    &confidence,
+                    &resid,
+                    &mut valid,
+                    freqs.len(),
+                    steps,
+                    test.sigma,
+                    min,
+                );
+                // The confidence map is only written with the intermediates.
+                if opts.intermediates {
+                    s.to_llr(&mut confidence);
+                }
+                s
             };
-            let min = suite.min_confidence.unwrap_or(12.0);
-            let s = finish_confidence(
-                &confidence,
-                &resid,
-                &mut valid,
-                freqs.len(),
-                steps,
-                suite.noise_sigma,
-                min,
-            );
-            // The confidence map is only written with the intermediates.
-            if opts.intermediates {
-                s.to_llr(&mut confidence);
-            }
             if s.flagged > 0 {
                 warnings.push(format!(
                     "{:.2}% of valid pixels masked: fringe-order confidence (log-likelihood ratio) below {min}",

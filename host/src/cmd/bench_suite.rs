@@ -6,19 +6,20 @@ use std::time::Instant;
 
 use anyhow::Context;
 use fringe_recon::capture::PatternSpec;
-use fringe_recon::decode::{DecodePlan, Decoded, FusedMaps, Thresholds, synthetic_frames_u8};
+use fringe_recon::decode::{DecodePlan, Decoded, Thresholds, synthetic_frames_u8};
 use fringe_recon::ftp::{Ftp, FtpParams};
-use fringe_recon::fused::{FusedOut, FusedPlan, finish_confidence};
+use fringe_recon::fused::{ConfidenceTest, FusedOut, FusedPlan};
 use fringe_recon::spatial::{PoissonDct, least_squares, weighted_least_squares, wrapped_diff};
 use fringe_recon::unwrap::UnwrapMethod;
-use rayon::prelude::*;
 
 use super::bench::{Case, Runner};
 
 const TH: Thresholds = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
 
-/// The fused decode as `fringe reconstruct --unwrap fused` runs it: the foundation decoder's
-/// streaming pass with the fused kernel inside it, then the confidence pass.
+/// The fused decode as `fringe reconstruct --unwrap fused` runs it: the noise pre-pass on
+/// sampled rows, then the foundation decoder's streaming pass with the fused kernel and its
+/// confidence test inside it (phase, modulation, mask and confidence, as the heterodyne
+/// decode gives phase, modulation and mask).
 pub struct FusedBench {
     plan: DecodePlan,
     fused: FusedPlan,
@@ -27,10 +28,8 @@ pub struct FusedBench {
     /// The heterodyne decode of [`Self::run_heterodyne`].
     het: Decoded,
     inter: fringe_recon::decode::Intermediates,
-    order: Vec<f32>,
-    margin: Vec<f32>,
-    resid: Vec<f32>,
-    valid: Vec<bool>,
+    /// Confidence `Λ` of [`Self::run`].
+    confidence: Vec<f32>,
 }
 
 impl FusedBench {
@@ -46,24 +45,21 @@ impl FusedBench {
             out: Decoded::new(w, h),
             het: Decoded::new(w, h),
             inter,
-            order: vec![0.0; n],
-            margin: vec![0.0; n],
-            resid: vec![0.0; n],
-            valid: vec![false; n],
+            confidence: vec![0.0; n],
         })
     }
 
     /// One decode of `frames`.
     pub fn run(&mut self, frames: &[&[u8]]) {
+        let test = ConfidenceTest { sigma: None, min_llr: 12.0 };
         self.plan.decode_fused(
             &self.fused,
             frames,
             &mut self.out,
-            FusedMaps { order: &mut self.order, margin: &mut self.margin, resid: &mut self.resid },
+            &mut self.confidence,
+            test,
             None,
         );
-        self.valid.par_iter_mut().zip(self.out.mask.par_iter()).for_each(|(v, &k)| *v = k != 0);
-        finish_confidence(&self.margin, &self.resid, &mut self.valid, 3, 4, None, 12.0);
     }
 
     /// The heterodyne decode of `frames` into `het`, with the wrapped phases kept.
@@ -142,6 +138,7 @@ fn fused_kernel_case(size: (usize, usize)) -> Case {
             b.run_heterodyne(&refs);
             drop(refs);
             drop(data);
+            let (mut order, mut resid) = (vec![0f32; w * h], vec![0f32; w * h]);
             Ok(Box::new(move || {
                 let wr: Vec<&[f32]> = b.inter.wrapped.iter().map(Vec::as_slice).collect();
                 let m = b.het.modulation.as_slice();
@@ -150,9 +147,9 @@ fn fused_kernel_case(size: (usize, usize)) -> Case {
                     &[m, m, m],
                     FusedOut {
                         phase: &mut b.out.phase,
-                        order: &mut b.order,
-                        margin: &mut b.margin,
-                        resid: &mut b.resid,
+                        order: &mut order,
+                        margin: &mut b.confidence,
+                        resid: &mut resid,
                     },
                 );
                 std::hint::black_box(&b.out.phase);
@@ -253,7 +250,7 @@ pub fn compare(json: bool, size: (usize, usize), repeat: usize) -> anyhow::Resul
             (rms, 1.0 - ok.len() as f64 / e.len().max(1) as f64)
         };
         let (het_rms, het_wrong) = stats(&het.phase, &|p| het.mask[p] != 0, false);
-        let (fused_rms, _) = stats(&fb.out.phase, &|p| fb.valid[p], false);
+        let (fused_rms, _) = stats(&fb.out.phase, &|p| fb.out.mask[p] != 0, false);
         // FTP on frame 0 (f = 73, step 0), weighted least-squares unwrapping.
         let frame: Vec<f32> = frames[0].iter().map(|&v| f32::from(v)).collect();
         let r = Ftp::new(cw, ch).run(&frame, None, None, 255.0, &FtpParams::default())?;
