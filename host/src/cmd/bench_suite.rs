@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use fringe_recon::capture::PatternSpec;
-use fringe_recon::decode::{DecodePlan, Decoded, Thresholds, synthetic_frames_u8};
+use fringe_recon::decode::{DecodePlan, Decoded, SimdPath, Thresholds, synthetic_frames_u8};
 use fringe_recon::ftp::{Ftp, FtpParams};
 use fringe_recon::fused::{ConfidenceTest, FusedOut, FusedPlan};
 use fringe_recon::spatial::{PoissonDct, least_squares, weighted_least_squares, wrapped_diff};
@@ -22,6 +22,8 @@ const TH: Thresholds = Thresholds { min_modulation: 5.0, saturation: 255.0, min_
 /// decode gives phase, modulation and mask).
 pub struct FusedBench {
     plan: DecodePlan,
+    /// The kernel build both decodes run on.
+    path: SimdPath,
     fused: FusedPlan,
     /// The fused decode (phase, modulation, mask).
     out: Decoded,
@@ -33,14 +35,20 @@ pub struct FusedBench {
 }
 
 impl FusedBench {
-    /// Plans for a `w × h` camera and the paper's 73/64/56, 4 steps.
+    /// Plans for a `w × h` camera and the paper's 73/64/56, 4 steps, on the best SIMD path.
     pub fn new(w: usize, h: usize) -> anyhow::Result<Self> {
+        Self::with_path(w, h, SimdPath::detect())
+    }
+
+    /// [`Self::new`] on a chosen (supported) SIMD path.
+    pub fn with_path(w: usize, h: usize, path: SimdPath) -> anyhow::Result<Self> {
         let p = PatternSpec::dlp4500(&[73, 64, 56], 4);
         let n = w * h;
         let plan = DecodePlan::new(&p, w, h, UnwrapMethod::Heterodyne, TH)?;
         let inter = plan.new_intermediates();
         Ok(Self {
             plan,
+            path,
             fused: FusedPlan::new(&p.frequencies)?,
             out: Decoded::new(w, h),
             het: Decoded::new(w, h),
@@ -52,19 +60,13 @@ impl FusedBench {
     /// One decode of `frames`.
     pub fn run(&mut self, frames: &[&[u8]]) {
         let test = ConfidenceTest { sigma: None, min_llr: 12.0 };
-        self.plan.decode_fused(
-            &self.fused,
-            frames,
-            &mut self.out,
-            &mut self.confidence,
-            test,
-            None,
-        );
+        let (fused, out, conf) = (&self.fused, &mut self.out, &mut self.confidence);
+        self.plan.decode_fused_with(self.path, fused, frames, out, conf, test, None);
     }
 
     /// The heterodyne decode of `frames` into `het`, with the wrapped phases kept.
     pub fn run_heterodyne(&mut self, frames: &[&[u8]]) {
-        self.plan.decode(frames, &mut self.het, Some(&mut self.inter));
+        self.plan.decode_with(self.path, frames, &mut self.het, Some(&mut self.inter));
     }
 }
 
@@ -108,21 +110,30 @@ pub fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
             }) as Runner)
         }),
     });
-    v.push(Case {
-        name: "phase-shift-fused".into(),
+    v.push(fused_case("phase-shift-fused", size, SimdPath::detect()));
+    // Beside `phase-shift-heterodyne-avx2` (see `bench::cases`): the ratio on AVX2 machines.
+    if SimdPath::detect() != SimdPath::Avx2 && SimdPath::Avx2.is_supported() {
+        v.push(fused_case("phase-shift-fused-avx2", size, SimdPath::Avx2));
+    }
+    v.push(fused_kernel_case(size));
+}
+
+/// The fused decode of [`FusedBench`] on `path`.
+fn fused_case(name: &str, size: (usize, usize), path: SimdPath) -> Case {
+    Case {
+        name: name.into(),
         frames: 12,
         input_bytes: 12 * size.0 * size.1,
-        setup: Box::new(|w, h| {
+        setup: Box::new(move |w, h| {
             let data = synthetic_frames_u8(&PatternSpec::dlp4500(&[73, 64, 56], 4), w, h);
-            let mut b = FusedBench::new(w, h)?;
+            let mut b = FusedBench::with_path(w, h, path)?;
             Ok(Box::new(move || {
                 let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
                 b.run(&refs);
                 std::hint::black_box(&b.out.phase);
             }) as Runner)
         }),
-    });
-    v.push(fused_kernel_case(size));
+    }
 }
 
 /// The fused kernel alone on precomputed wrapped phases (to separate it from the wrapped stage).
