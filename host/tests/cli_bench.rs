@@ -1,0 +1,37 @@
+//! `fringe bench --json` runs every case on a small image and reports a positive median for
+//! each (timings themselves are checked in benchmarks, never here).
+
+use std::process::Command;
+
+#[test]
+fn every_bench_case_runs_and_reports_json() {
+    let out = Command::new(env!("CARGO_BIN_EXE_fringe"))
+        .args(["bench", "--size", "150x97", "--repeat", "2", "--json"])
+        .output()
+        .expect("runs fringe");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "stderr: {err}");
+    let rows: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
+        .collect();
+    let names: Vec<&str> = rows.iter().filter_map(|r| r["name"].as_str()).collect();
+    for want in [
+        "phase-shift-heterodyne",
+        "phase-shift-hierarchical",
+        "phase-shift-heterodyne-portable",
+        "ftp-one-frame",
+        "least-squares-dct-unwrap",
+        "phase-shift-fused",
+        "fused-kernel-only",
+    ] {
+        assert!(names.contains(&want), "case {want} missing from {names:?}");
+    }
+    for r in &rows {
+        assert_eq!((r["width"].as_u64(), r["height"].as_u64()), (Some(150), Some(97)), "{r}");
+        assert_eq!(r["repeat"].as_u64(), Some(2), "{r}");
+        let m = r["median_ms"].as_f64().unwrap_or(f64::NAN);
+        assert!(m > 0.0 && m.is_finite(), "{r}");
+        assert!(r["min_ms"].as_f64() <= Some(m) && Some(m) <= r["max_ms"].as_f64(), "{r}");
+    }
+}
