@@ -654,9 +654,8 @@ pub fn decode_temporal(
         extra.insert("gamma".into(), json!({"estimated": g, "harmonic_ratio_c2_c1": r}));
         correction = Some(g);
     }
-    let mut phase = vec![f32::NAN; n];
-    let mut order = vec![0f32; n];
-    let mut confidence = vec![0f32; n];
+    // Each method fills these (the streamed fused pass hands over its own maps).
+    let (mut phase, mut order, mut confidence): (Vec<f32>, Vec<f32>, Vec<f32>);
     let mut valid = st.valid.clone();
     let mut frequency = freqs[hi];
     match method {
@@ -667,12 +666,10 @@ pub fn decode_temporal(
             };
             let min = test.min_llr;
             let s = if let Some(fp) = streamed.take() {
-                (phase, confidence) = (fp.phase, fp.confidence);
-                if opts.intermediates {
-                    order = fp.order;
-                }
+                (phase, order, confidence) = (fp.phase, fp.order, fp.confidence);
                 fp.summary
             } else {
+                (phase, order, confidence) = (vec![f32::NAN; n], vec![0f32; n], vec![0f32; n]);
                 let wr: Vec<&[f32]> = st.wrapped.iter().map(Vec::as_slice).collect();
                 let wt: Vec<&[f32]> = st.weight.iter().map(Vec::as_slice).collect();
                 let mut resid = vec![0f32; n];
@@ -716,6 +713,7 @@ pub fn decode_temporal(
         }
         Temporal::NumberTheoretic => {
             let plan = NumberTheoreticPlan::new(&freqs)?;
+            (phase, order, confidence) = (vec![f32::NAN; n], vec![0f32; n], vec![0f32; n]);
             let wr: Vec<&[f32]> = st.wrapped.iter().map(Vec::as_slice).collect();
             plan.decode(&wr, &st.valid, &mut phase, &mut order, &mut confidence);
             let min = suite.min_confidence.unwrap_or(0.3);
@@ -761,6 +759,7 @@ pub fn decode_temporal(
         }
         Temporal::Foundation(m) => {
             let scheme = crate::unwrap::Scheme::plan(&freqs, m)?;
+            (phase, order, confidence) = (vec![f32::NAN; n], vec![0f32; n], vec![1f32; n]);
             let wr = &st.wrapped;
             phase.par_iter_mut().zip(order.par_iter_mut()).enumerate().for_each(|(p, (ph, or))| {
                 let v: Vec<f64> = wr.iter().map(|w| f64::from(w[p])).collect();
@@ -769,7 +768,6 @@ pub fn decode_temporal(
                 *or = k as f32;
             });
             frequency = scheme.highest_frequency();
-            confidence.fill(1.0);
         }
     }
     if let Some(filt) = suite.phase_filter {
