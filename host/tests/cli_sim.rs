@@ -150,3 +150,53 @@ fn demo_runs_end_to_end_and_reports_errors() {
     assert!(json["rms_depth_error_mm"].as_f64().unwrap() < 0.3, "{json}");
     assert_eq!(json["strong_modulation"]["wrong_orders"], 0, "{json}");
 }
+
+/// Horizontal fringes on the side-by-side default rig: the phase is right but depth is
+/// ill-conditioned, and the reconstruction says so (vertical fringes do not get the warning).
+#[test]
+fn fringes_along_the_baseline_are_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    for (orientation, warned) in [("horizontal", true), ("vertical", false)] {
+        let cap = dir.path().join(format!("cap-{orientation}"));
+        let rec = dir.path().join(format!("rec-{orientation}"));
+        let (c, r) = (cap.to_str().unwrap(), rec.to_str().unwrap());
+        let s = fringe(&[
+            "simulate",
+            "--scene",
+            "sphere",
+            "--out",
+            c,
+            "--camera",
+            "320x256",
+            "--orientation",
+            orientation,
+        ]);
+        assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+        let out = fringe(&["reconstruct", c, "--out", r, "--no-intermediates"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{err}");
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(rec.join("reconstruction.json")).unwrap())
+                .unwrap();
+        let t = &m["triangulation"];
+        let (this, other) = (
+            t["depth_mm_per_mrad"].as_f64().unwrap(),
+            t["other_orientation_depth_mm_per_mrad"].as_f64().unwrap(),
+        );
+        let warning = m["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|w| w.as_str())
+            .any(|w| w.contains("baseline runs nearly along the fringes"));
+        assert_eq!(warning, warned, "{orientation}: {m}");
+        let said = String::from_utf8_lossy(&out.stdout) + err.as_ref();
+        assert_eq!(said.contains("project vertical fringes"), warned, "{said}");
+        if warned {
+            assert!(this > 10.0 * other, "{orientation}: {this} vs {other}");
+        } else {
+            // About z²/b: 555² / 175 mm per rad.
+            assert!(this > 1.0 && this < 3.0 && other > 10.0 * this, "{this} vs {other}");
+        }
+    }
+}

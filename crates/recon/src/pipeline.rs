@@ -22,7 +22,10 @@ use crate::error::ReconError;
 use crate::frames::{FrameData, FrameSet, load_frames};
 use crate::io::{self, npy, ply};
 use crate::rig::Rig;
-use crate::triangulate::{Cloud, triangulate};
+use crate::triangulate::{Cloud, sensitivity, triangulate};
+
+/// Warn when the fringes used give this many times the depth error of the other orientation.
+const SENSITIVITY_WARN_RATIO: f64 = 4.0;
 use crate::unwrap::UnwrapMethod;
 use crate::viz::{self, Colormap, MapStyle, Range};
 
@@ -339,6 +342,30 @@ pub fn finish(
         (Some(rig), true) => {
             progress.stage("triangulating", 1);
             let c = triangulate(rig, pattern, result.frequency, w, h, &d.phase, &d.modulation);
+            let vertical = pattern.orientation == crate::Orientation::Vertical;
+            if let Some(s) = sensitivity(rig, vertical, &c.points) {
+                result.extra.insert(
+                    "triangulation".into(),
+                    json!({"depth_mm_per_mrad": s.depth_mm_per_mrad,
+                           "other_orientation_depth_mm_per_mrad": s.other_orientation_depth_mm_per_mrad,
+                           "definition": "median depth change per milliradian of projector angle across the fringes"}),
+                );
+                if s.ratio() > SENSITIVITY_WARN_RATIO {
+                    let (this, other) = if vertical {
+                        ("vertical", "horizontal")
+                    } else {
+                        ("horizontal", "vertical")
+                    };
+                    result.warnings.push(format!(
+                        "{this} fringes on this rig: depth changes {:.3} mm per mrad of projector angle across them, \
+                         {:.0}x less sensitive than {other} fringes ({:.3} mm/mrad): the camera-projector baseline \
+                         runs nearly along the fringes, so every phase error becomes a large depth error; project {other} fringes",
+                        s.depth_mm_per_mrad,
+                        s.ratio(),
+                        s.other_orientation_depth_mm_per_mrad
+                    ));
+                }
+            }
             progress.set(1);
             Some(c)
         }

@@ -132,6 +132,71 @@ pub fn intersect(rig: &Rig, vertical: bool, u: f64, v: f64, coord: f64) -> Optio
     x
 }
 
+/// How strongly depth depends on the decoded projector coordinate, for the fringes used and for
+/// fringes of the other orientation, at the same points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensitivity {
+    /// Median depth change per milliradian of projector angle across the fringes used, mm.
+    pub depth_mm_per_mrad: f64,
+    /// The same for fringes of the other orientation (vertical ↔ horizontal), mm.
+    pub other_orientation_depth_mm_per_mrad: f64,
+    /// Points it was measured at.
+    pub points: usize,
+}
+
+impl Sensitivity {
+    /// How many times more depth error the fringes used give than the other orientation would
+    /// for the same phase error (above 1: the other orientation measures better).
+    pub fn ratio(&self) -> f64 {
+        self.depth_mm_per_mrad / self.other_orientation_depth_mm_per_mrad
+    }
+}
+
+/// The depth sensitivity of `rig` to the projector coordinate at (up to 1000, evenly spread)
+/// `points` of a cloud: each point is seen again by its camera pixel and re-intersected with
+/// the planes 0.5 mrad either side of its projector column (vertical) or row (horizontal), and
+/// of its row (column) for the other orientation. Fringes parallel to the camera–projector
+/// baseline give planes that nearly contain the camera rays: depth then barely moves the
+/// phase, so every phase error becomes a large depth error. `None` without usable points.
+pub fn sensitivity(rig: &Rig, vertical: bool, points: &[PlyPoint]) -> Option<Sensitivity> {
+    const DELTA: f64 = 5e-4; // normalised projector coordinate: 0.5 mrad
+    let step = (points.len() / 1000).max(1);
+    // Depth change per mrad, across columns (`true`) or rows, at camera-frame point `x`.
+    let per_mrad = |x: [f64; 3], (u, v): (f64, f64), cols: bool| -> Option<f64> {
+        let q = rig.pose.apply(x);
+        let (col, row) = rig.projector.project(q)?;
+        let (c, f) = if cols { (col, rig.projector.fx) } else { (row, rig.projector.fy) };
+        let a = intersect(rig, cols, u, v, c - DELTA * f)?;
+        let b = intersect(rig, cols, u, v, c + DELTA * f)?;
+        let dz = (b[2] - a[2]).abs() / (2.0 * DELTA * 1e3);
+        dz.is_finite().then_some(dz)
+    };
+    let (mut this, mut other): (Vec<f64>, Vec<f64>) = points
+        .iter()
+        .step_by(step)
+        .filter_map(|p| {
+            let x = p.xyz.map(f64::from);
+            let uv = rig.camera.project(x)?;
+            // A plane parallel to the ray counts as infinitely insensitive.
+            let t = per_mrad(x, uv, vertical).unwrap_or(f64::INFINITY);
+            let o = per_mrad(x, uv, !vertical).unwrap_or(f64::INFINITY);
+            Some((t, o))
+        })
+        .unzip();
+    if this.is_empty() {
+        return None;
+    }
+    let median = |v: &mut Vec<f64>| {
+        let mid = v.len() / 2;
+        *v.select_nth_unstable_by(mid, f64::total_cmp).1
+    };
+    Some(Sensitivity {
+        depth_mm_per_mrad: median(&mut this),
+        other_orientation_depth_mm_per_mrad: median(&mut other),
+        points: this.len(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -160,6 +225,28 @@ mod tests {
             pose: Pose { rotation: Pose::rotation_y(-0.25), translation: [150.0, 60.0, 20.0] },
             reference_plane: None,
         }
+    }
+
+    /// On a rig whose baseline is along x, fringes across x (vertical) are sensitive and
+    /// fringes along it are not; a rig offset along y reverses that.
+    #[test]
+    fn sensitivity_follows_the_baseline() {
+        let mut r = rig([0.0; 5]);
+        r.pose = Pose { rotation: Pose::rotation_y(-0.3), translation: [170.0, 0.0, 0.0] };
+        let pts: Vec<PlyPoint> = (0..50)
+            .map(|i| PlyPoint { xyz: [(i as f32 - 25.0) * 2.0, 5.0, 500.0], quality: 1.0 })
+            .collect();
+        let v = sensitivity(&r, true, &pts).unwrap();
+        let h = sensitivity(&r, false, &pts).unwrap();
+        assert_eq!(v.points, 50);
+        // z²/b per radian: 500²/170 mm/rad ≈ 1.5 mm/mrad, within the rotation's effect.
+        assert!(v.depth_mm_per_mrad > 1.0 && v.depth_mm_per_mrad < 2.5, "{v:?}");
+        assert!(v.ratio() < 0.01 && h.ratio() > 100.0, "{v:?} {h:?}");
+        assert_eq!(v.depth_mm_per_mrad, h.other_orientation_depth_mm_per_mrad);
+        r.pose = Pose { rotation: Pose::rotation_y(0.0), translation: [0.0, 150.0, 0.0] };
+        let v = sensitivity(&r, true, &pts).unwrap();
+        assert!(v.ratio() > 100.0, "{v:?}");
+        assert!(sensitivity(&r, true, &[]).is_none());
     }
 
     /// Projecting a point into both devices and triangulating it back recovers it.
