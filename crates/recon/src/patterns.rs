@@ -40,32 +40,6 @@ pub const MAX_SIDE: u32 = 16384;
 /// Largest number of phase steps accepted.
 pub const MAX_STEPS: u32 = 64;
 
-/// 8×8 Bayer ordered-dither index matrix (values 0..64).
-const BAYER8: [[u8; 8]; 8] = bayer8();
-
-const fn bayer8() -> [[u8; 8]; 8] {
-    // Recursive construction M(2n) = [[4M, 4M+2], [4M+3, 4M+1]] from M(1) = [0].
-    let mut m = [[0u8; 8]; 8];
-    let mut size = 1;
-    while size < 8 {
-        let mut y = 0;
-        while y < size {
-            let mut x = 0;
-            while x < size {
-                let v = 4 * m[y][x];
-                m[y][x] = v;
-                m[y][x + size] = v + 2;
-                m[y + size][x] = v + 3;
-                m[y + size][x + size] = v + 1;
-                x += 1;
-            }
-            y += 1;
-        }
-        size *= 2;
-    }
-    m
-}
-
 /// What can go wrong generating or writing patterns.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -251,7 +225,7 @@ impl PatternSet {
         match self.bit_depth {
             8 => v.round() as u8,
             1 => {
-                let t = (f64::from(BAYER8[(row % 8) as usize][(col % 8) as usize]) + 0.5) / 64.0;
+                let t = (f64::from(fringe_dither::index(col as usize, row as usize)) + 0.5) / 64.0;
                 if v / 255.0 > t { 255 } else { 0 }
             }
             b => {
@@ -516,9 +490,6 @@ mod tests {
                 (0..8).map(|x| set.ideal(8, 0, (tile * 8 + x) as f64) / 255.0).sum::<f64>() / 8.0;
             assert!((lit as f64 / 64.0 - mean).abs() < 0.05, "tile {tile}");
         }
-        let mut seen: Vec<u8> = BAYER8.iter().flatten().copied().collect();
-        seen.sort_unstable();
-        assert_eq!(seen, (0..64).collect::<Vec<u8>>());
     }
 
     #[test]

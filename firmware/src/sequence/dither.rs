@@ -58,32 +58,6 @@ pub const fn scratch_len(method: Dither, width: usize) -> usize {
     }
 }
 
-/// 8×8 Bayer index matrix (values 0…63).
-const BAYER8: [[u8; 8]; 8] = bayer8();
-
-const fn bayer8() -> [[u8; 8]; 8] {
-    // Recursive construction M(2n) = [4M, 4M+2; 4M+3, 4M+1].
-    let mut m = [[0u8; 8]; 8];
-    let mut size = 1;
-    while size < 8 {
-        let mut y = 0;
-        while y < size {
-            let mut x = 0;
-            while x < size {
-                let v = m[y][x] * 4;
-                m[y][x] = v;
-                m[y][x + size] = v + 2;
-                m[y + size][x] = v + 3;
-                m[y + size][x + size] = v + 1;
-                x += 1;
-            }
-            y += 1;
-        }
-        size *= 2;
-    }
-    m
-}
-
 /// The 8-bit grey value that `level` of `depth` stands for (`level · 255 / (2^d − 1)`).
 pub const fn expand(level: u8, depth: BitDepth) -> u8 {
     let max = depth.max_value() as u32;
@@ -121,7 +95,7 @@ pub fn quantize(
                 let scaled = i32::from(v) * max * 64 / 255;
                 let level = scaled / 64;
                 let frac = scaled % 64;
-                let t = i32::from(BAYER8[y % 8][x % 8]);
+                let t = i32::from(fringe_dither::index(x, y));
                 *o = (level + i32::from(frac > t)).min(max) as u8;
             }
         }
