@@ -200,3 +200,44 @@ fn fringes_along_the_baseline_are_warned_about() {
         }
     }
 }
+
+/// A single-frequency phase-shift capture (16 periods) can only be unwrapped spatially:
+/// `auto` picks quality-guided, `least-squares` works too, and against the simulator's truth
+/// (after the one constant 2πk a spatial unwrap cannot know) no order is wrong.
+#[test]
+fn single_frequency_phase_shift_unwraps_spatially() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = dir.path().join("cap");
+    let c = cap.to_str().unwrap();
+    let s = fringe(&[
+        "simulate",
+        "--scene",
+        "sphere",
+        "--out",
+        c,
+        "--camera",
+        "320x256",
+        "--frequencies",
+        "16",
+    ]);
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    for (arg, name) in
+        [("auto", "quality"), ("quality", "quality"), ("least-squares", "least-squares")]
+    {
+        let rec = dir.path().join(format!("rec-{arg}"));
+        let out = fringe(&["reconstruct", c, "--out", rec.to_str().unwrap(), "--unwrap", arg]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(rec.join("reconstruction.json")).unwrap())
+                .unwrap();
+        assert_eq!((m["method"].as_str(), m["unwrap"].as_str()), (Some("phase-shift"), Some(name)));
+        assert_eq!(m["spatial"]["frequency"].as_u64(), Some(16), "{m}");
+        let t = &m["truth"];
+        let (rms, theory) = (
+            t["rms_phase_error_rad"].as_f64().unwrap(),
+            t["theory_rms_phase_rad"].as_f64().unwrap(),
+        );
+        assert_eq!(t["wrong_order_fraction"].as_f64(), Some(0.0), "{arg}: {t}");
+        assert!(rms < 1.1 * theory, "{arg}: RMS {rms} vs theory {theory}");
+    }
+}

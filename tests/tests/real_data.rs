@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use fringe_recon::capture::{CaptureSpec, ImagesSpec, Orientation, PatternSpec};
 use fringe_recon::pipeline::{self, NoProgress, ReconstructOptions};
+use fringe_recon::suite::{self, Spatial, SuiteOptions, Temporal};
 use fringe_recon::unwrap::UnwrapMethod;
 
 /// Reads `layout.json` of a real scene.
@@ -163,4 +164,237 @@ fn slstudio_skull_decodes() {
         .collect();
     let jumps = pairs.iter().filter(|(a, b)| (b - a).abs() > std::f32::consts::PI).count();
     assert!(pairs.len() > 200 && jumps * 100 < pairs.len(), "{jumps} jumps in {}", pairs.len());
+}
+
+/// The suite's options with `f` applied.
+fn suite_with(f: impl FnOnce(&mut SuiteOptions)) -> SuiteOptions {
+    let mut s = SuiteOptions::default();
+    f(&mut s);
+    s
+}
+
+/// The largest 4-connected region of `valid` (a `w`-wide image), as a mask.
+fn largest_region(valid: &[bool], w: usize) -> Vec<bool> {
+    let n = valid.len();
+    let mut label = vec![0u32; n];
+    let (mut best, mut best_size, mut next) = (0u32, 0usize, 0u32);
+    let mut stack = Vec::new();
+    for start in 0..n {
+        if !valid[start] || label[start] != 0 {
+            continue;
+        }
+        next += 1;
+        label[start] = next;
+        stack.push(start);
+        let mut size = 0;
+        while let Some(p) = stack.pop() {
+            size += 1;
+            let (x, y) = (p % w, p / w);
+            let mut visit = |q: usize| {
+                if valid[q] && label[q] == 0 {
+                    label[q] = next;
+                    stack.push(q);
+                }
+            };
+            if x > 0 {
+                visit(p - 1);
+            }
+            if x + 1 < w {
+                visit(p + 1);
+            }
+            if y > 0 {
+                visit(p - w);
+            }
+            if p + w < n {
+                visit(p + w);
+            }
+        }
+        if size > best_size {
+            (best, best_size) = (next, size);
+        }
+    }
+    label.iter().map(|&l| l == best && best != 0).collect()
+}
+
+/// Fraction of `region` where `a − b` is the most common whole number of periods.
+fn same_order_fraction(a: &[f32], b: &[f32], region: &[bool]) -> f64 {
+    let mut counts = std::collections::HashMap::new();
+    let mut total = 0usize;
+    for i in (0..a.len()).filter(|&i| region[i]) {
+        let k = ((a[i] - b[i]) / std::f32::consts::TAU).round() as i64;
+        *counts.entry(k).or_insert(0usize) += 1;
+        total += 1;
+    }
+    counts.values().copied().max().unwrap_or(0) as f64 / total.max(1) as f64
+}
+
+/// RMS residual of a least-squares cubic surface `Σ c_ij x^i y^j` (`i + j ≤ 3`) fitted to the
+/// finite pixels of a `w × h` map (coordinates scaled to `[−½, ½]`).
+fn cubic_fit_rms(p: &[f32], w: usize, h: usize) -> f64 {
+    let terms: Vec<(i32, i32)> =
+        (0..4).flat_map(|i| (0..4 - i).map(move |j| (i, j))).collect::<Vec<_>>();
+    let basis = |i: usize| {
+        let (x, y) = ((i % w) as f64 / w as f64 - 0.5, (i / w) as f64 / h as f64 - 0.5);
+        terms.iter().map(move |&(a, b)| x.powi(a) * y.powi(b))
+    };
+    let m = terms.len();
+    let mut ata = nalgebra::DMatrix::<f64>::zeros(m, m);
+    let mut atb = nalgebra::DVector::<f64>::zeros(m);
+    for i in (0..p.len()).filter(|&i| p[i].is_finite()) {
+        let row: Vec<f64> = basis(i).collect();
+        for r in 0..m {
+            atb[r] += row[r] * f64::from(p[i]);
+            for c in 0..m {
+                ata[(r, c)] += row[r] * row[c];
+            }
+        }
+    }
+    let coef = ata.cholesky().expect("enough pixels for a cubic").solve(&atb);
+    let (mut sq, mut n) = (0f64, 0usize);
+    for i in (0..p.len()).filter(|&i| p[i].is_finite()) {
+        let fit: f64 = basis(i).zip(coef.iter()).map(|(b, c)| b * c).sum();
+        sq += (f64::from(p[i]) - fit).powi(2);
+        n += 1;
+    }
+    (sq / n as f64).sqrt()
+}
+
+/// The classic three-step face scans (one frequency, so only spatial unwrapping can order the
+/// fringes): phase shifting, then quality-guided and least-squares unwrapping. Both results
+/// are congruent with the wrapped phase, and they agree on the fringe order of the main
+/// region (kyle: everywhere; zhang: except the hair, joined to the face only across a shadow
+/// edge, where the two paths legitimately differ by one order; scikit-image's reliability
+/// sorting on the same wrapped phase and mask agrees with our quality-guided result on 100%
+/// and 91% of those regions).
+#[test]
+fn three_step_faces_unwrap_spatially() {
+    for (rel, min_agree) in
+        [("structured_light_3phase/kyle", 0.99), ("structured_light_3phase/zhang", 0.8)]
+    {
+        let Some(scene) = scene(rel) else { continue };
+        let l = layout(&scene);
+        let dir = capture_dir(&scene, 912, 1140, 0.0);
+        let mut opts = ReconstructOptions::default();
+        opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
+        let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+        let (w, h) = (capture.frames.width, capture.frames.height);
+        let mut phases = Vec::new();
+        for spatial in [Spatial::Quality, Spatial::LeastSquares] {
+            let s = suite_with(|s| s.spatial = spatial);
+            let r = suite::decode_phase_shift_spatial(&capture, &opts, &s).unwrap();
+            assert_eq!((r.method.as_str(), r.unwrap.as_str()), ("phase-shift", spatial.name()));
+            assert!(r.warnings.iter().any(|w| w.contains("up to a constant 2πk")), "{rel}");
+            let wrapped = &r.panels.iter().find(|p| p.kind == "wrapped_phase").unwrap().data;
+            let d = &r.decoded;
+            let valid: Vec<bool> = d.phase.iter().map(|p| p.is_finite()).collect();
+            let frac = valid.iter().filter(|&&v| v).count() as f64 / (w * h) as f64;
+            assert!(frac > 0.2 && frac < 0.8, "{rel}: valid fraction {frac}");
+            assert!(valid.iter().zip(&d.mask).all(|(&v, &m)| v == (m != 0)), "{rel}: mask");
+            // Congruent: phase − wrapped is a whole number of periods.
+            let off = (0..w * h)
+                .filter(|&i| valid[i])
+                .map(|i| {
+                    let e = (d.phase[i] - wrapped[i]) / std::f32::consts::TAU;
+                    (e - e.round()).abs()
+                })
+                .fold(0f32, f32::max);
+            assert!(off < 1e-4, "{rel} {spatial:?}: {off} periods from congruent");
+            phases.push((d.phase.clone(), valid));
+        }
+        let region = largest_region(&phases[0].1, w);
+        let agree = same_order_fraction(&phases[0].0, &phases[1].0, &region);
+        eprintln!(
+            "{rel}: quality and least squares agree on {:.2}% of the main region",
+            100.0 * agree
+        );
+        assert!(agree >= min_agree, "{rel}: {agree}");
+    }
+}
+
+/// CPSD flat plane, 1:4:16:64 × 12 steps: a plane's phase is a smooth surface, so the RMS
+/// residual of a cubic fit measures accuracy without ground truth. The fused decoder is at
+/// least as good as the hierarchical one; FTP of one frame (f = 64, step 0) with spatial
+/// unwrapping is several times worse (the paper's Fig. 16 conclusion, on a real capture).
+#[test]
+fn cpsd_plane_fit_residuals_rank_the_methods() {
+    let Some(scene) = scene("cpsd_mf4x12/plane") else { return };
+    let l = layout(&scene);
+    let dir = capture_dir(&scene, 1280, 800, -l["phase_offset"].as_f64().unwrap());
+    let mut opts = ReconstructOptions::default();
+    opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
+    opts.intermediates = false;
+    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let mut o = opts.clone();
+    o.unwrap = UnwrapMethod::Hierarchical;
+    let hier = pipeline::decode_phase_shift(&capture, &o, &mut NoProgress).unwrap();
+    let fused =
+        suite::decode_temporal(&capture, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
+    let s = suite_with(|s| {
+        s.frame = Some(36);
+        s.spatial = Spatial::Quality;
+    });
+    let ftp = suite::decode_ftp(&capture, &opts, &s).unwrap();
+    let [rh, rf, rt] = [&hier, &fused, &ftp].map(|r| cubic_fit_rms(&r.decoded.phase, w, h));
+    let valid = |r: &pipeline::DecodeResult| r.decoded.valid_fraction();
+    eprintln!(
+        "cpsd plane cubic-fit RMS: hierarchical {rh:.4} rad, fused {rf:.4}, FTP {rt:.4} \
+         (valid {:.4} / {:.4} / {:.4})",
+        valid(&hier),
+        valid(&fused),
+        valid(&ftp)
+    );
+    assert!([&hier, &fused, &ftp].iter().all(|r| valid(r) > 0.99));
+    assert!(rh < 0.03, "hierarchical {rh}");
+    assert!(rf <= 1.01 * rh, "fused {rf} vs hierarchical {rh}");
+    assert!(rt < 0.15 && rt > 2.0 * rh, "FTP {rt} vs phase shifting {rh}");
+}
+
+/// CPSD object: the fused decode over all four frequencies agrees with the shipped
+/// (64-period, hierarchical) reference phase to the noise of that reference, with almost no
+/// order disagreements and the reference mask nearly all kept.
+#[test]
+fn cpsd_object_fused_matches_reference_phase() {
+    let Some(scene) = scene("cpsd_mf4x12/object") else { return };
+    let l = layout(&scene);
+    let dir = capture_dir(&scene, 1280, 800, -l["phase_offset"].as_f64().unwrap());
+    let mut opts = ReconstructOptions::default();
+    opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
+    opts.intermediates = false;
+    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+    let r =
+        suite::decode_temporal(&capture, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
+    assert_eq!((r.unwrap.as_str(), r.frequency), ("fused", 64));
+    let (_, _, reference) =
+        mat_array(&scene.join(l["reference_phase"].as_str().unwrap()), "phase_unwrapped");
+    let mask = image::open(scene.join(l["mask"].as_str().unwrap())).unwrap().to_luma8();
+    let (mut in_mask, mut sq, mut ok, mut wrong) = (0usize, 0f64, 0usize, 0usize);
+    for (i, m) in mask.as_raw().iter().enumerate() {
+        if *m < 128 || !reference[i].is_finite() {
+            continue;
+        }
+        in_mask += 1;
+        let p = r.decoded.phase[i];
+        if !p.is_finite() {
+            continue;
+        }
+        let e = f64::from(p) - reference[i];
+        if e.abs() > std::f64::consts::PI {
+            wrong += 1;
+        } else {
+            ok += 1;
+            sq += e * e;
+        }
+    }
+    let rms = (sq / ok as f64).sqrt();
+    let coverage = (ok + wrong) as f64 / in_mask as f64;
+    let wrong = wrong as f64 / (ok + wrong) as f64;
+    eprintln!(
+        "cpsd object, fused: coverage {:.2}%, RMS {rms:.4} rad vs reference, {:.4}% orders differ",
+        100.0 * coverage,
+        100.0 * wrong
+    );
+    assert!(coverage > 0.99, "coverage {coverage}");
+    assert!(rms < 0.04, "RMS {rms}");
+    assert!(wrong < 1e-4, "orders differ on {wrong}");
 }

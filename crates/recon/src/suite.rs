@@ -154,6 +154,76 @@ fn align_with_truth(capture: &Capture, f: u32, phase: &mut [f32]) -> bool {
     true
 }
 
+/// Spatial unwrapping of `wrapped` (NaN outside `valid`): modulation-weighted least squares
+/// (weights = modulation over its 95th percentile, capped at 1) or quality-guided with the
+/// modulation as quality.
+fn spatial_unwrap(
+    wrapped: &[f32],
+    modulation: &[f32],
+    valid: &[bool],
+    w: usize,
+    h: usize,
+    method: Spatial,
+) -> Result<Vec<f32>, ReconError> {
+    match method {
+        Spatial::LeastSquares => {
+            let solver = PoissonDct::new(w, h);
+            let mut sorted: Vec<f32> =
+                modulation.iter().zip(valid).filter(|(_, v)| **v).map(|(m, _)| *m).collect();
+            if sorted.is_empty() {
+                return Err(ReconError::Option(
+                    "spatial unwrapping: the mask has no valid pixels".into(),
+                ));
+            }
+            let p95 = {
+                let i = (sorted.len() * 95 / 100).min(sorted.len() - 1);
+                *sorted.select_nth_unstable_by(i, |a, b| a.total_cmp(b)).1
+            };
+            let weights: Vec<f32> =
+                modulation.iter().map(|m| (m / p95.max(1e-6)).min(1.0)).collect();
+            let res = weighted_least_squares(
+                wrapped,
+                w,
+                h,
+                Some(valid),
+                Some(&weights),
+                &solver,
+                1e-4,
+                60,
+            )
+            .map_err(|e| ReconError::Option(e.to_string()))?;
+            Ok(res.phase)
+        }
+        Spatial::Quality => quality_guided(wrapped, w, h, Some(valid), Some(modulation))
+            .map_err(|e| ReconError::Option(e.to_string())),
+    }
+}
+
+impl Spatial {
+    /// Name in `reconstruction.json` and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Spatial::LeastSquares => "least-squares",
+            Spatial::Quality => "quality",
+        }
+    }
+}
+
+/// Spatially unwrapped `phase` (of frequency `f`) is right only up to a constant `2πk`: aligns
+/// it to the ground truth of a simulated capture, and returns the warning that says which.
+fn relative_phase(capture: &Capture, f: u32, phase: &mut [f32]) -> String {
+    if align_with_truth(capture, f, phase) {
+        "spatial unwrapping fixes the phase only up to a constant 2πk: aligned to the \
+         simulator's ground truth for the comparison"
+            .into()
+    } else {
+        "spatial unwrapping fixes the phase only up to a constant 2πk (the absolute fringe order \
+         is unknown, so depth and points are offset by it): a temporal --unwrap with several \
+         frequencies or Gray code gives absolute phase"
+            .into()
+    }
+}
+
 /// FTP on one frame, spatial unwrapping, optional reference plane.
 pub fn decode_ftp(
     capture: &Capture,
@@ -235,44 +305,11 @@ pub fn decode_ftp(
             opts.min_modulation
         ));
     }
-    // Spatial unwrapping.
-    let mut phase = match suite.spatial {
-        Spatial::LeastSquares => {
-            let solver = PoissonDct::new(w, h);
-            let mut sorted: Vec<f32> =
-                modulation.iter().zip(&valid).filter(|(_, v)| **v).map(|(m, _)| *m).collect();
-            let p95 = {
-                let i = (sorted.len() * 95 / 100).min(sorted.len() - 1);
-                *sorted.select_nth_unstable_by(i, |a, b| a.total_cmp(b)).1
-            };
-            let weights: Vec<f32> =
-                modulation.iter().map(|m| (m / p95.max(1e-6)).min(1.0)).collect();
-            let res = weighted_least_squares(
-                &wrapped,
-                w,
-                h,
-                Some(&valid),
-                Some(&weights),
-                &solver,
-                1e-4,
-                60,
-            )
-            .map_err(|e| ReconError::Option(e.to_string()))?;
-            res.phase
-        }
-        Spatial::Quality => quality_guided(&wrapped, w, h, Some(&valid), Some(&modulation))
-            .map_err(|e| ReconError::Option(e.to_string()))?,
-    };
+    let mut phase = spatial_unwrap(&wrapped, &modulation, &valid, w, h, suite.spatial)?;
     if let Some(filt) = suite.phase_filter {
         phase = crate::filters::filter_phase(&phase, w, h, Some(&valid), filt, true);
     }
-    if align_with_truth(capture, f, &mut phase) {
-        warnings.push(
-            "FTP + spatial unwrapping fixes the phase only up to a constant 2πk: aligned to the \
-             simulator's ground truth for the comparison"
-                .into(),
-        );
-    }
+    warnings.push(relative_phase(capture, f, &mut phase));
     let mut panels = Vec::new();
     let mut extra = serde_json::Map::new();
     // Report the window in the camera image's axes (swap back for horizontal fringes).
@@ -292,7 +329,7 @@ pub fn decode_ftp(
             "peak_ratio": r.peak_ratio,
             "spectrum_dc": [w / 2, h / 2],
             "transposed": horizontal,
-            "spatial_unwrap": match suite.spatial { Spatial::LeastSquares => "least-squares", Spatial::Quality => "quality" },
+            "spatial_unwrap": suite.spatial.name(),
         }),
     );
     if opts.intermediates {
@@ -338,11 +375,121 @@ pub fn decode_ftp(
         decoded,
         frequency: f,
         method: "ftp".into(),
-        unwrap: match suite.spatial {
-            Spatial::LeastSquares => "least-squares",
-            Spatial::Quality => "quality",
+        unwrap: suite.spatial.name().into(),
+        panels,
+        extra,
+        warnings,
+    })
+}
+
+/// N-step phase shifting of one frequency (the highest of the capture), then spatial
+/// unwrapping (`suite.spatial`): for single-frequency captures such as the classic three-step
+/// scans, where no temporal unwrapping is possible. Gamma correction and the phase filter
+/// apply as for the temporal methods. Like FTP, the result is fixed only up to a constant
+/// `2πk` (aligned to the ground truth of a simulated capture; a warning says so otherwise).
+pub fn decode_phase_shift_spatial(
+    capture: &Capture,
+    opts: &ReconstructOptions,
+    suite: &SuiteOptions,
+) -> Result<DecodeResult, ReconError> {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let n = w * h;
+    let pattern = &capture.spec.pattern;
+    if pattern.steps < 3 {
+        return Err(ReconError::Option(format!(
+            "phase shifting needs steps >= 3 (the capture has {}); use --method ftp",
+            pattern.steps
+        )));
+    }
+    let freqs = &pattern.frequencies;
+    let hi = (0..freqs.len()).max_by_key(|&i| freqs[i]).expect("frequencies");
+    let f = freqs[hi];
+    let mut st = wrapped_stage(capture, opts)?;
+    let mut warnings = Vec::new();
+    let mut extra = serde_json::Map::new();
+    let nvalid = st.valid.iter().filter(|&&v| v).count();
+    if nvalid == 0 {
+        return Err(ReconError::Option(format!(
+            "no pixel passes the modulation threshold {} (and saturation test): the mask has no valid pixels",
+            opts.min_modulation
+        )));
+    }
+    if nvalid < n {
+        warnings.push(format!(
+            "{:.1}% of pixels below modulation threshold {} or saturated",
+            pct(n - nvalid, n),
+            opts.min_modulation
+        ));
+    }
+    if freqs.len() > 1 {
+        warnings.push(format!(
+            "spatial unwrapping uses only the highest frequency ({f}); the capture's other \
+             frequencies {:?} are not used (a temporal --unwrap uses them all)",
+            freqs.iter().filter(|&&g| g != f).collect::<Vec<_>>()
+        ));
+    }
+    let correction = if suite.gamma_correct {
+        Some(correct_gamma(capture, &mut st, hi, &mut extra)?)
+    } else {
+        None
+    };
+    let modulation = std::mem::take(&mut st.weight[hi]);
+    let mut phase = spatial_unwrap(&st.wrapped[hi], &modulation, &st.valid, w, h, suite.spatial)?;
+    if let Some(filt) = suite.phase_filter {
+        phase = crate::filters::filter_phase(&phase, w, h, Some(&st.valid), filt, true);
+    }
+    warnings.push(relative_phase(capture, f, &mut phase));
+    if let Some(a) = ripple_amplitude(&phase, w, pattern.steps as usize) {
+        extra.insert(
+            "ripple".into(),
+            json!({"amplitude_rad": a, "gamma_corrected": correction.is_some(),
+                   "definition": "amplitude of the N·Φ component of the phase minus its one-period running mean"}),
+        );
+    }
+    extra.insert(
+        "spatial".into(),
+        json!({"frequency": f, "spatial_unwrap": suite.spatial.name(), "steps": pattern.steps}),
+    );
+    let mut panels = Vec::new();
+    if opts.intermediates {
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/wrapped_f{f}.npy"),
+            "wrapped_phase",
+            format!(
+                "Wrapped phase, f = {f}{}",
+                if correction.is_some() { " (gamma ripple removed)" } else { "" }
+            ),
+            "eq. 10",
+            std::mem::take(&mut st.wrapped[hi]),
+        ));
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/unwrapped.npy"),
+            "unwrapped_phase",
+            format!("Spatially unwrapped phase ({})", suite.spatial.name()),
+            "eq. 15",
+            phase.clone(),
+        ));
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/background.npy"),
+            "background",
+            format!("Background A, f = {f}"),
+            "",
+            std::mem::take(&mut st.background),
+        ));
+    }
+    let valid: Vec<bool> = phase.iter().zip(&st.valid).map(|(p, &v)| v && p.is_finite()).collect();
+    for (p, &v) in phase.iter_mut().zip(&valid) {
+        if !v {
+            *p = f32::NAN;
         }
-        .into(),
+    }
+    reference_heights(capture, suite, &phase, &valid, &mut panels, &mut extra, &mut warnings)?;
+    let mask = valid.iter().map(|&v| if v { 255 } else { 0 }).collect();
+    Ok(DecodeResult {
+        decoded: Decoded { width: w, height: h, phase, modulation, mask },
+        frequency: f,
+        method: "phase-shift".into(),
+        unwrap: suite.spatial.name().into(),
         panels,
         extra,
         warnings,
@@ -586,6 +733,32 @@ fn load_gray(capture: &Capture) -> Result<(GraySpec, Vec<Vec<f32>>), ReconError>
     Ok((spec, frames))
 }
 
+/// Gamma: estimates it from the frames of frequency `hi` ([`crate::gamma::estimate`]) and
+/// removes its ripple from every wrapped phase of `st`; records it in `extra`.
+fn correct_gamma(
+    capture: &Capture,
+    st: &mut Wrapped,
+    hi: usize,
+    extra: &mut serde_json::Map<String, serde_json::Value>,
+) -> Result<f64, ReconError> {
+    let pattern = &capture.spec.pattern;
+    let steps = pattern.steps as usize;
+    let frames: Vec<Vec<f32>> =
+        (0..steps).map(|k| frame_f32(&capture.frames, capture.spec.frame_index(hi, k))).collect();
+    let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
+    let (g, r) = crate::gamma::estimate(&refs, pattern.shift, &st.valid)
+        .map_err(|e| ReconError::Option(e.to_string()))?;
+    let corr = RippleCorrection::new(g, steps);
+    for wr in st.wrapped.iter_mut() {
+        wr.par_iter_mut().for_each(|p| {
+            let c = corr.correct(*p).rem_euclid(TAU);
+            *p = if c >= TAU { 0.0 } else { c };
+        });
+    }
+    extra.insert("gamma".into(), json!({"estimated": g, "harmonic_ratio_c2_c1": r}));
+    Ok(g)
+}
+
 /// Temporal decoding with the suite's methods, gamma correction and filters.
 pub fn decode_temporal(
     capture: &Capture,
@@ -635,25 +808,11 @@ pub fn decode_temporal(
         ));
     }
     let hi = (0..freqs.len()).max_by_key(|&i| freqs[i]).expect("frequencies");
-    // Gamma: estimate from the highest frequency's frames, correct every wrapped phase.
-    let mut correction = None;
-    if suite.gamma_correct {
-        let frames: Vec<Vec<f32>> = (0..steps)
-            .map(|k| frame_f32(&capture.frames, capture.spec.frame_index(hi, k)))
-            .collect();
-        let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
-        let (g, r) = crate::gamma::estimate(&refs, pattern.shift, &st.valid)
-            .map_err(|e| ReconError::Option(e.to_string()))?;
-        let corr = RippleCorrection::new(g, steps);
-        for wr in st.wrapped.iter_mut() {
-            wr.par_iter_mut().for_each(|p| {
-                let c = corr.correct(*p).rem_euclid(TAU);
-                *p = if c >= TAU { 0.0 } else { c };
-            });
-        }
-        extra.insert("gamma".into(), json!({"estimated": g, "harmonic_ratio_c2_c1": r}));
-        correction = Some(g);
-    }
+    let correction = if suite.gamma_correct {
+        Some(correct_gamma(capture, &mut st, hi, &mut extra)?)
+    } else {
+        None
+    };
     // Each method fills these (the streamed fused pass hands over its own maps).
     let (mut phase, mut order, mut confidence): (Vec<f32>, Vec<f32>, Vec<f32>);
     let mut valid = st.valid.clone();

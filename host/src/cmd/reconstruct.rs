@@ -15,7 +15,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 /// Temporal unwrapping method on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum UnwrapArg {
-    /// Hierarchical when the set contains frequency 1, else heterodyne.
+    /// Gray code when the capture has a `[gray]` table; quality-guided spatial unwrapping for
+    /// a single frequency of several periods; else hierarchical when the set contains
+    /// frequency 1, heterodyne when it plans, fused otherwise.
     Auto,
     /// Multi-frequency heterodyne (paper eqs. 16–25), e.g. 73/64/56.
     Heterodyne,
@@ -27,9 +29,11 @@ pub enum UnwrapArg {
     NumberTheoretic,
     /// Gray code + phase shift (needs the `[gray]` table of `fringe patterns --gray`).
     Gray,
-    /// Spatial least squares (FTP): DCT Poisson solver, modulation-weighted PCG with a mask.
+    /// Spatial least squares (FTP, or the highest frequency of a phase-shift capture): DCT
+    /// Poisson solver, modulation-weighted PCG with a mask. Relative phase (up to 2πk).
     LeastSquares,
-    /// Spatial quality-guided reliability sorting (FTP).
+    /// Spatial quality-guided reliability sorting (FTP, or the highest frequency of a
+    /// phase-shift capture). Relative phase (up to 2πk).
     Quality,
 }
 
@@ -258,30 +262,36 @@ impl Cmd {
                 )));
             }
             let freqs = &capture.spec.pattern.frequencies;
+            let gray = fringe_recon::suite::has_gray(&self.dir);
+            // `None`: spatial unwrapping of the phase-shifted phase.
             let method = match self.unwrap {
-                UnwrapArg::Fused => Temporal::Fused,
-                UnwrapArg::NumberTheoretic => Temporal::NumberTheoretic,
-                UnwrapArg::Gray => Temporal::Gray,
-                UnwrapArg::Heterodyne => Temporal::Foundation(UnwrapMethod::Heterodyne),
-                UnwrapArg::Hierarchical => Temporal::Foundation(UnwrapMethod::Hierarchical),
-                UnwrapArg::LeastSquares | UnwrapArg::Quality => {
-                    return Err(ReconError::Option(
-                        "--unwrap least-squares/quality are spatial: use them with --method ftp"
-                            .into(),
-                    ));
-                }
+                UnwrapArg::Fused => Some(Temporal::Fused),
+                UnwrapArg::NumberTheoretic => Some(Temporal::NumberTheoretic),
+                UnwrapArg::Gray => Some(Temporal::Gray),
+                UnwrapArg::Heterodyne => Some(Temporal::Foundation(UnwrapMethod::Heterodyne)),
+                UnwrapArg::Hierarchical => Some(Temporal::Foundation(UnwrapMethod::Hierarchical)),
+                UnwrapArg::LeastSquares | UnwrapArg::Quality => None,
+                UnwrapArg::Auto if gray => Some(Temporal::Gray),
+                // One frequency of several periods: only spatial unwrapping orders its fringes.
+                UnwrapArg::Auto if freqs.len() == 1 && freqs[0] > 1 => None,
                 UnwrapArg::Auto => {
-                    if fringe_recon::suite::has_gray(&self.dir) {
-                        Temporal::Gray
-                    } else if fringe_recon::unwrap::Scheme::plan(freqs, UnwrapMethod::Auto).is_ok()
-                    {
-                        Temporal::Foundation(UnwrapMethod::Auto)
+                    if fringe_recon::unwrap::Scheme::plan(freqs, UnwrapMethod::Auto).is_ok() {
+                        Some(Temporal::Foundation(UnwrapMethod::Auto))
                     } else {
-                        Temporal::Fused
+                        Some(Temporal::Fused)
                     }
                 }
             };
-            fringe_recon::suite::decode_temporal(&capture, opts, &suite, method)?
+            match method {
+                Some(m) => fringe_recon::suite::decode_temporal(&capture, opts, &suite, m)?,
+                None => {
+                    let mut suite = suite;
+                    if self.unwrap == UnwrapArg::Auto {
+                        suite.spatial = Spatial::Quality;
+                    }
+                    fringe_recon::suite::decode_phase_shift_spatial(&capture, opts, &suite)?
+                }
+            }
         };
         bar.set(1);
         pipeline::finish(&capture, result, &self.out, opts, bar)
