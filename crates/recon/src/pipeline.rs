@@ -273,8 +273,8 @@ pub fn decode_phase_shift(
     let low = decoded.modulation.iter().filter(|&&b| !(b >= opts.min_modulation)).count();
     if low > 0 {
         warnings.push(format!(
-            "{:.1}% of pixels below modulation threshold {}",
-            100.0 * low as f64 / (w * h).max(1) as f64,
+            "{} of pixels below modulation threshold {}",
+            share(low, w * h),
             opts.min_modulation
         ));
     }
@@ -287,6 +287,13 @@ pub fn decode_phase_shift(
         extra: serde_json::Map::new(),
         warnings,
     })
+}
+
+/// `n` of `d` as a percentage for messages: one decimal, or for shares below 0.1% four
+/// decimals and the count (so a handful of pixels does not read "0.0%").
+pub(crate) fn share(n: usize, d: usize) -> String {
+    let p = 100.0 * n as f64 / d.max(1) as f64;
+    if p >= 0.1 || n == 0 { format!("{p:.1}%") } else { format!("{p:.4}% ({n} pixels)") }
 }
 
 /// Reconstructs `capture_dir` into `out_dir` (see the module docs for the folder layout).
@@ -409,8 +416,14 @@ pub fn finish(
         &d.phase,
         w,
         h,
-        &MapStyle::new(Colormap::Viridis, "phase", "rad")
-            .with_title(&format!("Absolute phase, f = {f}")),
+        &MapStyle::new(Colormap::Viridis, "phase", "rad").with_title(&if matches!(
+            result.unwrap.as_str(),
+            "least-squares" | "quality"
+        ) {
+            format!("Unwrapped phase (up to a constant 2πk), f = {f}")
+        } else {
+            format!("Absolute phase, f = {f}")
+        }),
     )?);
     files.push(png_map(
         "modulation.png",

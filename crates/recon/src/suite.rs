@@ -119,9 +119,7 @@ fn panel(file: String, kind: &str, title: String, equation: &str, data: Vec<f32>
     Panel { file, kind: kind.into(), title, equation: equation.into(), data }
 }
 
-fn pct(n: usize, d: usize) -> f64 {
-    100.0 * n as f64 / d.max(1) as f64
-}
+use crate::pipeline::share as pct;
 
 /// Aligns the arbitrary `2πk` constant of a spatially unwrapped phase with the ground truth
 /// (only for simulated captures, stated in a warning). Returns true when it did.
@@ -300,7 +298,7 @@ pub fn decode_ftp(
     }
     if nvalid < w * h {
         warnings.push(format!(
-            "{:.1}% of pixels below modulation threshold {} or saturated",
+            "{} of pixels below modulation threshold {} or saturated",
             pct(w * h - nvalid, w * h),
             opts.min_modulation
         ));
@@ -416,7 +414,7 @@ pub fn decode_phase_shift_spatial(
     }
     if nvalid < n {
         warnings.push(format!(
-            "{:.1}% of pixels below modulation threshold {} or saturated",
+            "{} of pixels below modulation threshold {} or saturated",
             pct(n - nvalid, n),
             opts.min_modulation
         ));
@@ -802,7 +800,7 @@ pub fn decode_temporal(
     }
     if nvalid0 < n {
         warnings.push(format!(
-            "{:.1}% of pixels below modulation threshold {} or saturated",
+            "{} of pixels below modulation threshold {} or saturated",
             pct(n - nvalid0, n),
             opts.min_modulation
         ));
@@ -859,7 +857,7 @@ pub fn decode_temporal(
             };
             if s.flagged > 0 {
                 warnings.push(format!(
-                    "{:.2}% of valid pixels masked: fringe-order confidence (log-likelihood ratio) below {min}",
+                    "{} of valid pixels masked: fringe-order confidence (log-likelihood ratio) below {min}",
                     pct(s.flagged, s.valid)
                 ));
             }
@@ -885,7 +883,7 @@ pub fn decode_temporal(
             }
             if flagged > 0 {
                 warnings.push(format!(
-                    "{:.2}% of valid pixels masked: number-theoretic votes disagree or confidence below {min}",
+                    "{} of valid pixels masked: number-theoretic votes disagree or confidence below {min}",
                     pct(flagged, nvalid0)
                 ));
             }
@@ -906,7 +904,7 @@ pub fn decode_temporal(
             let flagged = st.valid.iter().zip(&d.valid).filter(|(a, b)| **a && !**b).count();
             if flagged > 0 {
                 warnings.push(format!(
-                    "{:.2}% of valid pixels masked: Gray-code bit contrast or code/phase consistency below {min}",
+                    "{} of valid pixels masked: Gray-code bit contrast or code/phase consistency below {min}",
                     pct(flagged, nvalid0)
                 ));
             }
