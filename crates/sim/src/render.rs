@@ -48,7 +48,11 @@ pub enum Sampling {
     #[default]
     Analytic,
     /// The actual 8-bit pattern images, each DMD pixel piecewise constant (nearest pixel centre
-    /// on a rectangular grid; the diamond layout's half-column row offset is not modelled).
+    /// on a rectangular grid; the diamond layout's half-column row offset is not modelled),
+    /// averaged over each camera pixel's footprint on the projector (4×4 sub-samples through
+    /// the local Jacobian: a sensor pixel integrates its light). The remaining error is the
+    /// staircase the camera can resolve: with perfectly sharp optics and a camera pixel
+    /// smaller than a DMD column it is real, and `--blur` (defocus) removes it.
     Pixels,
 }
 
@@ -155,7 +159,17 @@ pub trait PatternSource: Sync {
     /// Drive level in `[0, 1]` of `frame` at projector column `u`, row `v` (pixel centres are
     /// integers; the caller guarantees the point is inside the pattern).
     fn drive(&self, frame: usize, u: f64, v: f64) -> f64;
+    /// True when the drive is piecewise constant over projector pixels: the camera pixel then
+    /// integrates it over its footprint (sub-sampled), as a real sensor pixel does, instead of
+    /// point-sampling it (which would alias the pixel edges into a sawtooth phase error of
+    /// ±½ DMD pixel that no real camera shows).
+    fn pixelated(&self) -> bool {
+        false
+    }
 }
+
+/// Sub-samples per side of a camera pixel's footprint on a pixelated pattern.
+const FOOTPRINT_SAMPLES: usize = 4;
 
 /// The continuous sinusoids of a [`PatternSet`] (with its gamma pre-compensation, if any).
 #[derive(Debug, Clone)]
@@ -247,6 +261,10 @@ impl PatternSource for PixelPatterns {
         let row = (v.round().max(0.0) as usize).min(img.height - 1);
         f64::from(img.data[row * img.width + col]) / 255.0
     }
+
+    fn pixelated(&self) -> bool {
+        true
+    }
 }
 
 /// Per camera pixel, what the camera ray met.
@@ -258,6 +276,9 @@ struct Geometry {
     point: Vec<[f64; 3]>,
     /// Projector coordinate lighting the point (NaN unless lit).
     proj: Vec<[f64; 2]>,
+    /// The camera pixel's footprint on the projector: `[∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y]`
+    /// (projector pixels per camera pixel; 0 where it cannot be told, e.g. an isolated pixel).
+    footprint: Vec<[f64; 4]>,
     /// Grey levels per unit projector light (0 unless lit).
     light: Vec<f64>,
     /// Grey levels from ambient light.
@@ -474,6 +495,8 @@ impl Simulator {
         let (w, h) = (self.rig.camera.width as usize, self.rig.camera.height as usize);
         let g = &self.geometry;
         let gamma = self.options.gamma;
+        let pixelated = source.pixelated();
+        let (pw, ph) = (f64::from(self.rig.projector.width), f64::from(self.rig.projector.height));
         let mut linear = vec![0f32; w * h];
         linear.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
             for (x, out) in row.iter_mut().enumerate() {
@@ -481,8 +504,29 @@ impl Simulator {
                 let mut value = g.base[i];
                 let p = g.proj[i];
                 if g.light[i] > 0.0 {
-                    let d = source.drive(frame, p[0], p[1]).clamp(0.0, 1.0);
-                    let light = if gamma == 1.0 { d } else { d.powf(gamma) };
+                    let light_at = |u: f64, v: f64| {
+                        let d = source.drive(frame, u, v).clamp(0.0, 1.0);
+                        if gamma == 1.0 { d } else { d.powf(gamma) }
+                    };
+                    let light = if pixelated {
+                        // The mean light over the pixel's footprint (mapped through the local
+                        // Jacobian), clamped to the pattern like the point sample.
+                        let [ux, uy, vx, vy] = g.footprint[i];
+                        let (umax, vmax) = (pw - 0.5, ph - 0.5);
+                        let mut sum = 0.0;
+                        for a in 0..FOOTPRINT_SAMPLES {
+                            let sy = (a as f64 + 0.5) / FOOTPRINT_SAMPLES as f64 - 0.5;
+                            for b in 0..FOOTPRINT_SAMPLES {
+                                let sx = (b as f64 + 0.5) / FOOTPRINT_SAMPLES as f64 - 0.5;
+                                let u = (p[0] + ux * sx + uy * sy).clamp(-0.5, umax);
+                                let v = (p[1] + vx * sx + vy * sy).clamp(-0.5, vmax);
+                                sum += light_at(u, v);
+                            }
+                        }
+                        sum / (FOOTPRINT_SAMPLES * FOOTPRINT_SAMPLES) as f64
+                    } else {
+                        light_at(p[0], p[1])
+                    };
                     value += g.light[i] * light;
                 }
                 *out = value as f32;
@@ -561,6 +605,7 @@ fn trace(scene: &Scene, rig: &Rig, options: &SimOptions) -> Geometry {
         depth: Vec::with_capacity(w * h),
         point: Vec::with_capacity(w * h),
         proj: Vec::with_capacity(w * h),
+        footprint: Vec::new(),
         light: Vec::with_capacity(w * h),
         base: Vec::with_capacity(w * h),
     };
@@ -571,7 +616,54 @@ fn trace(scene: &Scene, rig: &Rig, options: &SimOptions) -> Geometry {
         g.light.push(light);
         g.base.push(base);
     }
+    g.footprint = footprints(&g.proj, w, h);
     g
+}
+
+/// Each lit pixel's footprint on the projector from its neighbours' projector coordinates:
+/// per camera axis the smaller of the forward and backward differences (so a depth edge or
+/// shadow on one side does not stretch the footprint across it), 0 without a lit neighbour.
+fn footprints(proj: &[[f64; 2]], w: usize, h: usize) -> Vec<[f64; 4]> {
+    let diff = |i: usize, j: Option<usize>, forward: bool| -> Option<[f64; 2]> {
+        let j = j?;
+        let (a, b) = (proj[i], proj[j]);
+        if !(a[0].is_finite() && b[0].is_finite()) {
+            return None;
+        }
+        let d = [b[0] - a[0], b[1] - a[1]];
+        Some(if forward { d } else { [-d[0], -d[1]] })
+    };
+    let pick = |f: Option<[f64; 2]>, b: Option<[f64; 2]>| -> [f64; 2] {
+        match (f, b) {
+            (Some(f), Some(b)) => {
+                if f[0].hypot(f[1]) <= b[0].hypot(b[1]) {
+                    f
+                } else {
+                    b
+                }
+            }
+            (Some(d), None) | (None, Some(d)) => d,
+            (None, None) => [0.0; 2],
+        }
+    };
+    (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            if !proj[i][0].is_finite() {
+                return [0.0; 4];
+            }
+            let (x, y) = (i % w, i / w);
+            let dx = pick(
+                diff(i, (x + 1 < w).then(|| i + 1), true),
+                diff(i, (x > 0).then(|| i - 1), false),
+            );
+            let dy = pick(
+                diff(i, (y + 1 < h).then(|| i + w), true),
+                diff(i, (y > 0).then(|| i - w), false),
+            );
+            [dx[0], dy[0], dx[1], dy[1]]
+        })
+        .collect()
 }
 
 /// First-harmonic amplitude of the light `drive(φ)^γ` over one period of the analytic pattern
@@ -753,15 +845,31 @@ mod tests {
             let mut checked = 0;
             for i in 0..truth.projector_x.len() {
                 let x = truth.projector_x[i];
-                // Away from the sampled pixel's edges (pixel sampling rounds x).
-                if !x.is_finite() || truth.modulation[i] < 20.0 || (x - x.round()).abs() > 0.4 {
+                if !x.is_finite() || truth.modulation[i] < 20.0 {
                     continue;
                 }
-                let x = if sampling == Sampling::Pixels { x.round() } else { x };
+                // The projector coordinates the camera pixel sees: a point (analytic), or its
+                // footprint's columns (pixels); only bits constant across them are checked.
+                let e = match sampling {
+                    Sampling::Pixels => {
+                        let [ux, uy, ..] = s.geometry.footprint[i];
+                        0.5 * (ux.abs() + uy.abs())
+                    }
+                    Sampling::Analytic => 0.0,
+                };
+                let span: Vec<f64> = match sampling {
+                    Sampling::Pixels => ((x - e).round() as i64..=(x + e).round() as i64)
+                        .map(|c| c as f64)
+                        .collect(),
+                    Sampling::Analytic => vec![x],
+                };
                 for b in 0..spec.bits {
+                    let lit = spec.bit_at(b, span[0], 912);
+                    if span.iter().any(|&c| spec.bit_at(b, c, 912) != lit) {
+                        continue;
+                    }
                     let (on, off) =
                         (frames[2 * b as usize].data[i], frames[2 * b as usize + 1].data[i]);
-                    let lit = spec.bit_at(b, x, 912);
                     // Lit: ambient + full light; unlit: ambient only (≥ 2B apart).
                     assert_eq!(on > off + 30, lit, "{sampling:?} pixel {i} bit {b}: {on} vs {off}");
                     assert_eq!(
@@ -769,10 +877,10 @@ mod tests {
                         !lit,
                         "{sampling:?} pixel {i} bit {b}: {on} vs {off}"
                     );
+                    checked += 1;
                 }
-                checked += 1;
             }
-            assert!(checked > 20_000, "{sampling:?}: {checked} pixels");
+            assert!(checked > 150_000, "{sampling:?}: {checked} pixel bits");
         }
     }
 
@@ -802,24 +910,59 @@ mod tests {
         assert!(err.contains("50") && err.contains("[73, 64, 56]"), "{err}");
     }
 
+    /// Pixel sampling: each camera pixel averages the DMD pixels its footprint covers. Where
+    /// the footprint lies inside one DMD column the value is that column's; everywhere it lies
+    /// between the lightest and darkest columns it touches; and the decoded phase no longer
+    /// carries the ±½-column sawtooth of point sampling (RMS 2π·73/912/√12 = 0.145 rad).
     #[test]
-    fn pixel_sampling_is_piecewise_constant() {
-        let s = sim(
-            SceneKind::Plane,
-            SimOptions { noise_sigma: 0.0, sampling: Sampling::Pixels, ..Default::default() },
-        );
-        let truth = s.truth();
-        let img = s.render(0);
-        let set = PatternSet::default();
-        let light = s.geometry.light.clone();
-        let pattern = set.render(73, 0);
-        for i in (0..truth.projector_x.len()).step_by(97) {
-            let x = truth.projector_x[i];
-            if x.is_finite() {
-                let pv = f64::from(*pattern.at(x.round() as usize, 0)) / 255.0;
-                let want = s.geometry.base[i] + light[i] * pv;
-                assert!((f64::from(img.data[i]) - want).abs() <= 0.5 + 1e-9);
+    fn pixel_sampling_integrates_the_dmd_pixels_over_the_camera_pixel() {
+        let clean =
+            SimOptions { noise_sigma: 0.0, sampling: Sampling::Pixels, ..Default::default() };
+        // A camera pixel larger than a DMD column (320 wide), and one smaller (1280 wide).
+        for (cw, ch, max_rms, min_inside) in [(320, 256, 0.06, 0), (1280, 1024, 0.11, 100_000)] {
+            let scene = Scene::builtin(SceneKind::Plane, REFERENCE_DISTANCE_MM);
+            let s =
+                Simulator::new(scene, default_rig(cw, ch), PatternSet::default(), clean.clone())
+                    .unwrap();
+            let truth = s.truth();
+            let frames: Vec<Grid<u8>> = (0..4).map(|k| s.render(k)).collect();
+            let set = PatternSet::default();
+            let pattern = set.render(73, 0);
+            let g = &s.geometry;
+            let (mut inside, mut between, mut sq, mut n) = (0, 0, 0.0, 0);
+            for i in 0..truth.projector_x.len() {
+                let x = truth.projector_x[i];
+                if !x.is_finite() {
+                    continue;
+                }
+                let [ux, uy, ..] = g.footprint[i];
+                let e = 0.5 * (ux.abs() + uy.abs());
+                assert!(e > 0.1 && e < 3.0, "pixel {i}: footprint half-width {e}");
+                let col = |c: f64| f64::from(*pattern.at(c.round().clamp(0.0, 911.0) as usize, 0));
+                let value = f64::from(frames[0].data[i]);
+                let grey = |pv: f64| g.base[i] + g.light[i] * pv / 255.0;
+                if (x - x.round()).abs() + e < 0.49 {
+                    // (Rounded from an f32 sum: a hair more than ½ grey.)
+                    assert!((value - grey(col(x))).abs() <= 0.501, "pixel {i}: {value}");
+                    inside += 1;
+                }
+                let (lo, hi) = ((x - e).round() as i64, (x + e).round() as i64);
+                let vals: Vec<f64> = (lo..=hi).map(|c| grey(col(c as f64))).collect();
+                let (mn, mx) =
+                    vals.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+                assert!(value >= mn - 0.501 && value <= mx + 0.501, "pixel {i}: {value}");
+                between += 1;
+                let want = std::f64::consts::TAU * 73.0 * x / 912.0;
+                let err = wrap(wrapped(&frames, i, 4) - want);
+                sq += err * err;
+                n += 1;
             }
+            let rms = (sq / n as f64).sqrt();
+            eprintln!(
+                "{cw}x{ch}: {inside} inside one column, {between} checked, phase RMS {rms:.4}"
+            );
+            assert!(inside >= min_inside && between > 30_000, "{cw}: {inside} / {between}");
+            assert!(rms < max_rms, "{cw}: phase RMS {rms}: the footprint does not average columns");
         }
     }
 }

@@ -95,7 +95,8 @@ pub struct Cmd {
     #[arg(long, allow_hyphen_values = true)]
     pub albedo: Option<f64>,
     /// `analytic` (continuous sinusoid at the sub-pixel projector coordinate) or `pixels`
-    /// (the actual pattern images at --bit-depth, DMD pixels piecewise constant).
+    /// (the actual pattern images at --bit-depth, DMD pixels piecewise constant, each camera
+    /// pixel averaging the DMD pixels its footprint covers).
     #[arg(long, default_value = "analytic")]
     pub sampling: Sampling,
     /// Simulate this rig (rig.toml) instead of the default DLP4500 rig; --camera is then ignored.
