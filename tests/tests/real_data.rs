@@ -398,3 +398,124 @@ fn cpsd_object_fused_matches_reference_phase() {
     assert!(rms < 0.04, "RMS {rms}");
     assert!(wrong < 1e-4, "orders differ on {wrong}");
 }
+
+/// The numbers of matrix `name` in an OpenCV FileStorage XML file (`<name …><data>…</data>`).
+fn opencv_matrix(xml: &str, name: &str) -> Vec<f64> {
+    let start = xml.find(&format!("<{name} ")).unwrap_or_else(|| panic!("{name} in the XML"));
+    let rest = &xml[start..];
+    let (a, b) = (rest.find("<data>").unwrap() + 6, rest.find("</data>").unwrap());
+    rest[a..b].split_whitespace().map(|t| t.parse::<f64>().unwrap()).collect()
+}
+
+/// SLStudio skull, 2 × 3-step, triangulated with SLStudio's own calibration (`calibration.xml`,
+/// projector addressed as 1824 columns; its small projector distortion left out, as SLStudio's
+/// cloud does) against SLStudio's Gray-code point cloud of the same skull in the same pose.
+/// Each reference point is projected into the camera and compared with our surface
+/// interpolated at that exact position (so the distance is along its ray, not to the nearest
+/// pixel's point): a real, ground-truth-free check of decode + triangulation together.
+#[test]
+fn slstudio_skull_triangulates_onto_the_gray_code_cloud() {
+    let Some(scene) = scene("slstudio_skull_2x3") else { return };
+    let l = layout(&scene);
+    let xml = std::fs::read_to_string(scene.join("reference/calibration.xml")).unwrap();
+    let (kc, dc, kp) =
+        (opencv_matrix(&xml, "Kc"), opencv_matrix(&xml, "kc"), opencv_matrix(&xml, "Kp"));
+    let (rp, tp) = (opencv_matrix(&xml, "Rp"), opencv_matrix(&xml, "Tp"));
+    let rig = fringe_recon::rig::Rig {
+        camera: fringe_recon::rig::Intrinsics {
+            width: 1688,
+            height: 1352,
+            fx: kc[0],
+            fy: kc[4],
+            cx: kc[2],
+            cy: kc[5],
+            distortion: [dc[0], dc[1], dc[2], dc[3], dc[4]],
+        },
+        projector: fringe_recon::rig::Intrinsics {
+            width: 1824,
+            height: 1140,
+            fx: kp[0],
+            fy: kp[4],
+            cx: kp[2],
+            cy: kp[5],
+            distortion: [0.0; 5],
+        },
+        pose: fringe_recon::rig::Pose {
+            rotation: [[rp[0], rp[1], rp[2]], [rp[3], rp[4], rp[5]], [rp[6], rp[7], rp[8]]],
+            translation: [tp[0], tp[1], tp[2]],
+        },
+        reference_plane: None,
+    };
+    let dir = capture_dir(&scene, 912, 1140, l["phase_offset"].as_f64().unwrap());
+    let mut opts = ReconstructOptions::default();
+    opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
+    opts.intermediates = false;
+    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+    let r = pipeline::decode_phase_shift(&capture, &opts, &mut NoProgress).unwrap();
+    let d = &r.decoded;
+    let (w, h) = (d.width, d.height);
+    let cloud = fringe_recon::triangulate::triangulate(
+        &rig,
+        &capture.spec.pattern,
+        r.frequency,
+        w,
+        h,
+        &d.phase,
+        &d.modulation,
+    );
+    // Our surface per pixel: depth along each pixel's (undistorted) ray.
+    let xyz: Vec<[f64; 3]> = (0..w * h)
+        .map(|i| {
+            let ray = rig.camera.ray((i % w) as f64, (i / w) as f64);
+            let z = f64::from(cloud.depth[i]);
+            [ray[0] * z, ray[1] * z, z]
+        })
+        .collect();
+    let file = std::fs::File::open(scene.join("reference/pointCloud_skull_gray.mat")).unwrap();
+    let mat = matfile::MatFile::parse(file).expect("MAT v5");
+    let a = mat.find_by_name("xyz").expect("xyz");
+    let (rows, cols) = (a.size()[0], a.size()[1]);
+    let matfile::NumericData::Double { real, .. } = a.data() else { panic!("xyz is not double") };
+    let mut dists = Vec::new();
+    let mut reference = 0usize;
+    for c in 0..cols {
+        for rr in 0..rows {
+            // Column-major rows × cols × 3.
+            let p = [0, 1, 2].map(|k| real[k * rows * cols + c * rows + rr]);
+            if !p.iter().all(|v| v.is_finite()) || p.iter().all(|&v| v == 0.0) {
+                continue;
+            }
+            reference += 1;
+            let Some((u, v)) = rig.camera.project(p) else { continue };
+            let (u0, v0) = (u.floor(), v.floor());
+            if u0 < 0.0 || v0 < 0.0 || u0 + 1.0 >= w as f64 || v0 + 1.0 >= h as f64 {
+                continue;
+            }
+            let (fu, fv) = (u - u0, v - v0);
+            let i = v0 as usize * w + u0 as usize;
+            let corners = [
+                (i, (1.0 - fu) * (1.0 - fv)),
+                (i + 1, fu * (1.0 - fv)),
+                (i + w, (1.0 - fu) * fv),
+                (i + w + 1, fu * fv),
+            ];
+            if corners.iter().any(|&(j, _)| !xyz[j][2].is_finite()) {
+                continue;
+            }
+            let q = [0, 1, 2].map(|k| corners.iter().map(|&(j, wt)| wt * xyz[j][k]).sum::<f64>());
+            let e = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt();
+            dists.push(e);
+        }
+    }
+    dists.sort_by(f64::total_cmp);
+    let covered = dists.len() as f64 / reference as f64;
+    let (median, p90) = (dists[dists.len() / 2], dists[dists.len() * 9 / 10]);
+    eprintln!(
+        "skull vs SLStudio Gray-code cloud: {} of {reference} points covered ({:.1}%), median {median:.3} mm, p90 {p90:.3} mm",
+        dists.len(),
+        100.0 * covered
+    );
+    assert!(reference > 50_000, "{reference} reference points");
+    assert!(covered > 0.8, "covered {covered}");
+    assert!(median < 0.16 && p90 < 0.5, "median {median} mm, p90 {p90} mm");
+}
