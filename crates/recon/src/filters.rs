@@ -80,10 +80,34 @@ fn gaussian_kernel(sigma: f32) -> Vec<f32> {
     (-r..=r).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect()
 }
 
+/// One pass of a separable correlation with the (odd-length, centred) kernel `k`:
+/// `dst(x) = Σ_d k(d) src(x + d)` along rows (`horizontal`) or columns, zero outside.
+fn sep_pass(src: &[f32], w: usize, h: usize, k: &[f32], horizontal: bool) -> Vec<f32> {
+    let r = (k.len() / 2) as isize;
+    let mut dst = vec![0f32; w * h];
+    dst.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, o) in row.iter_mut().enumerate() {
+            let mut s = 0f32;
+            for (i, &kv) in k.iter().enumerate() {
+                let d = i as isize - r;
+                let (xx, yy) = if horizontal {
+                    (x as isize + d, y as isize)
+                } else {
+                    (x as isize, y as isize + d)
+                };
+                if xx >= 0 && yy >= 0 && (xx as usize) < w && (yy as usize) < h {
+                    s += kv * src[yy as usize * w + xx as usize];
+                }
+            }
+            *o = s;
+        }
+    });
+    dst
+}
+
 /// Normalised separable convolution of several channels sharing one validity map.
 fn gaussian_channels(ch: &mut [Vec<f32>], valid: &[bool], w: usize, h: usize, sigma: f32) {
     let k = gaussian_kernel(sigma);
-    let r = (k.len() / 2) as isize;
     let nc = ch.len();
     // Horizontal pass on (w·v, w) then vertical, channels + weight together.
     let mut planes: Vec<Vec<f32>> = ch
@@ -91,30 +115,9 @@ fn gaussian_channels(ch: &mut [Vec<f32>], valid: &[bool], w: usize, h: usize, si
         .map(|c| c.iter().zip(valid).map(|(&v, &ok)| if ok { v } else { 0.0 }).collect())
         .collect();
     planes.push(valid.iter().map(|&ok| if ok { 1.0 } else { 0.0 }).collect());
-    let pass = |src: &Vec<f32>, horizontal: bool| -> Vec<f32> {
-        let mut dst = vec![0f32; w * h];
-        dst.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-            for (x, o) in row.iter_mut().enumerate() {
-                let mut s = 0f32;
-                for (i, &kv) in k.iter().enumerate() {
-                    let d = i as isize - r;
-                    let (xx, yy) = if horizontal {
-                        (x as isize + d, y as isize)
-                    } else {
-                        (x as isize, y as isize + d)
-                    };
-                    if xx >= 0 && yy >= 0 && (xx as usize) < w && (yy as usize) < h {
-                        s += kv * src[yy as usize * w + xx as usize];
-                    }
-                }
-                *o = s;
-            }
-        });
-        dst
-    };
     for p in planes.iter_mut() {
-        let t = pass(p, true);
-        *p = pass(&t, false);
+        let t = sep_pass(p, w, h, &k, true);
+        *p = sep_pass(&t, w, h, &k, false);
     }
     let wsum = planes.pop().expect("weight plane");
     for (c, plane) in ch.iter_mut().zip(planes).take(nc) {
@@ -176,7 +179,63 @@ pub fn filter_values(
     }
 }
 
+/// The local phase gradient (rad per pixel along x and y): the wrapped differences between
+/// valid neighbours, averaged with a Gaussian of `sigma` over the valid ones (so it is
+/// unbiased at mask edges, where a window is cut off). NaN where no difference is valid.
+fn phase_gradient(
+    phase: &[f32],
+    valid: &[bool],
+    w: usize,
+    h: usize,
+    sigma: f32,
+) -> (Vec<f32>, Vec<f32>) {
+    let diffs = |step: usize, along_x: bool| -> (Vec<f32>, Vec<bool>) {
+        let mut d = vec![0f32; w * h];
+        let mut ok = vec![false; w * h];
+        for i in 0..w * h {
+            let (x, y) = (i % w, i / w);
+            // Mean of the backward and forward differences that exist.
+            let (mut s, mut n) = (0f32, 0u32);
+            let fwd = if along_x { x + 1 < w } else { y + 1 < h };
+            let back = if along_x { x > 0 } else { y > 0 };
+            if fwd && valid[i] && valid[i + step] {
+                s += wrapped_diff(phase[i + step] - phase[i]);
+                n += 1;
+            }
+            if back && valid[i] && valid[i - step] {
+                s += wrapped_diff(phase[i] - phase[i - step]);
+                n += 1;
+            }
+            if n > 0 {
+                d[i] = s / n as f32;
+                ok[i] = true;
+            }
+        }
+        (d, ok)
+    };
+    let mut out = Vec::with_capacity(2);
+    for (step, along_x) in [(1, true), (w, false)] {
+        let (d, ok) = diffs(step, along_x);
+        let mut ch = vec![d];
+        gaussian_channels(&mut ch, &ok, w, h, sigma);
+        out.push(ch.pop().expect("one channel"));
+    }
+    let gy = out.pop().expect("gy");
+    (out.pop().expect("gx"), gy)
+}
+
 /// Filters a phase map (wrapped, or absolute with `absolute = true`) through `sin`/`cos`.
+///
+/// The fringe carrier makes the phase slope steeply (a fraction of a radian per pixel), so
+/// each filter works on the phase relative to the local plane through the centre pixel (slope
+/// from [`phase_gradient`]) wherever that matters: the Gaussian is separable on whole windows
+/// (symmetric, so a linear phase averages without bias) and is redone on the detrended angles
+/// where the mask or the image edge cuts the window (a plain average of `sin`/`cos` there
+/// drags the phase towards the side that remains); the median and the
+/// bilateral compare neighbours with that plane (the median of the detrended angle
+/// differences to the centre: a median of `sin` and `cos` separately is biased wherever the
+/// window's angles pass an extremum of either; the bilateral's range weight then sees surface
+/// steps, not the carrier).
 pub fn filter_phase(
     phase: &[f32],
     w: usize,
@@ -187,17 +246,67 @@ pub fn filter_phase(
 ) -> Vec<f32> {
     let valid: Vec<bool> =
         (0..w * h).map(|i| phase[i].is_finite() && mask.is_none_or(|m| m[i])).collect();
-    let (s, c): (Vec<f32>, Vec<f32>) = phase.iter().map(|p| p.sin_cos()).unzip();
+    let scale = match filter {
+        Filter::Gaussian { sigma } => sigma,
+        Filter::Median { radius } => radius as f32,
+        Filter::Bilateral { sigma_space, .. } => sigma_space,
+    };
+    let (gx, gy) = phase_gradient(phase, &valid, w, h, scale.max(1.0));
+    let slope = |i: usize| -> (f32, f32) {
+        if gx[i].is_finite() && gy[i].is_finite() { (gx[i], gy[i]) } else { (0.0, 0.0) }
+    };
+    // Angle of neighbour `j` relative to the plane through the centre `ci`.
+    let detrended = |j: usize, ci: usize| -> f32 {
+        let (a, b) = slope(ci);
+        let (dx, dy) = ((j % w) as f32 - (ci % w) as f32, (j / w) as f32 - (ci / w) as f32);
+        wrapped_diff(phase[j] - phase[ci] - a * dx - b * dy)
+    };
     let angle: Vec<f32> = match filter {
         Filter::Gaussian { sigma } => {
+            let (s, c): (Vec<f32>, Vec<f32>) = phase.iter().map(|p| p.sin_cos()).unzip();
             let mut ch = vec![s, c];
             gaussian_channels(&mut ch, &valid, w, h, sigma);
-            ch[0].iter().zip(&ch[1]).map(|(&a, &b)| a.atan2(b)).collect()
+            // A whole (symmetric) window averages a linear phase without bias; a window cut by
+            // the mask or the image edge is redone explicitly on the detrended angles.
+            let k = gaussian_kernel(sigma);
+            let r = (k.len() / 2) as isize;
+            let ones: Vec<f32> = valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
+            let w0 = sep_pass(&sep_pass(&ones, w, h, &k, true), w, h, &k, false);
+            let full: f32 = k.iter().sum::<f32>().powi(2);
+            let mut angle: Vec<f32> = ch[0].iter().zip(&ch[1]).map(|(&a, &b)| a.atan2(b)).collect();
+            angle.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                for (x, o) in row.iter_mut().enumerate() {
+                    let ci = y * w + x;
+                    if !valid[ci] || w0[ci] >= full * (1.0 - 1e-5) {
+                        continue;
+                    }
+                    let (mut ss, mut cc) = (0f32, 0f32);
+                    for (iy, &ky) in k.iter().enumerate() {
+                        let yy = y as isize + iy as isize - r;
+                        if yy < 0 || yy >= h as isize {
+                            continue;
+                        }
+                        for (ix, &kx) in k.iter().enumerate() {
+                            let xx = x as isize + ix as isize - r;
+                            if xx < 0 || xx >= w as isize {
+                                continue;
+                            }
+                            let j = yy as usize * w + xx as usize;
+                            if valid[j] {
+                                let (s, c) = detrended(j, ci).sin_cos();
+                                ss += kx * ky * s;
+                                cc += kx * ky * c;
+                            }
+                        }
+                    }
+                    *o = phase[ci] + ss.atan2(cc);
+                }
+            });
+            angle
         }
-        Filter::Median { radius } => window_map(w, h, &valid, radius as isize, |nb, _| {
-            let mut vs: Vec<f32> = nb.iter().map(|&j| s[j]).collect();
-            let mut vc: Vec<f32> = nb.iter().map(|&j| c[j]).collect();
-            median_of(&mut vs).atan2(median_of(&mut vc))
+        Filter::Median { radius } => window_map(w, h, &valid, radius as isize, |nb, ci| {
+            let mut d: Vec<f32> = nb.iter().map(|&j| detrended(j, ci)).collect();
+            phase[ci] + median_of(&mut d)
         }),
         Filter::Bilateral { sigma_space, sigma_range } => {
             let r = (2.0 * sigma_space).ceil() as isize;
@@ -206,14 +315,15 @@ pub fn filter_phase(
                 let (cx, cy) = ((ci % w) as f32, (ci / w) as f32);
                 for &j in nb {
                     let (dx, dy) = ((j % w) as f32 - cx, (j / w) as f32 - cy);
-                    let dv = wrapped_diff(phase[j] - phase[ci]);
+                    let dv = detrended(j, ci);
                     let wt = (-(dx * dx + dy * dy) / (2.0 * sigma_space * sigma_space)
                         - dv * dv / (2.0 * sigma_range * sigma_range))
                         .exp();
-                    ss += wt * s[j];
-                    cc += wt * c[j];
+                    let (s, c) = dv.sin_cos();
+                    ss += wt * s;
+                    cc += wt * c;
                 }
-                ss.atan2(cc)
+                phase[ci] + ss.atan2(cc)
             })
         }
     };
@@ -227,7 +337,7 @@ pub fn filter_phase(
             } else if absolute {
                 p + wrapped_diff(a - p)
             } else {
-                a
+                wrapped_diff(a)
             }
         })
         .collect()
@@ -319,6 +429,42 @@ mod tests {
             let abs = filter_phase(&noisy, w, h, None, f, true);
             let worst = abs.iter().zip(&truth).map(|(a, t)| (a - t).abs()).fold(0f32, f32::max);
             assert!(worst < PI / 2.0, "{f:?}: {worst}");
+        }
+    }
+
+    /// A steep noiseless carrier (0.9 rad/pixel, slanted) comes back unchanged from every
+    /// filter, also next to a masked hole and at the image border, where the windows are cut
+    /// off (a plain average of sin/cos there shifts the phase towards the remaining side, and
+    /// a median of sin and cos separately is off wherever the window spans an extremum).
+    #[test]
+    fn a_clean_carrier_is_left_unbiased_even_where_windows_are_cut() {
+        let (w, h) = (60, 40);
+        let truth: Vec<f32> =
+            (0..w * h).map(|i| 0.9 * (i % w) as f32 + 0.2 * (i / w) as f32).collect();
+        let mut mask = vec![true; w * h];
+        for y in 10..30 {
+            for x in 25..35 {
+                mask[y * w + x] = false;
+            }
+        }
+        for f in [
+            Filter::Gaussian { sigma: 2.0 },
+            Filter::Median { radius: 2 },
+            Filter::Bilateral { sigma_space: 2.0, sigma_range: 0.5 },
+        ] {
+            let out = filter_phase(&truth, w, h, Some(&mask), f, true);
+            let worst = (0..w * h)
+                .filter(|&i| mask[i])
+                .map(|i| (out[i] - truth[i]).abs())
+                .fold(0f32, f32::max);
+            assert!(worst < 0.02, "{f:?}: worst {worst} rad");
+            let wrapped: Vec<f32> = truth.iter().map(|&p| wrapped_diff(p)).collect();
+            let out = filter_phase(&wrapped, w, h, Some(&mask), f, false);
+            let worst = (0..w * h)
+                .filter(|&i| mask[i])
+                .map(|i| wrapped_diff(out[i] - truth[i]).abs())
+                .fold(0f32, f32::max);
+            assert!(worst < 0.02, "{f:?} (wrapped): worst {worst} rad");
         }
     }
 
