@@ -241,3 +241,43 @@ fn single_frequency_phase_shift_unwraps_spatially() {
         assert!(rms < 1.1 * theory, "{arg}: RMS {rms} vs theory {theory}");
     }
 }
+
+/// `--filter` on the simulated demo relief at σ = 2, 640x512 (fused decode, so no wrong orders
+/// to blur the figure): each filter removes most of the noise without
+/// biasing the phase where the object's edge or the image border cuts its window.
+#[test]
+fn phase_filters_cut_the_error_against_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = dir.path().join("cap");
+    let c = cap.to_str().unwrap();
+    let s = fringe(&["simulate", "--scene", "demo", "--out", c, "--camera", "640x512"]);
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let rms = |filter: Option<&str>| -> f64 {
+        let rec = dir.path().join(format!("rec-{}", filter.unwrap_or("none").replace(':', "_")));
+        let mut args = vec![
+            "reconstruct",
+            c,
+            "--out",
+            rec.to_str().unwrap(),
+            "--no-intermediates",
+            "--unwrap",
+            "fused",
+        ];
+        if let Some(f) = filter {
+            args.extend(["--filter", f]);
+        }
+        let out = fringe(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(rec.join("reconstruction.json")).unwrap())
+                .unwrap();
+        assert_eq!(m["truth"]["wrong_order_fraction"].as_f64(), Some(0.0), "{filter:?}: {m}");
+        m["truth"]["rms_phase_error_rad"].as_f64().unwrap()
+    };
+    let plain = rms(None);
+    for f in ["gaussian:1.5", "median:2", "bilateral:1.5:0.5"] {
+        let filtered = rms(Some(f));
+        eprintln!("{f}: RMS {filtered:.5} rad against {plain:.5} unfiltered");
+        assert!(filtered < 0.4 * plain, "{f}: {filtered} vs {plain}");
+    }
+}

@@ -179,63 +179,131 @@ pub fn filter_values(
     }
 }
 
-/// The local phase gradient (rad per pixel along x and y): the wrapped differences between
-/// valid neighbours, averaged with a Gaussian of `sigma` over the valid ones (so it is
-/// unbiased at mask edges, where a window is cut off). NaN where no difference is valid.
-fn phase_gradient(
-    phase: &[f32],
-    valid: &[bool],
-    w: usize,
-    h: usize,
-    sigma: f32,
-) -> (Vec<f32>, Vec<f32>) {
-    let diffs = |step: usize, along_x: bool| -> (Vec<f32>, Vec<bool>) {
-        let mut d = vec![0f32; w * h];
+/// The local fringe carrier of a phase map and its steps.
+struct Carrier {
+    /// Phase gradient along x and y, rad per pixel (0 where unknown).
+    gx: Vec<f32>,
+    gy: Vec<f32>,
+    /// Pixels next to a step: a neighbour difference that departs from the local ones by
+    /// more than `step` (a depth edge: the phase jumps by something other than the carrier).
+    at_step: Vec<bool>,
+    /// The step threshold, rad: six robust standard deviations of the neighbour differences
+    /// about their local median, within 0.15–1.5 rad.
+    step: f32,
+}
+
+/// Analyses the carrier: wrapped neighbour differences `d` along each axis, each compared with
+/// the median of the five around it (which follows the carrier and the surface's curvature);
+/// differences far from it are steps, and the gradient is the Gaussian (`sigma`) mean of the
+/// others over valid pixels (so it is unbiased where a window is cut, and not dragged by a
+/// step).
+fn carrier(phase: &[f32], valid: &[bool], w: usize, h: usize, sigma: f32) -> Carrier {
+    // Forward differences along one axis (NaN where either end is invalid).
+    let diffs = |along_x: bool| -> Vec<f32> {
+        (0..w * h)
+            .into_par_iter()
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let j =
+                    if along_x { (x + 1 < w).then(|| i + 1) } else { (y + 1 < h).then(|| i + w) };
+                match j {
+                    Some(j) if valid[i] && valid[j] => wrapped_diff(phase[j] - phase[i]),
+                    _ => f32::NAN,
+                }
+            })
+            .collect()
+    };
+    let (dx, dy) = (diffs(true), diffs(false));
+    // Departure of each difference from the median of the five around it on its axis.
+    let departure = |d: &[f32], along_x: bool| -> Vec<f32> {
+        (0..w * h)
+            .into_par_iter()
+            .map(|i| {
+                if !d[i].is_finite() {
+                    return f32::NAN;
+                }
+                let (x, y) = ((i % w) as isize, (i / w) as isize);
+                let mut around = [0f32; 5];
+                let mut n = 0;
+                for o in -2..=2isize {
+                    let (xx, yy) = if along_x { (x + o, y) } else { (x, y + o) };
+                    if xx >= 0 && yy >= 0 && (xx as usize) < w && (yy as usize) < h {
+                        let v = d[yy as usize * w + xx as usize];
+                        if v.is_finite() {
+                            around[n] = v;
+                            n += 1;
+                        }
+                    }
+                }
+                (d[i] - median_of(&mut around[..n])).abs()
+            })
+            .collect()
+    };
+    let (ex, ey) = (departure(&dx, true), departure(&dy, false));
+    let mut sample: Vec<f32> =
+        ex.iter().chain(&ey).copied().filter(|v| v.is_finite()).step_by(7).collect();
+    let step = if sample.is_empty() {
+        1.5
+    } else {
+        (6.0 * 1.4826 * median_of(&mut sample)).clamp(0.15, 1.5)
+    };
+    let mut at_step = vec![false; w * h];
+    for i in 0..w * h {
+        if ex[i] > step {
+            at_step[i] = true;
+            at_step[i + 1] = true;
+        }
+        if ey[i] > step {
+            at_step[i] = true;
+            at_step[i + w] = true;
+        }
+    }
+    // Per pixel the mean of its backward and forward differences that are not steps.
+    let smooth = |d: &[f32], e: &[f32], along_x: bool| -> Vec<f32> {
+        let step_of = if along_x { 1 } else { w };
+        let mut v = vec![0f32; w * h];
         let mut ok = vec![false; w * h];
         for i in 0..w * h {
             let (x, y) = (i % w, i / w);
-            // Mean of the backward and forward differences that exist.
-            let (mut s, mut n) = (0f32, 0u32);
-            let fwd = if along_x { x + 1 < w } else { y + 1 < h };
             let back = if along_x { x > 0 } else { y > 0 };
-            if fwd && valid[i] && valid[i + step] {
-                s += wrapped_diff(phase[i + step] - phase[i]);
-                n += 1;
-            }
-            if back && valid[i] && valid[i - step] {
-                s += wrapped_diff(phase[i] - phase[i - step]);
-                n += 1;
+            let (mut s, mut n) = (0f32, 0u32);
+            for k in [Some(i), back.then(|| i - step_of)].into_iter().flatten() {
+                if d[k].is_finite() && e[k] <= step {
+                    s += d[k];
+                    n += 1;
+                }
             }
             if n > 0 {
-                d[i] = s / n as f32;
+                v[i] = s / n as f32;
                 ok[i] = true;
             }
         }
-        (d, ok)
-    };
-    let mut out = Vec::with_capacity(2);
-    for (step, along_x) in [(1, true), (w, false)] {
-        let (d, ok) = diffs(step, along_x);
-        let mut ch = vec![d];
+        let mut ch = vec![v];
         gaussian_channels(&mut ch, &ok, w, h, sigma);
-        out.push(ch.pop().expect("one channel"));
-    }
-    let gy = out.pop().expect("gy");
-    (out.pop().expect("gx"), gy)
+        ch.pop()
+            .expect("one channel")
+            .into_iter()
+            .map(|g| if g.is_finite() { g } else { 0.0 })
+            .collect()
+    };
+    Carrier { gx: smooth(&dx, &ex, true), gy: smooth(&dy, &ey, false), at_step, step }
 }
 
 /// Filters a phase map (wrapped, or absolute with `absolute = true`) through `sin`/`cos`.
 ///
 /// The fringe carrier makes the phase slope steeply (a fraction of a radian per pixel), so
 /// each filter works on the phase relative to the local plane through the centre pixel (slope
-/// from [`phase_gradient`]) wherever that matters: the Gaussian is separable on whole windows
-/// (symmetric, so a linear phase averages without bias) and is redone on the detrended angles
-/// where the mask or the image edge cuts the window (a plain average of `sin`/`cos` there
-/// drags the phase towards the side that remains); the median and the
+/// from [`carrier`]) wherever that matters, and none of them mixes the two sides of a step (a
+/// depth edge, where the phase jumps by something other than the carrier): the Gaussian is
+/// separable on whole windows without a step (symmetric, so a linear phase averages without
+/// bias) and is redone on the detrended angles, leaving out neighbours across a step, where the
+/// mask or the image edge cuts the window (a plain average of `sin`/`cos` there drags the phase
+/// towards the side that remains) or a step lies in it; the median (of the same neighbours) and the
 /// bilateral compare neighbours with that plane (the median of the detrended angle
 /// differences to the centre: a median of `sin` and `cos` separately is biased wherever the
 /// window's angles pass an extremum of either; the bilateral's range weight then sees surface
-/// steps, not the carrier).
+/// steps, not the carrier). What no fixed-size filter removes is the bias of strong curvature
+/// (the phase crowding towards a sphere's limb): there the bilateral's range weight helps most.
 pub fn filter_phase(
     phase: &[f32],
     w: usize,
@@ -251,13 +319,10 @@ pub fn filter_phase(
         Filter::Median { radius } => radius as f32,
         Filter::Bilateral { sigma_space, .. } => sigma_space,
     };
-    let (gx, gy) = phase_gradient(phase, &valid, w, h, scale.max(1.0));
-    let slope = |i: usize| -> (f32, f32) {
-        if gx[i].is_finite() && gy[i].is_finite() { (gx[i], gy[i]) } else { (0.0, 0.0) }
-    };
+    let cr = carrier(phase, &valid, w, h, scale.max(1.0));
     // Angle of neighbour `j` relative to the plane through the centre `ci`.
     let detrended = |j: usize, ci: usize| -> f32 {
-        let (a, b) = slope(ci);
+        let (a, b) = (cr.gx[ci], cr.gy[ci]);
         let (dx, dy) = ((j % w) as f32 - (ci % w) as f32, (j / w) as f32 - (ci / w) as f32);
         wrapped_diff(phase[j] - phase[ci] - a * dx - b * dy)
     };
@@ -266,18 +331,21 @@ pub fn filter_phase(
             let (s, c): (Vec<f32>, Vec<f32>) = phase.iter().map(|p| p.sin_cos()).unzip();
             let mut ch = vec![s, c];
             gaussian_channels(&mut ch, &valid, w, h, sigma);
-            // A whole (symmetric) window averages a linear phase without bias; a window cut by
-            // the mask or the image edge is redone explicitly on the detrended angles.
+            // A whole (symmetric) window without a step averages a linear phase without bias;
+            // a window cut by the mask or the image edge, or holding a step, is redone
+            // explicitly on the detrended angles, without the neighbours across a step.
             let k = gaussian_kernel(sigma);
             let r = (k.len() / 2) as isize;
             let ones: Vec<f32> = valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
             let w0 = sep_pass(&sep_pass(&ones, w, h, &k, true), w, h, &k, false);
+            let steps: Vec<f32> = cr.at_step.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
+            let near_step = sep_pass(&sep_pass(&steps, w, h, &k, true), w, h, &k, false);
             let full: f32 = k.iter().sum::<f32>().powi(2);
             let mut angle: Vec<f32> = ch[0].iter().zip(&ch[1]).map(|(&a, &b)| a.atan2(b)).collect();
             angle.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
                 for (x, o) in row.iter_mut().enumerate() {
                     let ci = y * w + x;
-                    if !valid[ci] || w0[ci] >= full * (1.0 - 1e-5) {
+                    if !valid[ci] || (w0[ci] >= full * (1.0 - 1e-5) && near_step[ci] <= 0.0) {
                         continue;
                     }
                     let (mut ss, mut cc) = (0f32, 0f32);
@@ -292,8 +360,9 @@ pub fn filter_phase(
                                 continue;
                             }
                             let j = yy as usize * w + xx as usize;
-                            if valid[j] {
-                                let (s, c) = detrended(j, ci).sin_cos();
+                            let d = if valid[j] { detrended(j, ci) } else { f32::NAN };
+                            if d.abs() <= cr.step {
+                                let (s, c) = d.sin_cos();
                                 ss += kx * ky * s;
                                 cc += kx * ky * c;
                             }
@@ -305,7 +374,9 @@ pub fn filter_phase(
             angle
         }
         Filter::Median { radius } => window_map(w, h, &valid, radius as isize, |nb, ci| {
-            let mut d: Vec<f32> = nb.iter().map(|&j| detrended(j, ci)).collect();
+            // Only the neighbours on the centre's side of any step.
+            let mut d: Vec<f32> =
+                nb.iter().map(|&j| detrended(j, ci)).filter(|d| d.abs() <= cr.step).collect();
             phase[ci] + median_of(&mut d)
         }),
         Filter::Bilateral { sigma_space, sigma_range } => {
