@@ -281,3 +281,27 @@ fn phase_filters_cut_the_error_against_truth() {
         assert!(filtered < 0.4 * plain, "{f}: {filtered} vs {plain}");
     }
 }
+
+/// Bad fused-decoder options are errors naming the option and the limit, and a threshold that
+/// masks everything is an error, not a folder of NaN.
+#[test]
+fn bad_confidence_options_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = dir.path().join("cap");
+    let c = cap.to_str().unwrap();
+    let s = fringe(&["simulate", "--scene", "plane", "--out", c, "--camera", "160x128"]);
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let out = dir.path().join("rec");
+    let o = out.to_str().unwrap();
+    let base = ["reconstruct", c, "--out", o, "--unwrap", "fused"];
+    for (extra, needles) in [
+        (&["--noise-sigma", "-1"][..], &["--noise-sigma", "positive", "-1"][..]),
+        (&["--noise-sigma", "0"], &["--noise-sigma", "positive"]),
+        (&["--min-confidence", "NaN"], &["--min-confidence", "finite"]),
+        (&["--min-confidence", "1e9"], &["masked every one", "--min-confidence"]),
+    ] {
+        let args: Vec<&str> = base.iter().chain(extra).copied().collect();
+        fails_with(&args, needles);
+        assert!(!out.join("reconstruction.json").exists(), "{extra:?} wrote a result");
+    }
+}

@@ -207,6 +207,27 @@ impl Spatial {
     }
 }
 
+impl SuiteOptions {
+    /// Checks the numeric options: `noise_sigma` finite and > 0, `min_confidence` finite.
+    pub fn check(&self) -> Result<(), ReconError> {
+        if let Some(s) = self.noise_sigma
+            && !(s.is_finite() && s > 0.0)
+        {
+            return Err(ReconError::Option(format!(
+                "--noise-sigma must be a positive number of grey levels (got {s})"
+            )));
+        }
+        if let Some(m) = self.min_confidence
+            && !m.is_finite()
+        {
+            return Err(ReconError::Option(format!(
+                "--min-confidence must be a finite number (got {m})"
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Spatially unwrapped `phase` (of frequency `f`) is right only up to a constant `2πk`: aligns
 /// it to the ground truth of a simulated capture, and returns the warning that says which.
 fn relative_phase(capture: &Capture, f: u32, phase: &mut [f32]) -> String {
@@ -228,6 +249,7 @@ pub fn decode_ftp(
     opts: &ReconstructOptions,
     suite: &SuiteOptions,
 ) -> Result<DecodeResult, ReconError> {
+    suite.check()?;
     let (w, h) = (capture.frames.width, capture.frames.height);
     let spec = &capture.spec;
     let pattern = &spec.pattern;
@@ -390,6 +412,7 @@ pub fn decode_phase_shift_spatial(
     opts: &ReconstructOptions,
     suite: &SuiteOptions,
 ) -> Result<DecodeResult, ReconError> {
+    suite.check()?;
     let (w, h) = (capture.frames.width, capture.frames.height);
     let n = w * h;
     let pattern = &capture.spec.pattern;
@@ -764,6 +787,7 @@ pub fn decode_temporal(
     suite: &SuiteOptions,
     method: Temporal,
 ) -> Result<DecodeResult, ReconError> {
+    suite.check()?;
     let (w, h) = (capture.frames.width, capture.frames.height);
     let n = w * h;
     let pattern = &capture.spec.pattern;
@@ -935,6 +959,15 @@ pub fn decode_temporal(
             phase[p] = f32::NAN;
             valid[p] = false;
         }
+    }
+    if !valid.iter().any(|&v| v) {
+        return Err(ReconError::Option(format!(
+            "{} masked every one of the {nvalid0} pixels that passed the modulation test \
+             (fringe-order confidence below {}): nothing to output; lower --min-confidence or \
+             check --noise-sigma",
+            method.name(),
+            suite.min_confidence.map_or_else(|| "the default".to_owned(), |m| m.to_string())
+        )));
     }
     if let Some(a) = ripple_amplitude(&phase, w, steps) {
         extra.insert(

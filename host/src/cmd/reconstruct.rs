@@ -113,11 +113,11 @@ pub struct Cmd {
     #[arg(long, value_parser = fringe_recon::suite::parse_pair)]
     pub window_radius: Option<[f32; 2]>,
     /// Fused: camera noise sigma in grey levels [default: estimated from the residuals].
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub noise_sigma: Option<f32>,
     /// Minimum fringe-order confidence (fused: log-likelihood ratio, default 12; number-theoretic
     /// and gray: 0..1, default 0.3); lower pixels are masked.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub min_confidence: Option<f32>,
     /// Estimate the projector-camera gamma from the harmonics (N >= 4) and remove the ripple.
     #[arg(long)]
