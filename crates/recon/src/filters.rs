@@ -138,48 +138,41 @@ fn median_of(v: &mut [f32]) -> f32 {
     }
 }
 
-/// Filters an image of values (heights, or any smooth map). NaN or `mask == false` pixels are
-/// excluded and come out NaN.
-pub fn filter_values(
-    values: &[f32],
-    w: usize,
-    h: usize,
-    mask: Option<&[bool]>,
-    filter: Filter,
-) -> Vec<f32> {
-    let valid: Vec<bool> =
-        (0..w * h).map(|i| values[i].is_finite() && mask.is_none_or(|m| m[i])).collect();
-    match filter {
-        Filter::Gaussian { sigma } => {
-            let mut ch = vec![values.to_vec()];
-            gaussian_channels(&mut ch, &valid, w, h, sigma);
-            ch.pop().expect("one channel")
+/// Differences of phase are wrapped to `(−π, π]`; differences of values are plain.
+fn delta(phase: bool, x: f32) -> f32 {
+    if phase { wrapped_diff(x) } else { x }
+}
+
+/// A weighted mean of differences: of their angles (`sin`/`cos` sums) for phase, plain for
+/// values.
+struct Mean {
+    phase: bool,
+    a: f32,
+    b: f32,
+}
+
+impl Mean {
+    fn new(phase: bool) -> Self {
+        Self { phase, a: 0.0, b: 0.0 }
+    }
+
+    fn add(&mut self, weight: f32, d: f32) {
+        if self.phase {
+            let (s, c) = d.sin_cos();
+            self.a += weight * s;
+            self.b += weight * c;
+        } else {
+            self.a += weight * d;
+            self.b += weight;
         }
-        Filter::Median { radius } => window_map(w, h, &valid, radius as isize, |nb, _| {
-            let mut v: Vec<f32> = nb.iter().map(|&j| values[j]).collect();
-            median_of(&mut v)
-        }),
-        Filter::Bilateral { sigma_space, sigma_range } => {
-            let r = (2.0 * sigma_space).ceil() as isize;
-            window_map(w, h, &valid, r, |nb, c| {
-                let (mut s, mut ws) = (0f32, 0f32);
-                let (cx, cy) = ((c % w) as f32, (c / w) as f32);
-                for &j in nb {
-                    let (dx, dy) = ((j % w) as f32 - cx, (j / w) as f32 - cy);
-                    let dv = values[j] - values[c];
-                    let wt = (-(dx * dx + dy * dy) / (2.0 * sigma_space * sigma_space)
-                        - dv * dv / (2.0 * sigma_range * sigma_range))
-                        .exp();
-                    s += wt * values[j];
-                    ws += wt;
-                }
-                s / ws
-            })
-        }
+    }
+
+    fn get(&self) -> f32 {
+        if self.phase { self.a.atan2(self.b) } else { self.a / self.b }
     }
 }
 
-/// The local fringe carrier of a phase map and its steps.
+/// The local slope (fringe carrier, for phase) of a map and its steps.
 struct Carrier {
     /// Phase gradient along x and y, rad per pixel (0 where unknown).
     gx: Vec<f32>,
@@ -187,8 +180,8 @@ struct Carrier {
     /// Pixels next to a step: a neighbour difference that departs from the local ones by
     /// more than `step` (a depth edge: the phase jumps by something other than the carrier).
     at_step: Vec<bool>,
-    /// The step threshold, rad: six robust standard deviations of the neighbour differences
-    /// about their local median, within 0.15–1.5 rad.
+    /// The step threshold: six robust standard deviations of the neighbour differences about
+    /// their local median (for phase within 0.15–1.5 rad).
     step: f32,
 }
 
@@ -197,7 +190,14 @@ struct Carrier {
 /// differences far from it are steps, and the gradient is the Gaussian (`sigma`) mean of the
 /// others over valid pixels (so it is unbiased where a window is cut, and not dragged by a
 /// step).
-fn carrier(phase: &[f32], valid: &[bool], w: usize, h: usize, sigma: f32) -> Carrier {
+fn carrier(
+    phase: &[f32],
+    valid: &[bool],
+    w: usize,
+    h: usize,
+    sigma: f32,
+    wrapped: bool,
+) -> Carrier {
     // Forward differences along one axis (NaN where either end is invalid).
     let diffs = |along_x: bool| -> Vec<f32> {
         (0..w * h)
@@ -207,7 +207,7 @@ fn carrier(phase: &[f32], valid: &[bool], w: usize, h: usize, sigma: f32) -> Car
                 let j =
                     if along_x { (x + 1 < w).then(|| i + 1) } else { (y + 1 < h).then(|| i + w) };
                 match j {
-                    Some(j) if valid[i] && valid[j] => wrapped_diff(phase[j] - phase[i]),
+                    Some(j) if valid[i] && valid[j] => delta(wrapped, phase[j] - phase[i]),
                     _ => f32::NAN,
                 }
             })
@@ -242,10 +242,16 @@ fn carrier(phase: &[f32], valid: &[bool], w: usize, h: usize, sigma: f32) -> Car
     let (ex, ey) = (departure(&dx, true), departure(&dy, false));
     let mut sample: Vec<f32> =
         ex.iter().chain(&ey).copied().filter(|v| v.is_finite()).step_by(7).collect();
-    let step = if sample.is_empty() {
-        1.5
-    } else {
-        (6.0 * 1.4826 * median_of(&mut sample)).clamp(0.15, 1.5)
+    let step = match (sample.is_empty(), wrapped) {
+        (true, true) => 1.5,
+        (true, false) => f32::INFINITY,
+        (false, true) => (6.0 * 1.4826 * median_of(&mut sample)).clamp(0.15, 1.5),
+        // Values: a noiseless map has no noise scale; the floor is the rounding of its values
+        // (so rounding is not taken for steps, while any real step still is).
+        (false, false) => {
+            let top = (0..w * h).filter(|&i| valid[i]).map(|i| phase[i].abs()).fold(0f32, f32::max);
+            (6.0 * 1.4826 * median_of(&mut sample)).max(64.0 * f32::EPSILON * top)
+        }
     };
     let mut at_step = vec![false; w * h];
     for i in 0..w * h {
@@ -314,90 +320,7 @@ pub fn filter_phase(
 ) -> Vec<f32> {
     let valid: Vec<bool> =
         (0..w * h).map(|i| phase[i].is_finite() && mask.is_none_or(|m| m[i])).collect();
-    let scale = match filter {
-        Filter::Gaussian { sigma } => sigma,
-        Filter::Median { radius } => radius as f32,
-        Filter::Bilateral { sigma_space, .. } => sigma_space,
-    };
-    let cr = carrier(phase, &valid, w, h, scale.max(1.0));
-    // Angle of neighbour `j` relative to the plane through the centre `ci`.
-    let detrended = |j: usize, ci: usize| -> f32 {
-        let (a, b) = (cr.gx[ci], cr.gy[ci]);
-        let (dx, dy) = ((j % w) as f32 - (ci % w) as f32, (j / w) as f32 - (ci / w) as f32);
-        wrapped_diff(phase[j] - phase[ci] - a * dx - b * dy)
-    };
-    let angle: Vec<f32> = match filter {
-        Filter::Gaussian { sigma } => {
-            let (s, c): (Vec<f32>, Vec<f32>) = phase.iter().map(|p| p.sin_cos()).unzip();
-            let mut ch = vec![s, c];
-            gaussian_channels(&mut ch, &valid, w, h, sigma);
-            // A whole (symmetric) window without a step averages a linear phase without bias;
-            // a window cut by the mask or the image edge, or holding a step, is redone
-            // explicitly on the detrended angles, without the neighbours across a step.
-            let k = gaussian_kernel(sigma);
-            let r = (k.len() / 2) as isize;
-            let ones: Vec<f32> = valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
-            let w0 = sep_pass(&sep_pass(&ones, w, h, &k, true), w, h, &k, false);
-            let steps: Vec<f32> = cr.at_step.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
-            let near_step = sep_pass(&sep_pass(&steps, w, h, &k, true), w, h, &k, false);
-            let full: f32 = k.iter().sum::<f32>().powi(2);
-            let mut angle: Vec<f32> = ch[0].iter().zip(&ch[1]).map(|(&a, &b)| a.atan2(b)).collect();
-            angle.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                for (x, o) in row.iter_mut().enumerate() {
-                    let ci = y * w + x;
-                    if !valid[ci] || (w0[ci] >= full * (1.0 - 1e-5) && near_step[ci] <= 0.0) {
-                        continue;
-                    }
-                    let (mut ss, mut cc) = (0f32, 0f32);
-                    for (iy, &ky) in k.iter().enumerate() {
-                        let yy = y as isize + iy as isize - r;
-                        if yy < 0 || yy >= h as isize {
-                            continue;
-                        }
-                        for (ix, &kx) in k.iter().enumerate() {
-                            let xx = x as isize + ix as isize - r;
-                            if xx < 0 || xx >= w as isize {
-                                continue;
-                            }
-                            let j = yy as usize * w + xx as usize;
-                            let d = if valid[j] { detrended(j, ci) } else { f32::NAN };
-                            if d.abs() <= cr.step {
-                                let (s, c) = d.sin_cos();
-                                ss += kx * ky * s;
-                                cc += kx * ky * c;
-                            }
-                        }
-                    }
-                    *o = phase[ci] + ss.atan2(cc);
-                }
-            });
-            angle
-        }
-        Filter::Median { radius } => window_map(w, h, &valid, radius as isize, |nb, ci| {
-            // Only the neighbours on the centre's side of any step.
-            let mut d: Vec<f32> =
-                nb.iter().map(|&j| detrended(j, ci)).filter(|d| d.abs() <= cr.step).collect();
-            phase[ci] + median_of(&mut d)
-        }),
-        Filter::Bilateral { sigma_space, sigma_range } => {
-            let r = (2.0 * sigma_space).ceil() as isize;
-            window_map(w, h, &valid, r, |nb, ci| {
-                let (mut ss, mut cc) = (0f32, 0f32);
-                let (cx, cy) = ((ci % w) as f32, (ci / w) as f32);
-                for &j in nb {
-                    let (dx, dy) = ((j % w) as f32 - cx, (j / w) as f32 - cy);
-                    let dv = detrended(j, ci);
-                    let wt = (-(dx * dx + dy * dy) / (2.0 * sigma_space * sigma_space)
-                        - dv * dv / (2.0 * sigma_range * sigma_range))
-                        .exp();
-                    let (s, c) = dv.sin_cos();
-                    ss += wt * s;
-                    cc += wt * c;
-                }
-                phase[ci] + ss.atan2(cc)
-            })
-        }
-    };
+    let angle = filter_core(phase, &valid, w, h, filter, true);
     angle
         .iter()
         .zip(phase)
@@ -412,6 +335,122 @@ pub fn filter_phase(
             }
         })
         .collect()
+}
+
+/// Filters an image of values (heights, or any smooth map), like [`filter_phase`] but on the
+/// values themselves: relative to the local plane, and never across a step (a depth edge).
+/// NaN or `mask == false` pixels are excluded and come out NaN.
+pub fn filter_values(
+    values: &[f32],
+    w: usize,
+    h: usize,
+    mask: Option<&[bool]>,
+    filter: Filter,
+) -> Vec<f32> {
+    let valid: Vec<bool> =
+        (0..w * h).map(|i| values[i].is_finite() && mask.is_none_or(|m| m[i])).collect();
+    let out = filter_core(values, &valid, w, h, filter, false);
+    out.iter().zip(&valid).map(|(&v, &ok)| if ok { v } else { f32::NAN }).collect()
+}
+
+/// The filters of [`filter_phase`] (`phase`: differences wrapped, means of angles) and
+/// [`filter_values`]: each valid pixel's filtered value as its own value plus a filtered
+/// difference (for phase possibly outside `(−π, π]`, or a wrapped angle on whole windows).
+fn filter_core(
+    values: &[f32],
+    valid: &[bool],
+    w: usize,
+    h: usize,
+    filter: Filter,
+    phase: bool,
+) -> Vec<f32> {
+    let scale = match filter {
+        Filter::Gaussian { sigma } => sigma,
+        Filter::Median { radius } => radius as f32,
+        Filter::Bilateral { sigma_space, .. } => sigma_space,
+    };
+    let cr = carrier(values, valid, w, h, scale.max(1.0), phase);
+    // Neighbour `j` relative to the plane through the centre `ci`.
+    let detrended = |j: usize, ci: usize| -> f32 {
+        let (a, b) = (cr.gx[ci], cr.gy[ci]);
+        let (dx, dy) = ((j % w) as f32 - (ci % w) as f32, (j / w) as f32 - (ci / w) as f32);
+        delta(phase, values[j] - values[ci] - a * dx - b * dy)
+    };
+    match filter {
+        Filter::Gaussian { sigma } => {
+            // Whole windows: separable (sin/cos for phase).
+            let mut out: Vec<f32> = if phase {
+                let (s, c): (Vec<f32>, Vec<f32>) = values.iter().map(|p| p.sin_cos()).unzip();
+                let mut ch = vec![s, c];
+                gaussian_channels(&mut ch, valid, w, h, sigma);
+                ch[0].iter().zip(&ch[1]).map(|(&a, &b)| a.atan2(b)).collect()
+            } else {
+                let mut ch = vec![values.to_vec()];
+                gaussian_channels(&mut ch, valid, w, h, sigma);
+                ch.pop().expect("one channel")
+            };
+            // A whole (symmetric) window without a step averages a linear ramp without bias;
+            // a window cut by the mask or the image edge, or holding a step, is redone
+            // explicitly on the detrended differences, without the neighbours across a step.
+            let k = gaussian_kernel(sigma);
+            let r = (k.len() / 2) as isize;
+            let ones: Vec<f32> = valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
+            let w0 = sep_pass(&sep_pass(&ones, w, h, &k, true), w, h, &k, false);
+            let steps: Vec<f32> = cr.at_step.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
+            let near_step = sep_pass(&sep_pass(&steps, w, h, &k, true), w, h, &k, false);
+            let full: f32 = k.iter().sum::<f32>().powi(2);
+            out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                for (x, o) in row.iter_mut().enumerate() {
+                    let ci = y * w + x;
+                    if !valid[ci] || (w0[ci] >= full * (1.0 - 1e-5) && near_step[ci] <= 0.0) {
+                        continue;
+                    }
+                    let mut mean = Mean::new(phase);
+                    for (iy, &ky) in k.iter().enumerate() {
+                        let yy = y as isize + iy as isize - r;
+                        if yy < 0 || yy >= h as isize {
+                            continue;
+                        }
+                        for (ix, &kx) in k.iter().enumerate() {
+                            let xx = x as isize + ix as isize - r;
+                            if xx < 0 || xx >= w as isize {
+                                continue;
+                            }
+                            let j = yy as usize * w + xx as usize;
+                            let d = if valid[j] { detrended(j, ci) } else { f32::NAN };
+                            if d.abs() <= cr.step {
+                                mean.add(kx * ky, d);
+                            }
+                        }
+                    }
+                    *o = values[ci] + mean.get();
+                }
+            });
+            out
+        }
+        Filter::Median { radius } => window_map(w, h, valid, radius as isize, |nb, ci| {
+            // Only the neighbours on the centre's side of any step.
+            let mut d: Vec<f32> =
+                nb.iter().map(|&j| detrended(j, ci)).filter(|d| d.abs() <= cr.step).collect();
+            values[ci] + median_of(&mut d)
+        }),
+        Filter::Bilateral { sigma_space, sigma_range } => {
+            let r = (2.0 * sigma_space).ceil() as isize;
+            window_map(w, h, valid, r, |nb, ci| {
+                let mut mean = Mean::new(phase);
+                let (cx, cy) = ((ci % w) as f32, (ci / w) as f32);
+                for &j in nb {
+                    let (dx, dy) = ((j % w) as f32 - cx, (j / w) as f32 - cy);
+                    let dv = detrended(j, ci);
+                    let wt = (-(dx * dx + dy * dy) / (2.0 * sigma_space * sigma_space)
+                        - dv * dv / (2.0 * sigma_range * sigma_range))
+                        .exp();
+                    mean.add(wt, dv);
+                }
+                values[ci] + mean.get()
+            })
+        }
+    }
 }
 
 /// Applies `f(valid neighbour indices, centre)` to every valid pixel over a `(2r+1)²` window.
@@ -536,6 +575,63 @@ mod tests {
                 .map(|i| wrapped_diff(out[i] - truth[i]).abs())
                 .fold(0f32, f32::max);
             assert!(worst < 0.02, "{f:?} (wrapped): worst {worst} rad");
+        }
+    }
+
+    /// Heights: a noisy tilted plane with a 20 mm step and a masked hole. Every filter reduces
+    /// the noise, and none drags either side of the step or the hole's edge.
+    #[test]
+    fn height_filters_keep_steps_and_slopes() {
+        let (w, h) = (80, 60);
+        let truth: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                0.3 * x + 0.1 * y + if x >= 40.0 { 20.0 } else { 0.0 }
+            })
+            .collect();
+        let mut mask = vec![true; w * h];
+        for y in 20..40 {
+            for x in 10..20 {
+                mask[y * w + x] = false;
+            }
+        }
+        let mut seed = 5u64;
+        let noisy: Vec<f32> = truth
+            .iter()
+            .map(|&t| {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                t + ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.2
+            })
+            .collect();
+        let rms = |v: &[f32], near_edge: bool| {
+            let (mut s, mut n) = (0f32, 0);
+            for i in (0..w * h).filter(|&i| mask[i]) {
+                let x = i % w;
+                if near_edge != (37..43).contains(&x) {
+                    continue;
+                }
+                s += (v[i] - truth[i]).powi(2);
+                n += 1;
+            }
+            (s / n as f32).sqrt()
+        };
+        let before = rms(&noisy, false);
+        for f in [
+            Filter::Gaussian { sigma: 1.5 },
+            Filter::Median { radius: 2 },
+            Filter::Bilateral { sigma_space: 1.5, sigma_range: 0.5 },
+        ] {
+            let out = filter_values(&noisy, w, h, Some(&mask), f);
+            assert!(mask.iter().zip(&out).all(|(&m, v)| m == v.is_finite()), "{f:?}: mask");
+            let (away, edge) = (rms(&out, false), rms(&out, true));
+            assert!(away < 0.6 * before, "{f:?}: {away} vs {before}");
+            assert!(edge < 1.5 * before, "{f:?}: {edge} next to the step (noise {before})");
+            let clean = filter_values(&truth, w, h, Some(&mask), f);
+            let worst = (0..w * h)
+                .filter(|&i| mask[i])
+                .map(|i| (clean[i] - truth[i]).abs())
+                .fold(0f32, f32::max);
+            assert!(worst < 1e-3, "{f:?}: clean ramp moved by {worst}");
         }
     }
 
