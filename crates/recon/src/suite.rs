@@ -839,6 +839,8 @@ pub fn decode_temporal(
     let (mut phase, mut order, mut confidence): (Vec<f32>, Vec<f32>, Vec<f32>);
     let mut valid = st.valid.clone();
     let mut frequency = freqs[hi];
+    // The scheme `auto` resolved to, for the foundation's methods.
+    let mut unwrap_name = method.name();
     match method {
         Temporal::Fused => {
             let plan = match fused_plan {
@@ -949,6 +951,7 @@ pub fn decode_temporal(
                 *or = k as f32;
             });
             frequency = scheme.highest_frequency();
+            unwrap_name = scheme.method_name();
         }
     }
     if let Some(filt) = suite.phase_filter {
@@ -1024,7 +1027,7 @@ pub fn decode_temporal(
         decoded: Decoded { width: w, height: h, phase, modulation: st.modulation, mask },
         frequency,
         method: "phase-shift".into(),
-        unwrap: method.name().into(),
+        unwrap: unwrap_name.into(),
         panels,
         extra,
         warnings,
