@@ -222,17 +222,33 @@ fn gradient_css(cm: Colormap) -> String {
 }
 
 fn json_short(v: &serde_json::Value) -> String {
+    let s = json_text(v);
+    if s.chars().count() > 240 {
+        format!("{}…", s.chars().take(240).collect::<String>())
+    } else {
+        s
+    }
+}
+
+/// A manifest value as text for people: numbers rounded, arrays as lists, objects as
+/// `key = value` pairs (nested in parentheses), not JSON syntax.
+fn json_text(v: &serde_json::Value) -> String {
+    use serde_json::Value;
     match v {
-        serde_json::Value::String(s) => s.clone(),
-        serde_json::Value::Number(n) => n.as_f64().map_or(n.to_string(), fmt_value),
-        other => {
-            let s = other.to_string();
-            if s.chars().count() > 160 {
-                format!("{}…", s.chars().take(160).collect::<String>())
-            } else {
-                s
-            }
-        }
+        Value::String(s) => s.clone(),
+        Value::Number(n) => n.as_f64().map_or(n.to_string(), fmt_value),
+        Value::Array(a) => a.iter().map(json_text).collect::<Vec<_>>().join(", "),
+        Value::Object(o) => o
+            .iter()
+            .map(|(k, v)| {
+                let t = json_text(v);
+                let t = if matches!(v, Value::Object(_)) { format!("({t})") } else { t };
+                format!("{} = {t}", k.replace('_', " "))
+            })
+            .collect::<Vec<_>>()
+            .join("; "),
+        Value::Bool(b) => if *b { "yes" } else { "no" }.into(),
+        Value::Null => "–".into(),
     }
 }
 
@@ -1073,6 +1089,20 @@ pub fn build(out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary, Repo
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Manifest values read as text, not JSON: rounded numbers, lists, `key = value` pairs.
+    #[test]
+    fn manifest_values_read_as_text() {
+        let v = serde_json::json!({"amplitude_rad": 0.0053424937, "gamma_corrected": false,
+            "window": {"center": [12.5, 0], "shape": "hann"}, "note": null});
+        assert_eq!(
+            json_short(&v),
+            "amplitude rad = 0.005342; gamma corrected = no; note = –; \
+             window = (center = 12.50, 0; shape = hann)"
+        );
+        let long = serde_json::json!({"text": "x".repeat(500)});
+        assert_eq!(json_short(&long).chars().count(), 241);
+    }
 
     #[test]
     fn delta_is_a_multiple_of_pi() {
