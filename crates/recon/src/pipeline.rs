@@ -23,11 +23,11 @@ use crate::frames::{FrameData, FrameSet, load_frames};
 use crate::io::{self, npy, ply};
 use crate::rig::Rig;
 use crate::triangulate::{Cloud, sensitivity, triangulate};
+use crate::unwrap::UnwrapMethod;
+use crate::viz::{self, Colormap, MapStyle, Range};
 
 /// Warn when the fringes used give this many times the depth error of the other orientation.
 const SENSITIVITY_WARN_RATIO: f64 = 4.0;
-use crate::unwrap::UnwrapMethod;
-use crate::viz::{self, Colormap, MapStyle, Range};
 
 /// File name of the manifest in the output folder.
 pub const MANIFEST_FILE: &str = "reconstruction.json";
