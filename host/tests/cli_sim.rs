@@ -18,6 +18,11 @@ fn fails_with(args: &[&str], needles: &[&str]) {
     }
 }
 
+/// The `reconstruction.json` of the output folder `rec`.
+fn manifest(rec: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(rec.join("reconstruction.json")).unwrap()).unwrap()
+}
+
 fn grey(path: &Path) -> image::GrayImage {
     image::open(path).unwrap().to_luma8()
 }
@@ -175,9 +180,7 @@ fn fringes_along_the_baseline_are_warned_about() {
         let out = fringe(&["reconstruct", c, "--out", r, "--no-intermediates"]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{err}");
-        let m: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(rec.join("reconstruction.json")).unwrap())
-                .unwrap();
+        let m = manifest(&rec);
         let t = &m["triangulation"];
         let (this, other) = (
             t["depth_mm_per_mrad"].as_f64().unwrap(),
@@ -227,9 +230,7 @@ fn single_frequency_phase_shift_unwraps_spatially() {
         let rec = dir.path().join(format!("rec-{arg}"));
         let out = fringe(&["reconstruct", c, "--out", rec.to_str().unwrap(), "--unwrap", arg]);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let m: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(rec.join("reconstruction.json")).unwrap())
-                .unwrap();
+        let m = manifest(&rec);
         assert_eq!((m["method"].as_str(), m["unwrap"].as_str()), (Some("phase-shift"), Some(name)));
         assert_eq!(m["spatial"]["frequency"].as_u64(), Some(16), "{m}");
         let t = &m["truth"];
@@ -268,9 +269,7 @@ fn phase_filters_cut_the_error_against_truth() {
         }
         let out = fringe(&args);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let m: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(rec.join("reconstruction.json")).unwrap())
-                .unwrap();
+        let m = manifest(&rec);
         assert_eq!(m["truth"]["wrong_order_fraction"].as_f64(), Some(0.0), "{filter:?}: {m}");
         m["truth"]["rms_phase_error_rad"].as_f64().unwrap()
     };

@@ -46,6 +46,24 @@ fn capture_dir(scene: &Path, width: u32, height: u32, offset: f64) -> tempfile::
     dir
 }
 
+/// The scene's capture (through [`capture_dir`], kept alive by the returned folder) and the
+/// options its layout asks for: `b_min` as the modulation threshold, intermediates as given.
+fn open_capture(
+    scene: &Path,
+    l: &serde_json::Value,
+    width: u32,
+    height: u32,
+    offset: f64,
+    intermediates: bool,
+) -> (tempfile::TempDir, pipeline::Capture, ReconstructOptions) {
+    let dir = capture_dir(scene, width, height, offset);
+    let mut opts = ReconstructOptions::default();
+    opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
+    opts.intermediates = intermediates;
+    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+    (dir, capture, opts)
+}
+
 fn scene(rel: &str) -> Option<PathBuf> {
     let Some(real) = fringe_tests::real_data_dir() else {
         eprintln!("skipping: ../shared/data/real is absent");
@@ -86,12 +104,9 @@ fn cpsd_object_hierarchical_matches_reference_phase() {
     let l = layout(&scene);
     // Projector size is not stated (fringes_L = 1280 is the pattern extent); it does not
     // affect the phase.
-    let dir = capture_dir(&scene, 1280, 800, -l["phase_offset"].as_f64().unwrap());
-    let mut opts = ReconstructOptions::default();
+    let (_dir, capture, mut opts) =
+        open_capture(&scene, &l, 1280, 800, -l["phase_offset"].as_f64().unwrap(), false);
     opts.unwrap = UnwrapMethod::Hierarchical;
-    opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
-    opts.intermediates = false;
-    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
     let result = pipeline::decode_phase_shift(&capture, &opts, &mut NoProgress).unwrap();
     assert_eq!(result.unwrap, "hierarchical");
     assert_eq!(result.frequency, 64);
@@ -137,11 +152,8 @@ fn cpsd_object_hierarchical_matches_reference_phase() {
 fn slstudio_skull_decodes() {
     let Some(scene) = scene("slstudio_skull_2x3") else { return };
     let l = layout(&scene);
-    let dir = capture_dir(&scene, 912, 1140, l["phase_offset"].as_f64().unwrap());
-    let mut opts = ReconstructOptions::default();
-    opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
-    opts.intermediates = false;
-    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+    let (_dir, capture, opts) =
+        open_capture(&scene, &l, 912, 1140, l["phase_offset"].as_f64().unwrap(), false);
     let result = pipeline::decode_phase_shift(&capture, &opts, &mut NoProgress).unwrap();
     let d = &result.decoded;
     assert_eq!((d.width, d.height), (1688, 1352));
@@ -273,10 +285,7 @@ fn three_step_faces_unwrap_spatially() {
     {
         let Some(scene) = scene(rel) else { continue };
         let l = layout(&scene);
-        let dir = capture_dir(&scene, 912, 1140, 0.0);
-        let mut opts = ReconstructOptions::default();
-        opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
-        let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+        let (_dir, capture, opts) = open_capture(&scene, &l, 912, 1140, 0.0, true);
         let (w, h) = (capture.frames.width, capture.frames.height);
         let mut phases = Vec::new();
         for spatial in [Spatial::Quality, Spatial::LeastSquares] {
@@ -319,11 +328,8 @@ fn three_step_faces_unwrap_spatially() {
 fn cpsd_plane_fit_residuals_rank_the_methods() {
     let Some(scene) = scene("cpsd_mf4x12/plane") else { return };
     let l = layout(&scene);
-    let dir = capture_dir(&scene, 1280, 800, -l["phase_offset"].as_f64().unwrap());
-    let mut opts = ReconstructOptions::default();
-    opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
-    opts.intermediates = false;
-    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+    let (_dir, capture, opts) =
+        open_capture(&scene, &l, 1280, 800, -l["phase_offset"].as_f64().unwrap(), false);
     let (w, h) = (capture.frames.width, capture.frames.height);
     let mut o = opts.clone();
     o.unwrap = UnwrapMethod::Hierarchical;
@@ -357,11 +363,8 @@ fn cpsd_plane_fit_residuals_rank_the_methods() {
 fn cpsd_object_fused_matches_reference_phase() {
     let Some(scene) = scene("cpsd_mf4x12/object") else { return };
     let l = layout(&scene);
-    let dir = capture_dir(&scene, 1280, 800, -l["phase_offset"].as_f64().unwrap());
-    let mut opts = ReconstructOptions::default();
-    opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
-    opts.intermediates = false;
-    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+    let (_dir, capture, opts) =
+        open_capture(&scene, &l, 1280, 800, -l["phase_offset"].as_f64().unwrap(), false);
     let r =
         suite::decode_temporal(&capture, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
     assert_eq!((r.unwrap.as_str(), r.frequency), ("fused", 64));
@@ -446,11 +449,8 @@ fn slstudio_skull_triangulates_onto_the_gray_code_cloud() {
         },
         reference_plane: None,
     };
-    let dir = capture_dir(&scene, 912, 1140, l["phase_offset"].as_f64().unwrap());
-    let mut opts = ReconstructOptions::default();
-    opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
-    opts.intermediates = false;
-    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+    let (_dir, capture, opts) =
+        open_capture(&scene, &l, 912, 1140, l["phase_offset"].as_f64().unwrap(), false);
     let r = pipeline::decode_phase_shift(&capture, &opts, &mut NoProgress).unwrap();
     let d = &r.decoded;
     let (w, h) = (d.width, d.height);

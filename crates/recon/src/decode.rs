@@ -73,28 +73,23 @@ mod private {
             bands: Vec<Band<'_>>,
         ) -> (usize, usize);
     }
-    #[allow(private_interfaces)]
-    impl Sealed for u8 {
-        fn run_bands(
-            plan: &DecodePlan,
-            path: SimdPath,
-            frames: &[&[u8]],
-            bands: Vec<Band<'_>>,
-        ) -> (usize, usize) {
-            super::run_bands(plan, path, frames, bands)
-        }
+    /// The kernel entry for each sample type (the same body, compiled per type here).
+    macro_rules! sealed {
+        ($($t:ty),*) => {$(
+            #[allow(private_interfaces)]
+            impl Sealed for $t {
+                fn run_bands(
+                    plan: &DecodePlan,
+                    path: SimdPath,
+                    frames: &[&[$t]],
+                    bands: Vec<Band<'_>>,
+                ) -> (usize, usize) {
+                    super::run_bands(plan, path, frames, bands)
+                }
+            }
+        )*};
     }
-    #[allow(private_interfaces)]
-    impl Sealed for u16 {
-        fn run_bands(
-            plan: &DecodePlan,
-            path: SimdPath,
-            frames: &[&[u16]],
-            bands: Vec<Band<'_>>,
-        ) -> (usize, usize) {
-            super::run_bands(plan, path, frames, bands)
-        }
-    }
+    sealed!(u8, u16);
 }
 
 /// Runs every band; returns the fused confidence test's counts summed over the bands

@@ -228,6 +228,30 @@ impl SuiteOptions {
     }
 }
 
+/// `nvalid` of `n` pixels passed the modulation and saturation tests: an error when none did,
+/// else a warning with the share that did not (when any).
+fn masked_share(
+    nvalid: usize,
+    n: usize,
+    opts: &ReconstructOptions,
+    warnings: &mut Vec<String>,
+) -> Result<(), ReconError> {
+    if nvalid == 0 {
+        return Err(ReconError::Option(format!(
+            "no pixel passes the modulation threshold {} (and saturation test): the mask has no valid pixels",
+            opts.min_modulation
+        )));
+    }
+    if nvalid < n {
+        warnings.push(format!(
+            "{} of pixels below modulation threshold {} or saturated",
+            pct(n - nvalid, n),
+            opts.min_modulation
+        ));
+    }
+    Ok(())
+}
+
 /// Spatially unwrapped `phase` (of frequency `f`) is right only up to a constant `2πk`: aligns
 /// it to the ground truth of a simulated capture, and returns the warning that says which.
 fn relative_phase(capture: &Capture, f: u32, phase: &mut [f32]) -> String {
@@ -318,13 +342,7 @@ pub fn decode_ftp(
             ),
         });
     }
-    if nvalid < w * h {
-        warnings.push(format!(
-            "{} of pixels below modulation threshold {} or saturated",
-            pct(w * h - nvalid, w * h),
-            opts.min_modulation
-        ));
-    }
+    masked_share(nvalid, w * h, opts, &mut warnings)?;
     let mut phase = spatial_unwrap(&wrapped, &modulation, &valid, w, h, suite.spatial)?;
     if let Some(filt) = suite.phase_filter {
         phase = crate::filters::filter_phase(&phase, w, h, Some(&valid), filt, true);
@@ -429,19 +447,7 @@ pub fn decode_phase_shift_spatial(
     let mut warnings = Vec::new();
     let mut extra = serde_json::Map::new();
     let nvalid = st.valid.iter().filter(|&&v| v).count();
-    if nvalid == 0 {
-        return Err(ReconError::Option(format!(
-            "no pixel passes the modulation threshold {} (and saturation test): the mask has no valid pixels",
-            opts.min_modulation
-        )));
-    }
-    if nvalid < n {
-        warnings.push(format!(
-            "{} of pixels below modulation threshold {} or saturated",
-            pct(n - nvalid, n),
-            opts.min_modulation
-        ));
-    }
+    masked_share(nvalid, n, opts, &mut warnings)?;
     if freqs.len() > 1 {
         warnings.push(format!(
             "spatial unwrapping uses only the highest frequency ({f}); the capture's other \
@@ -816,19 +822,7 @@ pub fn decode_temporal(
         Some(fp) => fp.summary.valid,
         None => st.valid.iter().filter(|&&v| v).count(),
     };
-    if nvalid0 == 0 {
-        return Err(ReconError::Option(format!(
-            "no pixel passes the modulation threshold {} (and saturation test): the mask has no valid pixels",
-            opts.min_modulation
-        )));
-    }
-    if nvalid0 < n {
-        warnings.push(format!(
-            "{} of pixels below modulation threshold {} or saturated",
-            pct(n - nvalid0, n),
-            opts.min_modulation
-        ));
-    }
+    masked_share(nvalid0, n, opts, &mut warnings)?;
     let hi = (0..freqs.len()).max_by_key(|&i| freqs[i]).expect("frequencies");
     let correction = if suite.gamma_correct {
         Some(correct_gamma(capture, &mut st, hi, &mut extra)?)
