@@ -23,6 +23,8 @@ enum Command {
     Simulate(cmd::simulate::Cmd),
     /// Decode a capture folder to phase, modulation, mask, depth and a point cloud.
     Reconstruct(cmd::reconstruct::Cmd),
+    /// Errors of a reconstruction against its simulated capture's ground truth.
+    Eval(cmd::eval::Cmd),
     /// The main job on the built-in simulated rig: simulate, reconstruct, report errors.
     Demo(cmd::demo::Cmd),
     /// Benchmarks of the decoders.
@@ -40,6 +42,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Patterns(c) => c.run(),
         Command::Simulate(c) => c.run(),
         Command::Reconstruct(c) => c.run(),
+        Command::Eval(c) => c.run(),
         Command::Demo(c) => c.run(),
         Command::Bench(c) => c.run(),
         Command::Report(c) => c.run(),

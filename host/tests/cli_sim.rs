@@ -23,6 +23,14 @@ fn manifest(rec: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(rec.join("reconstruction.json")).unwrap()).unwrap()
 }
 
+/// `fringe eval REC CAP`: the simulator's evaluation (true B for the bound), as written.
+fn evaluation(rec: &Path, cap: &Path) -> serde_json::Value {
+    let out = fringe(&["eval", rec.to_str().unwrap(), cap.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(rec.join("phase_error.png").is_file());
+    serde_json::from_slice(&std::fs::read(rec.join("evaluation.json")).unwrap()).unwrap()
+}
+
 fn grey(path: &Path) -> image::GrayImage {
     image::open(path).unwrap().to_luma8()
 }
@@ -206,7 +214,8 @@ fn fringes_along_the_baseline_are_warned_about() {
 
 /// A single-frequency phase-shift capture (16 periods) can only be unwrapped spatially:
 /// `auto` picks quality-guided, `least-squares` works too, and against the simulator's truth
-/// (after the one constant 2πk a spatial unwrap cannot know) no order is wrong.
+/// (after the one constant 2πk a spatial unwrap cannot know, which the evaluator aligns) no
+/// order is wrong.
 #[test]
 fn single_frequency_phase_shift_unwraps_spatially() {
     let dir = tempfile::tempdir().unwrap();
@@ -233,7 +242,9 @@ fn single_frequency_phase_shift_unwraps_spatially() {
         let m = manifest(&rec);
         assert_eq!((m["method"].as_str(), m["unwrap"].as_str()), (Some("phase-shift"), Some(name)));
         assert_eq!(m["spatial"]["frequency"].as_u64(), Some(16), "{m}");
-        let t = &m["truth"];
+        assert_eq!(m["phase_reference"], "relative", "{m}");
+        let t = &evaluation(&rec, &cap);
+        assert_eq!(t["phase_reference"], "relative", "{t}");
         let (rms, theory) = (
             t["rms_phase_error_rad"].as_f64().unwrap(),
             t["theory_rms_phase_rad"].as_f64().unwrap(),
@@ -269,9 +280,9 @@ fn phase_filters_cut_the_error_against_truth() {
         }
         let out = fringe(&args);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let m = manifest(&rec);
-        assert_eq!(m["truth"]["wrong_order_fraction"].as_f64(), Some(0.0), "{filter:?}: {m}");
-        m["truth"]["rms_phase_error_rad"].as_f64().unwrap()
+        let t = evaluation(&rec, &cap);
+        assert_eq!(t["wrong_order_fraction"].as_f64(), Some(0.0), "{filter:?}: {t}");
+        t["rms_phase_error_rad"].as_f64().unwrap()
     };
     let plain = rms(None);
     for f in ["gaussian:1.5", "median:2", "bilateral:1.5:0.5"] {
@@ -303,4 +314,75 @@ fn bad_confidence_options_are_errors() {
         fails_with(&args, needles);
         assert!(!out.join("reconstruction.json").exists(), "{extra:?} wrote a result");
     }
+}
+
+/// The files of a reconstruction folder that must not depend on the capture's `truth/`
+/// (`points.ply` without its header comment, which names the capture folder).
+fn outputs(rec: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    for name in
+        ["phase.npy", "modulation.npy", "depth.npy", "mask.png", "intermediate/unwrapped.npy"]
+    {
+        v.push((name.to_owned(), std::fs::read(rec.join(name)).unwrap()));
+    }
+    let ply = std::fs::read(rec.join("points.ply")).unwrap();
+    let body = ply.windows(11).position(|w| w == b"end_header\n").expect("PLY header") + 11;
+    v.push(("points.ply body".into(), ply[body..].to_vec()));
+    v
+}
+
+/// Reconstruction never reads `truth/`: a capture without it, and one whose `truth/` holds
+/// files of another layout, give byte-identical outputs (here a spatially unwrapped capture,
+/// whose relative phase used to be shifted by the truth's 2πk).
+#[test]
+fn reconstruction_ignores_truth_of_any_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = dir.path().join("cap");
+    let c = cap.to_str().unwrap();
+    let s = fringe(&[
+        "simulate",
+        "--scene",
+        "sphere",
+        "--out",
+        c,
+        "--camera",
+        "160x128",
+        "--frequencies",
+        "16",
+    ]);
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let copy = |name: &str| {
+        let to = dir.path().join(name);
+        std::fs::create_dir(&to).unwrap();
+        for e in std::fs::read_dir(&cap).unwrap() {
+            let e = e.unwrap();
+            if e.file_type().unwrap().is_file() {
+                std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+            }
+        }
+        to
+    };
+    let bare = copy("bare");
+    let other = copy("other");
+    std::fs::create_dir(other.join("truth")).unwrap();
+    std::fs::write(other.join("truth/phase.npy"), b"not a map of ours").unwrap();
+    std::fs::write(other.join("truth/truth.toml"), "[[scan]]\nangle = 3\n").unwrap();
+    let mut results = Vec::new();
+    for (name, folder) in [("with", &cap), ("bare", &bare), ("other", &other)] {
+        let rec = dir.path().join(format!("rec-{name}"));
+        let out =
+            fringe(&["reconstruct", folder.to_str().unwrap(), "--out", rec.to_str().unwrap()]);
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(manifest(&rec)["phase_reference"], "relative");
+        results.push((name, outputs(&rec)));
+    }
+    for (name, files) in &results[1..] {
+        for ((f, a), (_, b)) in results[0].1.iter().zip(files) {
+            assert!(a == b, "{f} differs between the capture with truth/ and '{name}'");
+        }
+    }
+    // The evaluator, not the reconstruction, aligns the relative phase to the truth.
+    let t = evaluation(&dir.path().join("rec-with"), &cap);
+    assert_eq!(t["wrong_order_fraction"].as_f64(), Some(0.0), "{t}");
+    assert_ne!(t["aligned_orders"].as_i64(), None, "{t}");
 }

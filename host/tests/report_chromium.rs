@@ -2,8 +2,9 @@
 //! SwiftShader) draws the point cloud, the page degrades cleanly without WebGL, and its
 //! screenshot is not blank.
 //!
-//! Needs the Debian package `chromium` (`apt-get install -y chromium`); skips with a message
-//! when `/usr/bin/chromium` is absent.
+//! Needs the Debian package `chromium` (`apt-get install -y chromium`), found on `PATH` as
+//! `.ci/run` finds it (`command -v chromium`). Without it the test skips with a message, except
+//! with `CI=true`, where a missing browser fails it (`.ci/run` installs one).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -11,7 +12,14 @@ use std::time::{Duration, Instant};
 
 use fringe_report::example::{ExampleOptions, write_example};
 
-const CHROMIUM: &str = "/usr/bin/chromium";
+/// The browser's command name, looked up on `PATH`.
+const CHROMIUM: &str = "chromium";
+
+/// The first `chromium` on `PATH` that is a file, like the shell's `command -v chromium`.
+fn find_chromium() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path).map(|d| d.join(CHROMIUM)).find(|p| p.is_file())
+}
 /// Clear colour of the viewer canvas (0.11, 0.118, 0.141) in 8 bits.
 const CANVAS_BG: [u8; 3] = [28, 30, 36];
 
@@ -23,7 +31,7 @@ struct Run {
 /// Runs Chromium headless on `url` with a fresh profile; kills it after two minutes.
 fn chromium(extra: &[&str], url: &str) -> Run {
     let profile = tempfile::tempdir().unwrap();
-    let mut cmd = Command::new(CHROMIUM);
+    let mut cmd = Command::new(find_chromium().expect("chromium on PATH"));
     cmd.args([
         "--headless",
         "--no-sandbox",
@@ -106,8 +114,10 @@ fn make_report(dir: &Path) -> PathBuf {
 
 #[test]
 fn report_loads_in_headless_chromium_without_errors_and_is_not_blank() {
-    if !Path::new(CHROMIUM).exists() {
-        eprintln!("skipping: {CHROMIUM} is not installed (Debian: apt-get install -y chromium)");
+    if find_chromium().is_none() {
+        let ci = std::env::var("CI").is_ok_and(|v| v == "true");
+        assert!(!ci, "CI=true but no `{CHROMIUM}` on PATH: the browser test cannot run");
+        eprintln!("skipping: no `{CHROMIUM}` on PATH (Debian: apt-get install -y chromium)");
         return;
     }
     let dir = tempfile::tempdir().unwrap();

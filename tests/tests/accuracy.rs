@@ -1,4 +1,4 @@
-//! End-to-end accuracy on the virtual rig: simulate → `reconstruct_capture` → compare with the
+//! End-to-end accuracy on the virtual rig: simulate → `plan::reconstruct` → compare with the
 //! ground truth.
 //!
 //! * zero noise: triangulated depth of a plane and a sphere within 0.05 mm RMS;
@@ -10,9 +10,8 @@ use std::path::Path;
 
 use fringe_recon::io::npy;
 use fringe_recon::patterns::PatternSet;
-use fringe_recon::pipeline::{
-    NoProgress, ReconstructOptions, ReconstructSummary, reconstruct_capture,
-};
+use fringe_recon::pipeline::{NoProgress, ReconstructSummary};
+use fringe_recon::plan::{Request, reconstruct};
 use fringe_sim::eval::{Comparison, ErrorStats, TruthMaps, compare};
 use fringe_sim::{SceneKind, SimOptions};
 
@@ -49,9 +48,7 @@ fn run(kind: SceneKind, camera: (u32, u32), noise: f64) -> Run {
     let opts = SimOptions { noise_sigma: noise, seed: 11, ..SimOptions::default() };
     let sim = fringe_sim::builtin(kind, camera.0, camera.1, PatternSet::default(), opts).unwrap();
     sim.write_capture(&capture).unwrap();
-    let summary =
-        reconstruct_capture(&capture, &out, &ReconstructOptions::default(), &mut NoProgress)
-            .unwrap();
+    let summary = reconstruct(&capture, &out, Request::default(), &mut NoProgress).unwrap();
     let read = |p: &Path| npy::read::<f32>(p).unwrap().1;
     let run = Run {
         truth: TruthMaps::load(&capture).unwrap(),
@@ -94,12 +91,12 @@ fn phase_error_matches_theory_and_orders_are_right_at_sigma_2() {
     let all = r.stats(0.0);
     let ratio = all.theory_ratio();
     eprintln!(
-        "demo σ=2: rms {:.5} rad, theory {:.5} rad, ratio {ratio:.3}, wrong orders {} of {}; pipeline's own truth block: {:?}",
+        "demo σ=2: rms {:.5} rad, theory {:.5} rad, ratio {ratio:.3}, wrong orders {} of {}; {} unwrapping",
         all.rms_phase_error_rad,
         all.theory_rms_phase_rad,
         all.wrong_orders,
         all.compared,
-        r.summary.truth
+        r.summary.unwrap
     );
     assert!((0.9..=1.1).contains(&ratio), "measured/theory = {ratio}: {all:?}");
 

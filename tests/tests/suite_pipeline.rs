@@ -29,15 +29,23 @@ fn fused_through_the_pipeline_writes_order_and_confidence_panels() {
     let opts = ReconstructOptions::default();
     let c = pipeline::load_capture(&cap, None, &mut NoProgress).unwrap();
     let r = decode_temporal(&c, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
-    let s = pipeline::finish(&c, r, &out, &opts, &mut NoProgress).unwrap();
-    let t = s.truth.unwrap();
-    assert_eq!(t.wrong_order_fraction, 0.0);
-    assert!(t.rms_phase_error_rad < t.theory_rms_phase_rad.unwrap(), "fused beats one frequency");
+    pipeline::finish(&c, r, &out, &opts, &mut NoProgress).unwrap();
+    // Judged by the simulator's truth, with the single-frequency bound from the true B.
+    let e = fringe_sim::eval::evaluate(&out, &cap, 60.0).unwrap();
+    assert_eq!(e.all.wrong_orders, 0, "{e:?}");
+    // Fusing 73/64/56 averages three phases: about sqrt(73²/(73²+64²+56²)) ≈ 0.66 of the
+    // one-frequency theory.
+    let ratio = e.all.theory_ratio();
+    eprintln!(
+        "fused: RMS {:.5} rad = {ratio:.3} × one-frequency theory",
+        e.all.rms_phase_error_rad
+    );
+    assert!((0.58..0.76).contains(&ratio), "fused/theory {ratio}: {e:?}");
     let m = manifest(&out);
     assert_eq!(m["unwrap"], "fused");
     let kinds: Vec<&str> =
         m["panels"].as_array().unwrap().iter().map(|p| p["kind"].as_str().unwrap()).collect();
-    for k in ["wrapped_phase", "fringe_order", "confidence", "background", "error"] {
+    for k in ["wrapped_phase", "fringe_order", "confidence", "background"] {
         assert!(kinds.contains(&k), "{k} missing from {kinds:?}");
     }
     assert!((m["fused"]["noise_sigma"].as_f64().unwrap() - 2.0).abs() < 0.3);

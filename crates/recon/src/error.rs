@@ -41,17 +41,12 @@ pub enum ReconError {
         /// Why, naming the rule.
         message: String,
     },
+    /// The request cannot run on this capture ([`crate::plan`]).
+    #[error(transparent)]
+    Plan(#[from] crate::plan::PlanError),
     /// An option value is outside its limits.
     #[error("invalid option: {0}")]
     Option(String),
-    /// Ground truth under `truth/` is unreadable.
-    #[error("{path}: bad ground truth: {message}")]
-    Truth {
-        /// The truth file.
-        path: PathBuf,
-        /// What is wrong.
-        message: String,
-    },
     /// Writing an output failed.
     #[error("{path}: cannot write: {source}")]
     Write {

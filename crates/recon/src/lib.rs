@@ -24,6 +24,7 @@ pub mod io;
 pub mod number_theory;
 pub mod patterns;
 pub mod pipeline;
+pub mod plan;
 pub mod refplane;
 pub mod rig;
 pub mod spatial;

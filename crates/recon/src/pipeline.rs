@@ -2,7 +2,7 @@
 //!
 //! [`reconstruct_capture`] = [`load_capture`] → [`decode_phase_shift`] → [`finish`]. The
 //! pieces are public so other decoders (e.g. FTP) can produce a [`DecodeResult`] of their own and
-//! reuse triangulation, ground-truth evaluation and the output folder writer.
+//! reuse triangulation and the output folder writer. Nothing here reads a capture's `truth/`.
 //!
 //! The output folder (`OUT`) follows the contract: `phase.npy`, `modulation.npy`, `mask.png`,
 //! `phase.png`, `modulation.png`, with a `rig.toml` also `depth.npy` and `points.ply`,
@@ -98,23 +98,6 @@ pub struct Capture {
     pub rig: Option<Rig>,
 }
 
-/// Ground-truth errors (when the capture has `truth/`).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct TruthErrors {
-    /// RMS of (decoded − true) absolute phase of the highest frequency, rad, over valid lit
-    /// pixels with the correct fringe order.
-    pub rms_phase_error_rad: f64,
-    /// RMS of (decoded − true) depth, mm, over the same pixels (when both depths exist).
-    pub rms_depth_error_mm: Option<f64>,
-    /// Fraction of valid lit pixels whose phase error exceeds π (wrong fringe order).
-    pub wrong_order_fraction: f64,
-    /// `sqrt(mean(2/N · σ² / B²))` over the same pixels (σ = `noise_sigma` of `truth.toml`,
-    /// `B` the decoded modulation): the theoretical RMS phase error.
-    pub theory_rms_phase_rad: Option<f64>,
-    /// Number of pixels compared.
-    pub pixels: usize,
-}
-
 /// What a reconstruction produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReconstructSummary {
@@ -132,8 +115,6 @@ pub struct ReconstructSummary {
     pub points: usize,
     /// Files written, relative to the output folder, manifest last.
     pub files: Vec<String>,
-    /// Errors against ground truth.
-    pub truth: Option<TruthErrors>,
     /// Warnings (also in the manifest).
     pub warnings: Vec<String>,
 }
@@ -333,8 +314,10 @@ fn png_map(
     Ok(OutFile { name: name.into(), bytes: viz::encode_png(&img).map_err(err)? })
 }
 
-/// Triangulates (when a rig is present), compares with ground truth (when `truth/` exists) and
-/// writes the output folder, manifest last.
+/// Triangulates (when a rig is present) and writes the output folder, manifest last.
+///
+/// The capture's `truth/` (when a simulated capture has one) is never read: errors against it
+/// are measured afterwards, from the written folder, by `fringe_sim::eval`.
 pub fn finish(
     capture: &Capture,
     mut result: DecodeResult,
@@ -378,23 +361,6 @@ pub fn finish(
         }
         _ => None,
     };
-    let truth_dir = capture.dir.join("truth");
-    let truth = if truth_dir.is_dir() {
-        let (errors, error_map) = evaluate_truth(capture, &result, cloud.as_ref(), &truth_dir)?;
-        if opts.intermediates {
-            result.panels.push(Panel {
-                file: format!("{INTERMEDIATE_DIR}/error.npy"),
-                kind: "error".into(),
-                title: format!("Phase error vs truth, f = {}", result.frequency),
-                equation: String::new(),
-                data: error_map,
-            });
-        }
-        Some(errors)
-    } else {
-        None
-    };
-
     // Compute every output in memory first.
     progress.stage("encoding outputs", 1);
     let d = &result.decoded;
@@ -411,15 +377,13 @@ pub fn finish(
     })?;
     files.push(OutFile { name: "mask.png".into(), bytes: png.into_inner() });
     let f = result.frequency;
+    let relative = is_relative(&result.unwrap);
     files.push(png_map(
         "phase.png",
         &d.phase,
         w,
         h,
-        &MapStyle::new(Colormap::Viridis, "phase", "rad").with_title(&if matches!(
-            result.unwrap.as_str(),
-            "least-squares" | "quality"
-        ) {
+        &MapStyle::new(Colormap::Viridis, "phase", "rad").with_title(&if relative {
             format!("Unwrapped phase (up to a constant 2πk), f = {f}")
         } else {
             format!("Absolute phase, f = {f}")
@@ -466,6 +430,7 @@ pub fn finish(
             crate::Orientation::Horizontal => "horizontal",
         },
         "phase_frequency": f,
+        "phase_reference": if relative { "relative" } else { "absolute" },
         "valid_fraction": valid_fraction,
         "min_modulation": opts.min_modulation,
         "files": names,
@@ -477,18 +442,6 @@ pub fn finish(
     let obj = manifest.as_object_mut().expect("object");
     if let Some(c) = &cloud {
         obj.insert("points".into(), json!(c.points.len()));
-    }
-    if let Some(t) = &truth {
-        obj.insert(
-            "truth".into(),
-            json!({
-                "rms_phase_error_rad": t.rms_phase_error_rad,
-                "rms_depth_error_mm": t.rms_depth_error_mm,
-                "wrong_order_fraction": t.wrong_order_fraction,
-                "theory_rms_phase_rad": t.theory_rms_phase_rad,
-                "pixels": t.pixels,
-            }),
-        );
     }
     for (k, v) in &result.extra {
         obj.insert(k.clone(), v.clone());
@@ -520,112 +473,14 @@ pub fn finish(
         valid_fraction,
         points: cloud.as_ref().map_or(0, |c| c.points.len()),
         files: names,
-        truth,
         warnings: result.warnings,
     })
 }
 
-/// Reads `truth/` and compares; returns the errors and the per-pixel phase error map.
-fn evaluate_truth(
-    capture: &Capture,
-    result: &DecodeResult,
-    cloud: Option<&Cloud>,
-    truth_dir: &Path,
-) -> Result<(TruthErrors, Vec<f32>), ReconError> {
-    let (w, h) = (capture.frames.width, capture.frames.height);
-    let pattern = &capture.spec.pattern;
-    let load_f64 = |name: &str| -> Result<Option<Vec<f64>>, ReconError> {
-        let path = truth_dir.join(name);
-        if !path.is_file() {
-            return Ok(None);
-        }
-        let bad = |message: String| ReconError::Truth { path: path.clone(), message };
-        let bytes = std::fs::read(&path).map_err(|e| bad(e.to_string()))?;
-        let (shape, data) = match npy::decode::<f64>(&bytes) {
-            Ok(v) => v,
-            Err(_) => {
-                let (s, d) = npy::decode::<f32>(&bytes).map_err(|e| bad(e.to_string()))?;
-                (s, d.into_iter().map(f64::from).collect())
-            }
-        };
-        if shape != [h, w] {
-            return Err(bad(format!("shape {shape:?} but the frames are {h}x{w}")));
-        }
-        Ok(Some(data))
-    };
-    let Some(proj_x) = load_f64("projector_x.npy")? else {
-        return Err(ReconError::Truth {
-            path: truth_dir.join("projector_x.npy"),
-            message: "missing (needed to evaluate phase errors)".into(),
-        });
-    };
-    let true_depth = load_f64("depth.npy")?;
-    let sigma = {
-        let path = truth_dir.join("truth.toml");
-        match std::fs::read_to_string(&path) {
-            Ok(text) => {
-                let v: toml::Value = toml::from_str(&text).map_err(|e| ReconError::Truth {
-                    path: path.clone(),
-                    message: e.message().to_owned(),
-                })?;
-                find_key(&v, "noise_sigma")
-                    .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
-            }
-            Err(_) => None,
-        }
-    };
-    let d = &result.decoded;
-    let f = f64::from(result.frequency);
-    let extent = f64::from(pattern.extent());
-    let n_steps = f64::from(pattern.steps);
-    let mut err_map = vec![f32::NAN; w * h];
-    let (mut n_lit, mut n_wrong, mut n_ok) = (0usize, 0usize, 0usize);
-    let (mut se_phase, mut se_theory) = (0.0f64, 0.0f64);
-    let (mut se_depth, mut n_depth) = (0.0f64, 0usize);
-    for i in 0..w * h {
-        let (ph, tx) = (d.phase[i], proj_x[i]);
-        if !ph.is_finite() || !tx.is_finite() {
-            continue;
-        }
-        let truth_phase = std::f64::consts::TAU * f * tx / extent;
-        let e = f64::from(ph) - truth_phase;
-        err_map[i] = e as f32;
-        n_lit += 1;
-        if e.abs() > std::f64::consts::PI {
-            n_wrong += 1;
-            continue;
-        }
-        n_ok += 1;
-        se_phase += e * e;
-        if let Some(s) = sigma {
-            let b = f64::from(d.modulation[i]);
-            se_theory += 2.0 / n_steps * s * s / (b * b);
-        }
-        if let (Some(td), Some(c)) = (&true_depth, cloud) {
-            let (zt, z) = (td[i], f64::from(c.depth[i]));
-            if zt.is_finite() && z.is_finite() {
-                se_depth += (z - zt).powi(2);
-                n_depth += 1;
-            }
-        }
-    }
-    let rms = |s: f64, n: usize| if n > 0 { (s / n as f64).sqrt() } else { f64::NAN };
-    Ok((
-        TruthErrors {
-            rms_phase_error_rad: rms(se_phase, n_ok),
-            rms_depth_error_mm: (n_depth > 0).then(|| rms(se_depth, n_depth)),
-            wrong_order_fraction: if n_lit > 0 { n_wrong as f64 / n_lit as f64 } else { 0.0 },
-            theory_rms_phase_rad: sigma.map(|_| rms(se_theory, n_ok)),
-            pixels: n_ok,
-        },
-        err_map,
-    ))
-}
-
-/// Finds `key` at the top level or in any table of `v`.
-fn find_key<'a>(v: &'a toml::Value, key: &str) -> Option<&'a toml::Value> {
-    let t = v.as_table()?;
-    t.get(key).or_else(|| t.values().find_map(|x| find_key(x, key)))
+/// True when the unwrapping method `unwrap` (a manifest name) fixes the phase only up to a
+/// constant `2πk` (spatial unwrapping): the manifest's `phase_reference` is then `relative`.
+pub fn is_relative(unwrap: &str) -> bool {
+    matches!(unwrap, "least-squares" | "quality")
 }
 
 /// The name of the capture description, for messages.
@@ -719,11 +574,11 @@ mod tests {
     }
 
     #[test]
-    fn reconstructs_a_plane_with_truth_and_writes_the_folder() {
+    fn reconstructs_a_plane_and_writes_the_folder() {
         let tmp = tempfile::tempdir().unwrap();
         let cap = tmp.path().join("cap");
         std::fs::create_dir(&cap).unwrap();
-        write_plane_capture(&cap);
+        let proj_x = write_plane_capture(&cap);
         let out = tmp.path().join("out");
         struct Count(Vec<String>);
         impl Progress for Count {
@@ -737,13 +592,14 @@ mod tests {
         assert_eq!(s.unwrap, "heterodyne");
         assert_eq!(s.valid_fraction, 1.0);
         assert_eq!(s.points, 48 * 32);
-        let t = s.truth.unwrap();
-        assert_eq!(t.wrong_order_fraction, 0.0);
-        assert!(t.rms_phase_error_rad < 1e-3, "{t:?}");
-        assert!(t.rms_depth_error_mm.unwrap() < 0.05, "{t:?}");
-        // theory = sqrt(2/4)·2/25000
-        let th = t.theory_rms_phase_rad.unwrap();
-        assert!((th - 0.5f64.sqrt() * 2.0 / 25000.0).abs() < 1e-6, "{th}");
+        // Against the projector columns the capture was rendered from: absolute phase of 73.
+        let (_, phase) = npy::read::<f32>(&out.join("phase.npy")).unwrap();
+        let worst = phase
+            .iter()
+            .zip(&proj_x)
+            .map(|(&p, &x)| (f64::from(p) - std::f64::consts::TAU * 73.0 * x / 912.0).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-2, "largest phase error {worst} rad");
         for f in [
             "phase.npy",
             "modulation.npy",
@@ -755,7 +611,6 @@ mod tests {
             "intermediate/wrapped_f56.npy",
             "intermediate/beat_f12.npy",
             "intermediate/order.npy",
-            "intermediate/error.npy",
             MANIFEST_FILE,
         ] {
             assert!(out.join(f).is_file(), "{f}");
@@ -769,10 +624,11 @@ mod tests {
         assert!((pts[0].quality - 25000.0).abs() < 5.0);
         let m: Value =
             serde_json::from_slice(&std::fs::read(out.join(MANIFEST_FILE)).unwrap()).unwrap();
-        assert_eq!(m["truth"]["wrong_order_fraction"], 0.0);
+        assert_eq!(m["phase_reference"], "absolute");
+        assert!(m.get("truth").is_none(), "{m}");
         let kinds: Vec<&str> =
             m["panels"].as_array().unwrap().iter().map(|p| p["kind"].as_str().unwrap()).collect();
-        for k in ["wrapped_phase", "beat_phase", "fringe_order", "background", "error"] {
+        for k in ["wrapped_phase", "beat_phase", "fringe_order", "background"] {
             assert!(kinds.contains(&k), "{k} panel");
         }
         let mask = image::open(out.join("mask.png")).unwrap().to_luma8();

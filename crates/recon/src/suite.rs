@@ -3,7 +3,7 @@
 //! with gamma ripple removal, noise filters and reference-plane heights.
 //!
 //! Each entry point turns a loaded [`Capture`] into a [`DecodeResult`], which
-//! [`crate::pipeline::finish`] triangulates, compares with ground truth and writes. The wrapped
+//! [`crate::pipeline::finish`] triangulates and writes. The wrapped
 //! phases come from the foundation decoder ([`DecodePlan`] with intermediates) whenever its
 //! frequency set allows; otherwise (e.g. a coprime set without a unit beat, or a single
 //! frequency with Gray code) from a plain N-step pass here.
@@ -121,37 +121,6 @@ fn panel(file: String, kind: &str, title: String, equation: &str, data: Vec<f32>
 
 use crate::pipeline::share as pct;
 
-/// Aligns the arbitrary `2πk` constant of a spatially unwrapped phase with the ground truth
-/// (only for simulated captures, stated in a warning). Returns true when it did.
-fn align_with_truth(capture: &Capture, f: u32, phase: &mut [f32]) -> bool {
-    let path = capture.dir.join("truth").join("projector_x.npy");
-    let Ok(bytes) = std::fs::read(&path) else { return false };
-    let Ok((shape, px)) = crate::io::npy::decode::<f64>(&bytes) else { return false };
-    if shape != [capture.frames.height, capture.frames.width] {
-        return false;
-    }
-    let extent = f64::from(capture.spec.pattern.extent());
-    let mut ks: Vec<i64> = phase
-        .iter()
-        .zip(&px)
-        .step_by(3)
-        .filter(|(p, t)| p.is_finite() && t.is_finite())
-        .map(|(&p, &t)| {
-            ((std::f64::consts::TAU * f64::from(f) * t / extent - f64::from(p))
-                / std::f64::consts::TAU)
-                .round() as i64
-        })
-        .collect();
-    if ks.is_empty() {
-        return false;
-    }
-    let mid = ks.len() / 2;
-    let k = *ks.select_nth_unstable(mid).1;
-    let add = (std::f64::consts::TAU * k as f64) as f32;
-    phase.par_iter_mut().for_each(|p| *p += add);
-    true
-}
-
 /// Spatial unwrapping of `wrapped` (NaN outside `valid`): modulation-weighted least squares
 /// (weights = modulation over its 95th percentile, capped at 1) or quality-guided with the
 /// modulation as quality.
@@ -210,21 +179,7 @@ impl Spatial {
 impl SuiteOptions {
     /// Checks the numeric options: `noise_sigma` finite and > 0, `min_confidence` finite.
     pub fn check(&self) -> Result<(), ReconError> {
-        if let Some(s) = self.noise_sigma
-            && !(s.is_finite() && s > 0.0)
-        {
-            return Err(ReconError::Option(format!(
-                "--noise-sigma must be a positive number of grey levels (got {s})"
-            )));
-        }
-        if let Some(m) = self.min_confidence
-            && !m.is_finite()
-        {
-            return Err(ReconError::Option(format!(
-                "--min-confidence must be a finite number (got {m})"
-            )));
-        }
-        Ok(())
+        Ok(crate::plan::check(self)?)
     }
 }
 
@@ -252,19 +207,13 @@ fn masked_share(
     Ok(())
 }
 
-/// Spatially unwrapped `phase` (of frequency `f`) is right only up to a constant `2πk`: aligns
-/// it to the ground truth of a simulated capture, and returns the warning that says which.
-fn relative_phase(capture: &Capture, f: u32, phase: &mut [f32]) -> String {
-    if align_with_truth(capture, f, phase) {
-        "spatial unwrapping fixes the phase only up to a constant 2πk: aligned to the \
-         simulator's ground truth for the comparison"
-            .into()
-    } else {
-        "spatial unwrapping fixes the phase only up to a constant 2πk (the absolute fringe order \
-         is unknown, so depth and points are offset by it): a temporal --unwrap with several \
-         frequencies or Gray code gives absolute phase"
-            .into()
-    }
+/// The warning of a spatially unwrapped phase: written as decoded, right only up to a
+/// constant `2πk` (the manifest's `phase_reference` is `relative`).
+fn relative_phase() -> String {
+    "spatial unwrapping fixes the phase only up to a constant 2πk (the absolute fringe order \
+     is unknown, so depth and points are offset by it): a temporal unwrapping method with \
+     several frequencies or Gray code gives absolute phase"
+        .into()
 }
 
 /// FTP on one frame, spatial unwrapping, optional reference plane.
@@ -347,7 +296,7 @@ pub fn decode_ftp(
     if let Some(filt) = suite.phase_filter {
         phase = crate::filters::filter_phase(&phase, w, h, Some(&valid), filt, true);
     }
-    warnings.push(relative_phase(capture, f, &mut phase));
+    warnings.push(relative_phase());
     let mut panels = Vec::new();
     let mut extra = serde_json::Map::new();
     // Report the window in the camera image's axes (swap back for horizontal fringes).
@@ -424,7 +373,7 @@ pub fn decode_ftp(
 /// unwrapping (`suite.spatial`): for single-frequency captures such as the classic three-step
 /// scans, where no temporal unwrapping is possible. Gamma correction and the phase filter
 /// apply as for the temporal methods. Like FTP, the result is fixed only up to a constant
-/// `2πk` (aligned to the ground truth of a simulated capture; a warning says so otherwise).
+/// `2πk`; it is written as decoded (`phase_reference = "relative"` in the manifest).
 pub fn decode_phase_shift_spatial(
     capture: &Capture,
     opts: &ReconstructOptions,
@@ -465,7 +414,7 @@ pub fn decode_phase_shift_spatial(
     if let Some(filt) = suite.phase_filter {
         phase = crate::filters::filter_phase(&phase, w, h, Some(&st.valid), filt, true);
     }
-    warnings.push(relative_phase(capture, f, &mut phase));
+    warnings.push(relative_phase());
     if let Some(a) = ripple_amplitude(&phase, w, pattern.steps as usize) {
         extra.insert(
             "ripple".into(),
@@ -579,7 +528,6 @@ struct Wrapped {
     valid: Vec<bool>,
     modulation: Vec<f32>,
     background: Vec<f32>,
-    from_foundation: bool,
 }
 
 /// The fused decode's maps from the streaming pass ([`DecodePlan::decode_fused`]).
@@ -633,7 +581,6 @@ fn fused_pass(
         valid: decoded.mask.par_iter().map(|&m| m != 0).collect(),
         modulation: decoded.modulation,
         background,
-        from_foundation: true,
     };
     Some((st, fp))
 }
@@ -670,7 +617,6 @@ fn wrapped_stage(capture: &Capture, opts: &ReconstructOptions) -> Result<Wrapped
             valid: decoded.mask.iter().map(|&m| m != 0).collect(),
             modulation: decoded.modulation,
             background: inter.background,
-            from_foundation: true,
         });
     }
     if pattern.steps < 3 {
@@ -724,7 +670,7 @@ fn wrapped_stage(capture: &Capture, opts: &ReconstructOptions) -> Result<Wrapped
             });
     }
     let modulation = weight[hi].clone();
-    Ok(Wrapped { wrapped, weight, valid, modulation, background, from_foundation: false })
+    Ok(Wrapped { wrapped, weight, valid, modulation, background })
 }
 
 fn load_gray(capture: &Capture) -> Result<(GraySpec, Vec<Vec<f32>>), ReconError> {
@@ -884,8 +830,7 @@ pub fn decode_temporal(
             extra.insert(
                 "fused".into(),
                 json!({"noise_sigma": s.sigma, "kappa": s.kappa, "flagged": s.flagged,
-                       "min_confidence": min, "min_lattice_distance_cycles": plan.min_distance(),
-                       "wrapped_from_foundation": st.from_foundation}),
+                       "min_confidence": min, "min_lattice_distance_cycles": plan.min_distance()}),
             );
         }
         Temporal::NumberTheoretic => {

@@ -834,6 +834,27 @@ pub fn build(out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary, Repo
     } else {
         notes.push("No height map: the OUT folder has no depth.npy (reconstruct with a rig.toml to get one).".into());
     }
+    // The phase error map of `fringe eval` (evaluation.json), when no error panel is listed.
+    let eval_map = out_dir.join("phase_error.npy");
+    if !has("error") && out_dir.join("evaluation.json").is_file() && eval_map.is_file() {
+        match maps::read_map(&eval_map) {
+            Ok(map) => {
+                let mut info = kinds::describe("error", "phase_error.npy", &ctx);
+                info.title = "Phase error vs. ground truth (fringe eval)".into();
+                panels.push(Panel {
+                    info,
+                    kind: "error".into(),
+                    source: "phase_error.npy".into(),
+                    map,
+                    overlays: Vec::new(),
+                    scale_bar: None,
+                    max_side: opts.panel_side,
+                    spectrum: false,
+                });
+            }
+            Err(e) => notes.push(format!("Phase error map not shown: {e}")),
+        }
+    }
     // The depth error is shown next to a listed (phase) error map, unless one is listed.
     let depth_error_listed = m.panels.iter().any(|p| p.kind == "error" && p.file.contains("depth"));
     if !depth_error_listed {

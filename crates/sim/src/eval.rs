@@ -10,11 +10,18 @@
 //!   camera (σ_q = 1/√12 grey, about +1% at σ = 2).
 //! * Depth: RMS of decoded minus true z over compared pixels with correct orders and a finite
 //!   decoded depth.
+//! * Relative phase: a spatially unwrapped phase (`phase_reference = "relative"` in the
+//!   manifest) is right only up to a constant `2πk`; [`evaluate`] first shifts it by the median
+//!   `k` against the truth ([`align_relative`]) and reports that `k`.
+//!
+//! This is the one place where a reconstruction meets the truth: the reconstruction itself
+//! never reads `truth/`.
 
 use std::f64::consts::{PI, TAU};
 use std::path::Path;
 
 use fringe_recon::io::npy;
+use fringe_recon::pipeline::MANIFEST_FILE;
 
 use crate::SimError;
 use crate::capture::TRUTH_DIR;
@@ -158,6 +165,222 @@ pub fn compare(truth: &TruthMaps, c: &Comparison<'_>) -> ErrorStats {
         theory_rms_phase_rad: rms(st, good),
         rms_depth_error_mm: c.depth.map(|_| rms(sd, nd)),
         depth_compared: nd,
+    }
+}
+
+/// The `2πk` a relative phase map (of `frequency`, NaN invalid) is off from the truth: the
+/// median over lit pixels of the rounded difference in periods. Adds it to `phase` and returns
+/// `k` (0 when no pixel is comparable).
+pub fn align_relative(truth: &TruthMaps, phase: &mut [f32], frequency: u32, extent: u32) -> i64 {
+    let scale = TAU * f64::from(frequency) / f64::from(extent);
+    let mut ks: Vec<i64> = phase
+        .iter()
+        .zip(&truth.projector_x)
+        .filter(|(p, x)| p.is_finite() && x.is_finite())
+        .map(|(&p, &x)| ((scale * x - f64::from(p)) / TAU).round() as i64)
+        .collect();
+    if ks.is_empty() {
+        return 0;
+    }
+    let mid = ks.len() / 2;
+    let k = *ks.select_nth_unstable(mid).1;
+    let add = (TAU * k as f64) as f32;
+    phase.iter_mut().for_each(|p| *p += add);
+    k
+}
+
+/// Errors of a written reconstruction folder against its simulated capture's truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    /// Over every valid lit pixel.
+    pub all: ErrorStats,
+    /// Over pixels whose true B is at least `strong_modulation`.
+    pub strong: ErrorStats,
+    /// The threshold of `strong`, grey levels.
+    pub strong_modulation: f64,
+    /// Frequency of the phase map.
+    pub frequency: u32,
+    /// The phase was relative (spatial unwrapping) and aligned by `aligned_orders · 2π`.
+    pub relative: bool,
+    /// The `k` of the alignment (0 for an absolute phase).
+    pub aligned_orders: i64,
+    /// Camera noise σ of the simulation (from `truth.toml`), grey levels.
+    pub noise_sigma: f64,
+    /// Image width.
+    pub width: usize,
+    /// Image height.
+    pub height: usize,
+    /// Per-pixel phase error after alignment, rad (NaN where not compared).
+    pub phase_error: Vec<f32>,
+}
+
+fn invalid(path: &Path, what: impl std::fmt::Display) -> SimError {
+    SimError::Invalid(format!("{}: {what}", path.display()))
+}
+
+fn read_map(path: &Path) -> Result<Vec<f32>, SimError> {
+    npy::read::<f32>(path).map(|(_, d)| d).map_err(|e| invalid(path, e))
+}
+
+/// The manifest fields the evaluation needs: phase frequency and whether it is relative.
+fn manifest_phase(recon_dir: &Path) -> Result<(u32, bool), SimError> {
+    let path = recon_dir.join(MANIFEST_FILE);
+    let bytes =
+        std::fs::read(&path).map_err(|source| SimError::Io { path: path.clone(), source })?;
+    let m: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| invalid(&path, e))?;
+    let f = m["phase_frequency"]
+        .as_u64()
+        .and_then(|f| u32::try_from(f).ok())
+        .ok_or_else(|| invalid(&path, "no phase_frequency"))?;
+    let relative = match m["phase_reference"].as_str() {
+        Some(r) => r == "relative",
+        None => fringe_recon::pipeline::is_relative(m["unwrap"].as_str().unwrap_or("")),
+    };
+    Ok((f, relative))
+}
+
+/// `noise_sigma` of the capture's `truth/truth.toml`.
+fn truth_noise_sigma(capture_dir: &Path) -> Result<f64, SimError> {
+    let path = capture_dir.join(TRUTH_DIR).join("truth.toml");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|source| SimError::Io { path: path.clone(), source })?;
+    let t: toml::Table = text.parse().map_err(|e| invalid(&path, e))?;
+    t.get("noise_sigma")
+        .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+        .ok_or_else(|| invalid(&path, "no noise_sigma"))
+}
+
+/// Compares the reconstruction folder `recon_dir` (its `phase.npy`, `depth.npy` when present
+/// and `reconstruction.json`) with the truth of the capture folder `capture_dir`.
+pub fn evaluate(
+    recon_dir: &Path,
+    capture_dir: &Path,
+    strong_modulation: f64,
+) -> Result<Evaluation, SimError> {
+    let truth = TruthMaps::load(capture_dir)?;
+    let spec = fringe_recon::CaptureSpec::load(capture_dir)
+        .map_err(|e| SimError::Invalid(e.to_string()))?;
+    let (frequency, relative) = manifest_phase(recon_dir)?;
+    let phase_path = recon_dir.join("phase.npy");
+    let mut phase = read_map(&phase_path)?;
+    if phase.len() != truth.projector_x.len() {
+        return Err(invalid(
+            &phase_path,
+            format!("{} pixels but the truth has {}x{}", phase.len(), truth.width, truth.height),
+        ));
+    }
+    let depth_path = recon_dir.join("depth.npy");
+    let depth = if depth_path.is_file() { Some(read_map(&depth_path)?) } else { None };
+    if depth.as_ref().is_some_and(|d| d.len() != phase.len()) {
+        return Err(invalid(&depth_path, "size differs from phase.npy"));
+    }
+    let extent = spec.pattern.extent();
+    let aligned_orders =
+        if relative { align_relative(&truth, &mut phase, frequency, extent) } else { 0 };
+    let noise_sigma = truth_noise_sigma(capture_dir)?;
+    let base = Comparison {
+        phase: &phase,
+        depth: depth.as_deref(),
+        frequency,
+        extent,
+        steps: spec.pattern.steps,
+        noise_sigma,
+        min_modulation: 0.0,
+    };
+    let all = compare(&truth, &base);
+    let strong = compare(&truth, &Comparison { min_modulation: strong_modulation, ..base });
+    let scale = TAU * f64::from(frequency) / f64::from(extent);
+    let phase_error = phase
+        .iter()
+        .zip(&truth.projector_x)
+        .map(|(&p, &x)| (f64::from(p) - scale * x) as f32)
+        .collect();
+    Ok(Evaluation {
+        all,
+        strong,
+        strong_modulation,
+        frequency,
+        relative,
+        aligned_orders,
+        noise_sigma,
+        width: truth.width,
+        height: truth.height,
+        phase_error,
+    })
+}
+
+/// File name of the evaluation in the reconstruction folder.
+pub const EVALUATION_FILE: &str = "evaluation.json";
+/// The per-pixel phase error map (f32 `.npy`, rad) in the reconstruction folder.
+pub const PHASE_ERROR_NPY: &str = "phase_error.npy";
+/// The phase error map as a picture (diverging colours, symmetric about zero).
+pub const PHASE_ERROR_PNG: &str = "phase_error.png";
+
+fn stats_json(s: &ErrorStats) -> serde_json::Value {
+    serde_json::json!({
+        "compared_pixels": s.compared,
+        "valid_but_unlit": s.valid_but_unlit,
+        "wrong_orders": s.wrong_orders,
+        "wrong_order_fraction": s.wrong_order_fraction,
+        "rms_phase_error_rad": s.rms_phase_error_rad,
+        "theory_rms_phase_rad": s.theory_rms_phase_rad,
+        "theory_ratio": s.theory_ratio(),
+        "rms_depth_error_mm": s.rms_depth_error_mm,
+        "depth_compared_pixels": s.depth_compared,
+    })
+}
+
+impl Evaluation {
+    /// The `evaluation.json` document.
+    pub fn to_json(&self, capture_dir: &Path) -> serde_json::Value {
+        let mut all = stats_json(&self.all);
+        let obj = all.as_object_mut().expect("object");
+        obj.insert("capture".into(), capture_dir.display().to_string().into());
+        obj.insert("phase_frequency".into(), self.frequency.into());
+        obj.insert("noise_sigma".into(), self.noise_sigma.into());
+        obj.insert(
+            "phase_reference".into(),
+            if self.relative { "relative" } else { "absolute" }.into(),
+        );
+        obj.insert("aligned_orders".into(), self.aligned_orders.into());
+        obj.insert("phase_error_map".into(), PHASE_ERROR_NPY.into());
+        obj.insert("phase_error_png".into(), PHASE_ERROR_PNG.into());
+        let mut strong = stats_json(&self.strong);
+        strong
+            .as_object_mut()
+            .expect("object")
+            .insert("min_modulation".into(), self.strong_modulation.into());
+        obj.insert("strong_modulation".into(), strong);
+        obj.insert(
+            "definition".into(),
+            "phase error = decoded − 2π·f·x/W against truth/projector_x.npy; theory = RMS of \
+             sqrt(2/N)·σ/B with the true B of truth/modulation.npy"
+                .into(),
+        );
+        all
+    }
+
+    /// Writes `evaluation.json`, the phase error map (`.npy`) and its picture (`.png`) into the
+    /// reconstruction folder `recon_dir`, each atomically.
+    pub fn write(&self, recon_dir: &Path, capture_dir: &Path) -> Result<(), SimError> {
+        use fringe_recon::viz::{self, Colormap, MapStyle, Range};
+        let io = |path: std::path::PathBuf| move |source| SimError::Io { path, source };
+        let (w, h) = (self.width, self.height);
+        let npy_bytes = npy::encode(&[h, w], &self.phase_error);
+        let style = MapStyle::new(Colormap::Diverging, "phase error", "rad")
+            .with_title(&format!("Phase error vs. ground truth, f = {}", self.frequency))
+            .with_range(Range::Symmetric);
+        let png = viz::render_map(&self.phase_error, w, h, &style)
+            .and_then(|img| viz::encode_png(&img))
+            .map_err(|e| invalid(&recon_dir.join(PHASE_ERROR_PNG), e))?;
+        let json = serde_json::to_vec_pretty(&self.to_json(capture_dir)).expect("json serialises");
+        for (name, bytes) in
+            [(PHASE_ERROR_NPY, npy_bytes), (PHASE_ERROR_PNG, png), (EVALUATION_FILE, json)]
+        {
+            let path = recon_dir.join(name);
+            fringe_recon::io::atomic_write(&path, &bytes).map_err(io(path))?;
+        }
+        Ok(())
     }
 }
 

@@ -2,12 +2,14 @@
 //!
 //! Simulates the `demo` scene (a smooth bust on a reference plane) with the paper's parameters
 //! (frequencies 73/64/56, four phase steps), reconstructs it with the three-frequency heterodyne
-//! decoder, and prints the error against the ground truth. Layout of the output folder:
+//! decoder, and prints the error against the ground truth (`fringe_sim::eval`, also written as
+//! `reconstruction/evaluation.json`). Layout of the output folder:
 //!
 //! ```text
 //! OUT/capture/          capture.toml, f73_s0.png … f56_s3.png, rig.toml, truth/
 //! OUT/reconstruction/   phase.npy, modulation.npy, mask.png, phase.png, modulation.png,
-//!                       depth.npy, points.ply, intermediate/, reconstruction.json
+//!                       depth.npy, points.ply, intermediate/, reconstruction.json,
+//!                       evaluation.json, phase_error.npy, phase_error.png
 //! OUT/demo.json         the printed figures, machine-readable
 //! ```
 
@@ -15,10 +17,10 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context;
-use fringe_recon::io::npy;
 use fringe_recon::patterns::PatternSet;
-use fringe_recon::pipeline::{Progress, ReconstructOptions, reconstruct_capture};
-use fringe_sim::eval::{Comparison, ErrorStats, TruthMaps, compare};
+use fringe_recon::pipeline::Progress;
+use fringe_recon::plan::{Request, reconstruct};
+use fringe_sim::eval::{ErrorStats, evaluate};
 use fringe_sim::{SceneKind, SimOptions};
 use serde_json::json;
 
@@ -52,12 +54,6 @@ impl Progress for Bar {
     fn finish(&mut self) {
         self.0.finish_and_clear();
     }
-}
-
-fn load_map(path: &Path) -> anyhow::Result<Vec<f32>> {
-    let (_, data) =
-        npy::read::<f32>(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(data)
 }
 
 impl Cmd {
@@ -102,28 +98,14 @@ impl Cmd {
                 .expect("valid template"),
         );
         let t = std::time::Instant::now();
-        let summary =
-            reconstruct_capture(&capture, &recon, &ReconstructOptions::default(), &mut Bar(bar))
-                .with_context(|| format!("reconstructing {}", capture.display()))?;
+        let summary = reconstruct(&capture, &recon, Request::default(), &mut Bar(bar))
+            .with_context(|| format!("reconstructing {}", capture.display()))?;
         let t_recon = t.elapsed();
 
-        let truth = TruthMaps::load(&capture)?;
-        let phase = load_map(&recon.join("phase.npy"))?;
-        let depth_path = recon.join("depth.npy");
-        let depth = if depth_path.is_file() { Some(load_map(&depth_path)?) } else { None };
-        let base = Comparison {
-            phase: &phase,
-            depth: depth.as_deref(),
-            frequency: 73,
-            extent: set.extent(),
-            steps: set.steps,
-            noise_sigma: self.sim.noise,
-            min_modulation: 0.0,
-        };
-        let all = compare(&truth, &base);
-        let strong = compare(&truth, &Comparison { min_modulation: STRONG_MODULATION, ..base });
-
-        print_summary(&self.out, &written.info, &all, &strong, [trace, write, t_recon], &summary);
+        let eval = evaluate(&recon, &capture, STRONG_MODULATION)?;
+        eval.write(&recon, &capture)?;
+        let (all, strong) = (&eval.all, &eval.strong);
+        print_summary(&self.out, &written.info, all, strong, [trace, write, t_recon], &summary);
         let report = json!({
             "scene": "demo",
             "camera": [camera.width, camera.height],

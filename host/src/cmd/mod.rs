@@ -5,6 +5,7 @@ pub mod bench_suite;
 pub mod demo;
 pub mod dlp;
 pub mod dlp_sequence;
+pub mod eval;
 pub mod firmware;
 pub mod patterns;
 pub mod reconstruct;

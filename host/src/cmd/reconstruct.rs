@@ -6,10 +6,11 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use fringe_recon::ReconError;
 use fringe_recon::ftp::{WindowShape, ZeroOrder};
-use fringe_recon::pipeline::{self, Progress, ReconstructOptions, ReconstructSummary};
-use fringe_recon::suite::{Spatial, SuiteOptions, Temporal};
-use fringe_recon::unwrap::UnwrapMethod;
+use fringe_recon::pipeline::{Progress, ReconstructOptions, ReconstructSummary};
+use fringe_recon::plan::{self, Method, Request, Unwrap};
+use fringe_recon::suite::SuiteOptions;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// Temporal unwrapping method on the command line.
@@ -68,14 +69,27 @@ pub enum WindowArg {
     Gaussian,
 }
 
-impl From<UnwrapArg> for UnwrapMethod {
+impl From<UnwrapArg> for Unwrap {
     fn from(u: UnwrapArg) -> Self {
         match u {
-            UnwrapArg::Auto => UnwrapMethod::Auto,
-            UnwrapArg::Heterodyne => UnwrapMethod::Heterodyne,
-            UnwrapArg::Hierarchical => UnwrapMethod::Hierarchical,
-            // The suite's methods go through `fringe_recon::suite`.
-            _ => UnwrapMethod::Auto,
+            UnwrapArg::Auto => Unwrap::Auto,
+            UnwrapArg::Heterodyne => Unwrap::Heterodyne,
+            UnwrapArg::Hierarchical => Unwrap::Hierarchical,
+            UnwrapArg::Fused => Unwrap::Fused,
+            UnwrapArg::NumberTheoretic => Unwrap::NumberTheoretic,
+            UnwrapArg::Gray => Unwrap::Gray,
+            UnwrapArg::LeastSquares => Unwrap::LeastSquares,
+            UnwrapArg::Quality => Unwrap::Quality,
+        }
+    }
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Auto => Method::Auto,
+            MethodArg::PhaseShift => Method::PhaseShift,
+            MethodArg::Ftp => Method::Ftp,
         }
     }
 }
@@ -157,7 +171,6 @@ impl Cmd {
     /// The library options these arguments ask for.
     pub fn options(&self) -> ReconstructOptions {
         let mut o = ReconstructOptions::default();
-        o.unwrap = self.unwrap.into();
         o.min_modulation = self.min_modulation;
         o.saturation = self.saturation;
         o.min_background = self.min_background;
@@ -167,26 +180,14 @@ impl Cmd {
         o
     }
 
-    /// True when a method or option of the reconstruction suite is asked for.
-    fn uses_suite(&self) -> bool {
-        !matches!(self.method, MethodArg::Auto | MethodArg::PhaseShift)
-            || !matches!(
-                self.unwrap,
-                UnwrapArg::Auto | UnwrapArg::Heterodyne | UnwrapArg::Hierarchical
-            )
-            || self.gamma_correct
-            || self.filter.is_some()
-            || self.reference_plane
-            || self.frame.is_some()
-            || fringe_recon::suite::has_gray(&self.dir)
-            || fringe_recon::CaptureSpec::load(&self.dir).is_ok_and(|c| {
-                c.pattern.steps == 1
-                    || fringe_recon::unwrap::Scheme::plan(
-                        &c.pattern.frequencies,
-                        UnwrapMethod::Auto,
-                    )
-                    .is_err()
-            })
+    /// The library request these arguments ask for.
+    pub fn request(&self) -> Request {
+        let mut r = Request::default();
+        r.method = self.method.into();
+        r.unwrap = self.unwrap.into();
+        r.options = self.options();
+        r.suite = self.suite_options();
+        r
     }
 
     /// The suite's options these arguments ask for.
@@ -209,11 +210,6 @@ impl Cmd {
         };
         s.ftp.center = self.window_center;
         s.ftp.radius = self.window_radius;
-        s.spatial = if self.unwrap == UnwrapArg::Quality {
-            Spatial::Quality
-        } else {
-            Spatial::LeastSquares
-        };
         s.noise_sigma = self.noise_sigma;
         s.min_confidence = self.min_confidence;
         s.gamma_correct = self.gamma_correct;
@@ -223,93 +219,31 @@ impl Cmd {
         s
     }
 
-    /// FTP or a suite temporal method: load, decode, finish.
-    fn run_suite(
-        &self,
-        opts: &ReconstructOptions,
-        bar: &mut Bar,
-    ) -> Result<ReconstructSummary, fringe_recon::ReconError> {
-        use fringe_recon::ReconError;
-        let capture = pipeline::load_capture(&self.dir, opts.rig.as_deref(), bar)?;
-        let suite = self.suite_options();
-        let steps = capture.spec.pattern.steps;
-        let ftp = match self.method {
-            MethodArg::Ftp => true,
-            MethodArg::PhaseShift => false,
-            MethodArg::Auto => steps == 1 || self.frame.is_some(),
-        };
-        bar.stage("decoding", 1);
-        let result = if ftp {
-            if matches!(
-                self.unwrap,
-                UnwrapArg::Heterodyne
-                    | UnwrapArg::Hierarchical
-                    | UnwrapArg::Fused
-                    | UnwrapArg::NumberTheoretic
-                    | UnwrapArg::Gray
-            ) {
-                return Err(ReconError::Option(format!(
-                    "--method ftp decodes one frame, so it needs spatial unwrapping \
-                     (--unwrap least-squares or quality), not {:?}",
-                    self.unwrap
-                )));
-            }
-            fringe_recon::suite::decode_ftp(&capture, opts, &suite)?
-        } else {
-            if steps < 3 {
-                return Err(ReconError::Option(format!(
-                    "phase shifting needs steps >= 3 (the capture has {steps}); use --method ftp"
-                )));
-            }
-            let freqs = &capture.spec.pattern.frequencies;
-            let gray = fringe_recon::suite::has_gray(&self.dir);
-            // `None`: spatial unwrapping of the phase-shifted phase.
-            let method = match self.unwrap {
-                UnwrapArg::Fused => Some(Temporal::Fused),
-                UnwrapArg::NumberTheoretic => Some(Temporal::NumberTheoretic),
-                UnwrapArg::Gray => Some(Temporal::Gray),
-                UnwrapArg::Heterodyne => Some(Temporal::Foundation(UnwrapMethod::Heterodyne)),
-                UnwrapArg::Hierarchical => Some(Temporal::Foundation(UnwrapMethod::Hierarchical)),
-                UnwrapArg::LeastSquares | UnwrapArg::Quality => None,
-                UnwrapArg::Auto if gray => Some(Temporal::Gray),
-                // One frequency of several periods: only spatial unwrapping orders its fringes.
-                UnwrapArg::Auto if freqs.len() == 1 && freqs[0] > 1 => None,
-                UnwrapArg::Auto => {
-                    if fringe_recon::unwrap::Scheme::plan(freqs, UnwrapMethod::Auto).is_ok() {
-                        Some(Temporal::Foundation(UnwrapMethod::Auto))
-                    } else {
-                        Some(Temporal::Fused)
-                    }
-                }
-            };
-            match method {
-                Some(m) => fringe_recon::suite::decode_temporal(&capture, opts, &suite, m)?,
-                None => {
-                    let mut suite = suite;
-                    if self.unwrap == UnwrapArg::Auto {
-                        suite.spatial = Spatial::Quality;
-                    }
-                    fringe_recon::suite::decode_phase_shift_spatial(&capture, opts, &suite)?
-                }
-            }
-        };
-        bar.set(1);
-        pipeline::finish(&capture, result, &self.out, opts, bar)
-    }
-
     /// Runs the subcommand.
     pub fn run(self) -> anyhow::Result<()> {
-        let opts = self.options();
         let mut bar = Bar::new();
-        let summary = if self.uses_suite() {
-            self.run_suite(&opts, &mut bar)
-        } else {
-            pipeline::reconstruct_capture(&self.dir, &self.out, &opts, &mut bar)
-        }
-        .with_context(|| format!("reconstructing {}", self.dir.display()))?;
+        let summary = plan::reconstruct(&self.dir, &self.out, self.request(), &mut bar)
+            .map_err(with_flag)
+            .with_context(|| format!("reconstructing {}", self.dir.display()))?;
         bar.finish();
         print_summary(&self.out, &summary);
         Ok(())
+    }
+}
+
+/// The command-line flag of a request field.
+fn flag(option: &str) -> String {
+    format!("--{}", option.replace('_', "-"))
+}
+
+/// A refused request, with the flag that asked for it.
+fn with_flag(e: ReconError) -> anyhow::Error {
+    match &e {
+        ReconError::Plan(p) => {
+            let f = flag(p.option());
+            anyhow::Error::new(e).context(format!("invalid {f}"))
+        }
+        _ => e.into(),
     }
 }
 
@@ -325,19 +259,6 @@ pub fn print_summary(out: &std::path::Path, s: &ReconstructSummary) {
         100.0 * s.valid_fraction,
         if s.points > 0 { format!(", {} points", s.points) } else { String::new() }
     );
-    if let Some(t) = &s.truth {
-        let theory =
-            t.theory_rms_phase_rad.map(|v| format!(" (theory {v:.5})")).unwrap_or_default();
-        let depth = t
-            .rms_depth_error_mm
-            .map(|v| format!(", RMS depth error {v:.4} mm"))
-            .unwrap_or_default();
-        println!(
-            "truth: RMS phase error {:.5} rad{theory}{depth}, wrong fringe orders {:.4}%",
-            t.rms_phase_error_rad,
-            100.0 * t.wrong_order_fraction
-        );
-    }
     for w in &s.warnings {
         println!("warning: {w}");
     }
