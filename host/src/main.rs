@@ -60,6 +60,31 @@ fn default_sigpipe() {
     }
 }
 
+/// The error chain on one line, `outer: inner: ...`, without repeating itself: a cause whose text
+/// the line already holds is left out, and an inner message that starts with the outer one's
+/// last part (`capture.toml: capture.toml: ...`) is not repeated.
+fn chain_text(err: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if line.is_empty() {
+            line = text;
+        } else if let Some(rest) = text.strip_prefix(&line) {
+            line.push_str(rest);
+        } else {
+            let last = line.rsplit(": ").next().unwrap_or_default().to_owned();
+            match text.strip_prefix(&format!("{last}: ")) {
+                Some(rest) if !last.is_empty() => line = format!("{line}: {rest}"),
+                _ => line = format!("{line}: {text}"),
+            }
+        }
+    }
+    line
+}
+
 fn main() -> ExitCode {
     #[cfg(unix)]
     default_sigpipe();
@@ -74,7 +99,7 @@ fn main() -> ExitCode {
             }) {
                 return ExitCode::SUCCESS;
             }
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", chain_text(&err));
             ExitCode::from(2)
         }
     }

@@ -1,8 +1,8 @@
 //! Decoding the real captures in `../shared/data/real` (skipped when the folder is absent).
 //!
 //! The captures are never copied: each test writes a `capture.toml` into a temporary folder
-//! whose `images.files` are the absolute paths of the real images (absolute paths are allowed
-//! by the capture contract's loader).
+//! whose `images.files` are the absolute paths of the real images (allowed by the loader when
+//! asked for: `load_capture_with(.., allow_outside_files = true, ..)`).
 
 use std::path::{Path, PathBuf};
 
@@ -60,7 +60,7 @@ fn open_capture(
     let mut opts = ReconstructOptions::default();
     opts.min_modulation = l["b_min"].as_f64().unwrap() as f32;
     opts.intermediates = intermediates;
-    let capture = pipeline::load_capture(dir.path(), None, &mut NoProgress).unwrap();
+    let capture = pipeline::load_capture_with(dir.path(), None, true, &mut NoProgress).unwrap();
     (dir, capture, opts)
 }
 

@@ -122,6 +122,9 @@ pub enum CaptureError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The file is not a regular file, too large, or not UTF-8 (the message names the limit).
+    #[error(transparent)]
+    Input(#[from] crate::io::safe_read::InputError),
     /// The TOML is malformed or has wrong field types.
     #[error("{path}: malformed capture description: {message}")]
     Malformed {
@@ -173,6 +176,14 @@ impl PatternSpec {
         if let Some(f) = self.frequencies.iter().find(|&&f| f == 0) {
             return Err(format!("pattern.frequencies must be positive (got {f})"));
         }
+        let extent = self.extent();
+        if let Some(f) = self.frequencies.iter().find(|&&f| 2 * u64::from(f) > u64::from(extent)) {
+            return Err(format!(
+                "pattern.frequencies: {f} is beyond the Nyquist limit of {} periods across the \
+                 {extent}-pixel pattern extent (a period needs at least 2 projector pixels)",
+                extent / 2
+            ));
+        }
         if self.shift != 1 && self.shift != -1 {
             return Err(format!("pattern.shift must be 1 or -1 (got {})", self.shift));
         }
@@ -203,7 +214,7 @@ impl CaptureSpec {
     pub fn parse(text: &str, path: &Path) -> Result<Self, CaptureError> {
         let spec: CaptureSpec = toml::from_str(text).map_err(|e| CaptureError::Malformed {
             path: path.to_owned(),
-            message: e.message().to_owned(),
+            message: crate::io::safe_read::toml_message(&e, text),
         })?;
         spec.check().map_err(|message| CaptureError::Invalid { path: path.to_owned(), message })?;
         Ok(spec)
@@ -212,8 +223,7 @@ impl CaptureSpec {
     /// Reads `DIR/capture.toml`.
     pub fn load(dir: &Path) -> Result<Self, CaptureError> {
         let path = dir.join(CAPTURE_FILE);
-        let text = std::fs::read_to_string(&path)
-            .map_err(|source| CaptureError::Io { path: path.clone(), source })?;
+        let text = crate::io::safe_read::read_text(&path).map_err(CaptureError::Input)?;
         Self::parse(&text, &path)
     }
 
@@ -228,6 +238,15 @@ impl CaptureSpec {
                 self.pattern.frequencies.len(),
                 self.pattern.steps
             ));
+        }
+        for (i, f) in self.images.files.iter().enumerate() {
+            if let Some(j) = self.images.files[..i].iter().position(|g| g == f) {
+                return Err(format!(
+                    "images.files lists \"{f}\" twice (entries {} and {}); every frame is its own file",
+                    j + 1,
+                    i + 1
+                ));
+            }
         }
         Ok(())
     }

@@ -52,6 +52,15 @@ pub enum ReconError {
         /// What is wrong.
         message: String,
     },
+    /// The decode masked every pixel; the message names the tests that rejected them.
+    #[error("{0}")]
+    NoValidPixels(String),
+    /// A file refused before reading (not regular, too large, outside its folder).
+    #[error(transparent)]
+    Input(#[from] crate::io::safe_read::InputError),
+    /// The output folder is refused or could not be written.
+    #[error(transparent)]
+    Output(#[from] crate::io::out_dir::OutputError),
     /// Writing an output failed.
     #[error("{path}: cannot write: {source}")]
     Write {

@@ -2,9 +2,13 @@
 //!
 //! Images may be PNG or BMP, 8- or 16-bit, grey or colour. Colour is converted to grey with the
 //! Rec. 709 luma weights `Y = 0.2126 R + 0.7152 G + 0.0722 B` (rounded to the nearest integer of
-//! the same bit depth); alpha is ignored. All frames of one capture must have the same size and
-//! bit depth. Paths in `images.files` are relative to the capture folder; absolute paths are used
-//! as they are (so a capture description can point at images stored elsewhere without copying).
+//! the same bit depth); alpha is ignored. Palette and sub-8-bit images are refused. All frames of
+//! one capture must have the same size, bit depth and colour type (grey or colour); every header
+//! is checked against that and a size limit before any frame is decoded
+//! ([`crate::io::image_header`]). Paths in `images.files` are relative to the capture folder and
+//! must stay inside it (after `..` and symbolic links); [`load_frames_with`] can allow files
+//! elsewhere (absolute paths or `..`), so a capture description can point at images stored
+//! elsewhere without copying, when the caller asks for it.
 
 use std::path::{Path, PathBuf};
 
@@ -13,6 +17,8 @@ use rayon::prelude::*;
 
 use crate::capture::CaptureSpec;
 use crate::error::ReconError;
+use crate::io::image_header::{FrameHeader, read_header};
+use crate::io::safe_read::confined;
 
 /// The pixels of all frames of one capture, frame-major, each `width × height` row-major.
 #[derive(Debug, Clone, PartialEq)]
@@ -129,13 +135,15 @@ fn to_grey(img: DynamicImage, path: &Path) -> Result<Grey, ReconError> {
     })
 }
 
-/// Reads one image file and converts it to grey; returns `(width, height, samples)`.
-fn read_grey(path: &Path) -> Result<(usize, usize, Grey), ReconError> {
+/// Reads one image file whose header was checked and converts it to grey; returns
+/// `(width, height, samples)`. The decoder may allocate no more than the header promised.
+fn read_grey(path: &Path, header: &FrameHeader) -> Result<(usize, usize, Grey), ReconError> {
     let err = |message: String| ReconError::Image { path: path.to_owned(), message };
-    let reader = image::ImageReader::open(path)
+    let mut reader = image::ImageReader::open(path)
         .map_err(|e| err(e.to_string()))?
         .with_guessed_format()
         .map_err(|e| err(e.to_string()))?;
+    reader.limits(header.limits());
     let img = reader.decode().map_err(|e| err(e.to_string()))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     Ok((w, h, to_grey(img, path)?))
@@ -154,15 +162,80 @@ pub fn image_path(dir: &Path, spec: &CaptureSpec, i: usize) -> PathBuf {
 pub fn load_frames(
     dir: &Path,
     spec: &CaptureSpec,
+    on_frame: impl FnMut(usize),
+) -> Result<FrameSet, ReconError> {
+    load_frames_with(dir, spec, false, on_frame)
+}
+
+/// Largest total of decoded frame bytes of one capture: 8 GiB.
+pub const MAX_CAPTURE_BYTES: u64 = 8 << 30;
+
+/// Resolves and checks every frame before decoding any: inside `dir` (unless `allow_outside`),
+/// a regular file, a header within the limits of [`crate::io::image_header`], the same size,
+/// depth and colour type as the first frame, and all frames together within
+/// [`MAX_CAPTURE_BYTES`]. Returns the paths and headers.
+fn check_frames(
+    dir: &Path,
+    spec: &CaptureSpec,
+    allow_outside: bool,
+) -> Result<(Vec<PathBuf>, Vec<FrameHeader>), ReconError> {
+    let image_err =
+        |path: &Path, message: String| ReconError::Image { path: path.to_owned(), message };
+    let mut paths: Vec<PathBuf> = Vec::with_capacity(spec.images.files.len());
+    let mut headers: Vec<FrameHeader> = Vec::with_capacity(paths.capacity());
+    let mut total = 0u64;
+    for name in &spec.images.files {
+        let path = confined(dir, Path::new(name), allow_outside)
+            .map_err(|e| image_err(&dir.join(name), strip_path(e.to_string(), &dir.join(name))))?;
+        let h =
+            read_header(&path).map_err(|e| image_err(&path, strip_path(e.to_string(), &path)))?;
+        h.check().map_err(|m| image_err(&path, m))?;
+        if let Some(first) = headers.first() {
+            h.check_against(first, &paths[0]).map_err(|m| image_err(&path, m))?;
+        }
+        total += h.decoded_bytes();
+        if total > MAX_CAPTURE_BYTES {
+            return Err(image_err(
+                &path,
+                format!(
+                    "the frames up to this one take {total} bytes decoded, above the limit of \
+                     {MAX_CAPTURE_BYTES} bytes for one capture"
+                ),
+            ));
+        }
+        paths.push(path);
+        headers.push(h);
+    }
+    Ok((paths, headers))
+}
+
+/// The message of an input error without its leading `PATH: ` (the caller names the path).
+fn strip_path(message: String, path: &Path) -> String {
+    let prefix = format!("{}: ", path.display());
+    let rest = message.strip_prefix(&prefix).unwrap_or(&message);
+    rest.strip_prefix("cannot read: ").unwrap_or(rest).to_owned()
+}
+
+/// [`load_frames`], optionally allowing `images.files` entries outside the capture folder.
+///
+/// Peak memory is bounded by the legitimate input: the decoded frames (`frames × width × height
+/// × bytes per sample`, at most [`MAX_CAPTURE_BYTES`]) plus one colour frame per thread being
+/// converted; nothing is decoded before every header passed.
+pub fn load_frames_with(
+    dir: &Path,
+    spec: &CaptureSpec,
+    allow_outside: bool,
     mut on_frame: impl FnMut(usize),
 ) -> Result<FrameSet, ReconError> {
     let n = spec.images.files.len();
-    let paths: Vec<PathBuf> = (0..n).map(|i| image_path(dir, spec, i)).collect();
+    let (paths, headers) = check_frames(dir, spec, allow_outside)?;
+    let jobs: Vec<(&PathBuf, &FrameHeader)> = paths.iter().zip(&headers).collect();
     // Decode in parallel, a few files at a time so progress can be reported between batches.
     let batch = rayon::current_num_threads().max(1);
     let mut decoded: Vec<(usize, usize, Grey)> = Vec::with_capacity(n);
-    for chunk in paths.chunks(batch) {
-        let part: Vec<Result<_, ReconError>> = chunk.par_iter().map(|p| read_grey(p)).collect();
+    for chunk in jobs.chunks(batch) {
+        let part: Vec<Result<_, ReconError>> =
+            chunk.par_iter().map(|(p, h)| read_grey(p, h)).collect();
         for r in part {
             decoded.push(r?);
         }

@@ -30,6 +30,7 @@ pub mod spatial;
 pub mod suite;
 pub mod triangulate;
 pub mod unwrap;
+pub mod validity;
 pub mod viz;
 
 pub use capture::{CaptureSpec, Orientation, PatternSpec};

@@ -6,9 +6,12 @@
 //!
 //! The output folder (`OUT`) follows the contract: `phase.npy`, `modulation.npy`, `mask.png`,
 //! `phase.png`, `modulation.png`, with a `rig.toml` also `depth.npy` and `points.ply`,
-//! `intermediate/*.npy` listed as `panels`, and `reconstruction.json` written last. Every file is
-//! written atomically (temporary name + rename); all inputs are loaded and checked, and all
-//! outputs computed, before the folder is created, so a bad input leaves nothing behind.
+//! `intermediate/*.npy` listed as `panels`, and `reconstruction.json` written last. The folder is
+//! written as one unit ([`io::out_dir`]: a staged sibling renamed into place, the previous output
+//! kept until then and then removed whole, so no stale file of an earlier run survives). The
+//! output folder must not overlap the capture and, when it exists, must be empty or a previous
+//! output. All inputs are loaded and checked, and all outputs computed, before anything is
+//! written, so a bad input leaves nothing behind.
 //!
 //! The library stays UI-free: progress is reported through the [`Progress`] trait.
 
@@ -19,7 +22,7 @@ use serde_json::{Value, json};
 use crate::capture::{CAPTURE_FILE, CaptureSpec, RIG_FILE};
 use crate::decode::{DecodePlan, Decoded, Thresholds};
 use crate::error::ReconError;
-use crate::frames::{FrameData, FrameSet, load_frames};
+use crate::frames::{FrameData, FrameSet, load_frames_with};
 use crate::io::{self, npy, ply};
 use crate::rig::Rig;
 use crate::triangulate::{Cloud, sensitivity, triangulate};
@@ -54,6 +57,9 @@ pub struct ReconstructOptions {
     pub triangulate: bool,
     /// Calibration to use instead of `DIR/rig.toml`.
     pub rig: Option<PathBuf>,
+    /// Allow `images.files` entries outside the capture folder (absolute paths, `..`, links).
+    /// Default off: a capture reads only inside its folder.
+    pub allow_outside_files: bool,
 }
 
 impl Default for ReconstructOptions {
@@ -66,6 +72,7 @@ impl Default for ReconstructOptions {
             intermediates: true,
             triangulate: true,
             rig: None,
+            allow_outside_files: false,
         }
     }
 }
@@ -179,6 +186,25 @@ pub fn load_capture(
     rig_override: Option<&Path>,
     progress: &mut dyn Progress,
 ) -> Result<Capture, ReconError> {
+    load_capture_with(dir, rig_override, false, progress)
+}
+
+/// [`load_capture`] with the options' calibration override and file policy.
+pub fn load_capture_for(
+    dir: &Path,
+    opts: &ReconstructOptions,
+    progress: &mut dyn Progress,
+) -> Result<Capture, ReconError> {
+    load_capture_with(dir, opts.rig.as_deref(), opts.allow_outside_files, progress)
+}
+
+/// [`load_capture`], optionally allowing frames outside the capture folder.
+pub fn load_capture_with(
+    dir: &Path,
+    rig_override: Option<&Path>,
+    allow_outside_files: bool,
+    progress: &mut dyn Progress,
+) -> Result<Capture, ReconError> {
     let spec = CaptureSpec::load(dir)?;
     let rig_path = rig_override.map(Path::to_path_buf).unwrap_or_else(|| dir.join(RIG_FILE));
     let rig = if rig_override.is_some() || rig_path.is_file() {
@@ -187,7 +213,7 @@ pub fn load_capture(
         None
     };
     progress.stage("loading frames", spec.images.files.len() as u64);
-    let frames = load_frames(dir, &spec, |n| progress.set(n as u64))?;
+    let frames = load_frames_with(dir, &spec, allow_outside_files, |n| progress.set(n as u64))?;
     if let Some(r) = &rig
         && (r.camera.width as usize, r.camera.height as usize) != (frames.width, frames.height)
     {
@@ -303,9 +329,16 @@ pub fn reconstruct_capture(
     opts: &ReconstructOptions,
     progress: &mut dyn Progress,
 ) -> Result<ReconstructSummary, ReconError> {
-    let capture = load_capture(capture_dir, opts.rig.as_deref(), progress)?;
+    check_output(capture_dir, out_dir)?;
+    let capture = load_capture_for(capture_dir, opts, progress)?;
     let result = decode_phase_shift(&capture, opts, progress)?;
     finish(&capture, result, out_dir, opts, progress)
+}
+
+/// Checks an output folder before any work: not overlapping the capture, empty or a previous
+/// reconstruction (it holds [`MANIFEST_FILE`]), parent writable ([`io::out_dir`]).
+pub fn check_output(capture_dir: &Path, out_dir: &Path) -> Result<(), ReconError> {
+    Ok(io::out_dir::check_output_dir(out_dir, &[capture_dir], MANIFEST_FILE)?)
 }
 
 /// A file to write: name relative to the output folder and its bytes.
@@ -344,7 +377,17 @@ pub fn finish(
 ) -> Result<ReconstructSummary, ReconError> {
     let (w, h) = (capture.frames.width, capture.frames.height);
     let pattern = &capture.spec.pattern;
+    check_output(&capture.dir, out_dir)?;
     let d = &result.decoded;
+    if d.valid_fraction() == 0.0 {
+        let saturation = opts.saturation.unwrap_or(capture.frames.full_scale());
+        return Err(ReconError::NoValidPixels(crate::validity::explain_no_valid(
+            &capture.frames,
+            &d.modulation,
+            saturation,
+            opts.min_modulation,
+        )));
+    }
     let cloud: Option<Cloud> = match (&capture.rig, opts.triangulate) {
         (Some(rig), true) => {
             progress.stage("triangulating", 1);
@@ -495,21 +538,15 @@ pub fn finish(
     }
     let manifest_bytes = serde_json::to_vec_pretty(&manifest).expect("json serialises");
 
-    // Write: folder, every file atomically, manifest last.
+    // Write: the whole folder as one unit (staged sibling renamed into place), manifest last.
     progress.stage("writing", files.len() as u64 + 1);
-    let write_err = |path: PathBuf| move |source| ReconError::Write { path, source };
-    std::fs::create_dir_all(out_dir).map_err(write_err(out_dir.to_owned()))?;
-    if !result.panels.is_empty() {
-        let dir = out_dir.join(INTERMEDIATE_DIR);
-        std::fs::create_dir_all(&dir).map_err(write_err(dir))?;
-    }
+    let staged = io::out_dir::StagedDir::new(out_dir)?;
     for (i, file) in files.iter().enumerate() {
-        let path = out_dir.join(&file.name);
-        io::atomic_write(&path, &file.bytes).map_err(write_err(path))?;
+        staged.write(&file.name, &file.bytes)?;
         progress.set(i as u64 + 1);
     }
-    let path = out_dir.join(MANIFEST_FILE);
-    io::atomic_write(&path, &manifest_bytes).map_err(write_err(path))?;
+    staged.write(MANIFEST_FILE, &manifest_bytes)?;
+    staged.commit()?;
     progress.finish();
 
     Ok(ReconstructSummary {

@@ -102,11 +102,28 @@ pub struct InRecord {
     pub reply_continuation: Option<bool>,
 }
 
-/// Reads a transcript file.
+/// Largest transcript file read: 256 MiB (a full firmware flash records about 40 MB).
+pub const MAX_TRANSCRIPT_BYTES: u64 = 256 << 20;
+
+/// Reads a transcript file: a regular file (not a FIFO or device) of at most
+/// [`MAX_TRANSCRIPT_BYTES`].
 pub fn read_file(path: &Path) -> Result<Vec<Record>, TranscriptError> {
+    let name = path.display().to_string();
+    let parse = |message: String| TranscriptError::Parse { path: name.clone(), line: 0, message };
+    let meta = std::fs::metadata(path)
+        .map_err(|e| TranscriptError::Io { path: name.clone(), source: e })?;
+    if !meta.is_file() {
+        return Err(parse("not a regular file; only regular files are read".into()));
+    }
+    if meta.len() > MAX_TRANSCRIPT_BYTES {
+        return Err(parse(format!(
+            "{} bytes is larger than the limit of {MAX_TRANSCRIPT_BYTES} bytes for a transcript",
+            meta.len()
+        )));
+    }
     let f = std::fs::File::open(path)
-        .map_err(|e| TranscriptError::Io { path: path.display().to_string(), source: e })?;
-    read(std::io::BufReader::new(f), &path.display().to_string())
+        .map_err(|e| TranscriptError::Io { path: name.clone(), source: e })?;
+    read(std::io::BufReader::new(std::io::Read::take(f, MAX_TRANSCRIPT_BYTES)), &name)
 }
 
 /// Reads transcript records from any reader; `name` is used in errors.
@@ -114,14 +131,24 @@ pub fn read(reader: impl BufRead, name: &str) -> Result<Vec<Record>, TranscriptE
     let mut out = Vec::new();
     for (i, line) in reader.lines().enumerate() {
         let line = line.map_err(|e| TranscriptError::Io { path: name.to_string(), source: e })?;
+        // A UTF-8 byte-order mark (some editors write one) is accepted on the first line.
+        let line = if i == 0 { line.trim_start_matches('\u{feff}') } else { &line };
         if line.trim().is_empty() {
             continue;
         }
-        let rec: Record = serde_json::from_str(&line).map_err(|e| TranscriptError::Parse {
+        let bad = |message: String| TranscriptError::Parse {
             path: name.to_string(),
             line: i + 1,
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        let rec: Record = serde_json::from_str(line).map_err(|e| bad(e.to_string()))?;
+        if let Record::Delay { seconds } = rec
+            && !(seconds.is_finite() && seconds >= 0.0)
+        {
+            return Err(bad(format!(
+                "delay of {seconds} s: a delay must be a finite number of seconds >= 0"
+            )));
+        }
         out.push(rec);
     }
     Ok(out)

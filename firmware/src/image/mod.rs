@@ -60,6 +60,7 @@ pub mod error;
 pub mod layout;
 pub mod placement;
 pub mod plan;
+pub mod sanity;
 pub mod splash;
 
 #[cfg(feature = "alloc")]

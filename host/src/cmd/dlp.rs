@@ -479,6 +479,13 @@ enum Open {
 
 fn decode(path: &Path, quiet: bool) -> anyhow::Result<()> {
     let records = transcript::read_file(path)?;
+    if !records.iter().any(|r| matches!(r, Record::Out(_))) {
+        anyhow::bail!(
+            "{}: {} records and no OUT record: a transcript with nothing to check",
+            path.display(),
+            records.len()
+        );
+    }
     let mut o = std::io::BufWriter::new(std::io::stdout().lock());
     let mut st = DecodeStats::default();
     let mut asm = MessageAssembler::new();

@@ -9,6 +9,7 @@ use clap::{Subcommand, ValueEnum};
 use fringe_firmware::image::layout::{SECTOR_SIZE, TABLE_GROUPS};
 use fringe_firmware::image::placement::sectors_spanned;
 use fringe_firmware::image::plan::startup_from_plan;
+use fringe_firmware::image::sanity::{Finding, check_plausible as check_plausible_image};
 use fringe_firmware::image::splash::{PATTERN_HEIGHT, PATTERN_WIDTH, brg_to_rgb_in_place};
 use fringe_firmware::image::synthetic::{SyntheticOptions, minimal_image};
 use fringe_firmware::image::{
@@ -61,6 +62,44 @@ fn load(path: &Path) -> anyhow::Result<Vec<u8>> {
 fn parse<'a>(path: &Path, bytes: &'a [u8]) -> anyhow::Result<FlashImage<'a>> {
     FlashImage::parse(bytes)
         .with_context(|| format!("{} is not a valid firmware image", path.display()))
+}
+
+/// Prints the plausibility findings of `img` as warnings and fails on the first one that
+/// `fatal` rejects (see `fringe_firmware::image::sanity`).
+pub fn check_plausible(
+    path: &Path,
+    img: &FlashImage<'_>,
+    fatal: fn(&Finding) -> bool,
+) -> anyhow::Result<()> {
+    let mut first_fatal = None;
+    check_plausible_image(img, |f| {
+        if fatal(&f) {
+            first_fatal.get_or_insert(f);
+        } else {
+            eprintln!("warning: {}: {f}", path.display());
+        }
+    });
+    match first_fatal {
+        Some(f) => bail!("{}: {f}", path.display()),
+        None => Ok(()),
+    }
+}
+
+/// Validates a default sequence with the rules of `fringe dlp sequence` (the sequencer's own
+/// validate): an error refuses the build, a warning is printed.
+fn check_default_sequence(p: &SequencePlan) -> anyhow::Result<()> {
+    let v = fringe_firmware::sequence::validate::validate(p);
+    if !v.is_ok() {
+        let first = v.findings.first().map(|f| f.to_string()).unwrap_or_default();
+        bail!(
+            "refusing to build: the default sequence fails offline validation (status 0x{:02x}): {first}",
+            v.status.0
+        );
+    }
+    for f in &v.findings {
+        eprintln!("warning: default sequence: {f}");
+    }
+    Ok(())
 }
 
 #[derive(Debug, clap::Args)]
@@ -239,7 +278,7 @@ impl InfoArgs {
         let bytes = load(&self.image)?;
         let img = parse(&self.image, &bytes)?;
         print!("{}", describe(&img));
-        Ok(())
+        check_plausible(&self.image, &img, Finding::is_error)
     }
 }
 
@@ -262,6 +301,7 @@ impl ExtractArgs {
     fn run(self) -> anyhow::Result<()> {
         let bytes = load(&self.image)?;
         let img = parse(&self.image, &bytes)?;
+        check_plausible(&self.image, &img, Finding::is_error)?;
         std::fs::create_dir_all(&self.dir)
             .with_context(|| format!("creating {}", self.dir.display()))?;
         let mut n = 0;
@@ -559,6 +599,7 @@ impl BuildArgs {
                 TriggerArg::Vsync => Trigger::Vsync,
             };
             let p: SequencePlan = plan(&req).context("planning the default sequence")?;
+            check_default_sequence(&p)?;
             let mut entries = vec![SeqEntry::default(); p.steps().len()];
             let seq = startup_from_plan(&p, &mut entries, !self.no_autostart)?;
             b.set_startup(&seq)?;
@@ -621,6 +662,8 @@ mod flash {
         FlashMode, FlashOptions, FlashProgress, FlashReport, FlashTiming, Phase, check_image, flash,
     };
     use fringe_rig::transport::Recorder;
+
+    use super::Finding;
     use indicatif::{ProgressBar, ProgressStyle};
 
     use crate::cmd::dlp::{DeviceArgs, DeviceKind, open_transport};
@@ -765,6 +808,10 @@ mod flash {
             // Refuse a bad image before any device is opened.
             let check = check_image::<std::convert::Infallible>(&bytes)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", self.image.display()))?;
+            let parsed = super::FlashImage::parse(&bytes).with_context(|| {
+                format!("{} is not a valid firmware image", self.image.display())
+            })?;
+            super::check_plausible(&self.image, &parsed, Finding::blocks_flashing)?;
             // The emulator as the device: no waits (it re-enumerates at once; its virtual
             // clock measures the link). A dry run records TI's waits (virtual time).
             let emulator = !self.device.dry_run && self.device.device == DeviceKind::Emulator;

@@ -85,7 +85,8 @@ impl From<UnwrapArg> for UnwrapMethod {
 pub struct Cmd {
     /// Capture folder (capture.toml, images, optional rig.toml and truth/).
     pub dir: PathBuf,
-    /// Output folder (created; existing files of the same names are replaced).
+    /// Output folder: new, empty, or a previous reconstruction (replaced as a whole); never the
+    /// capture folder, inside it or containing it.
     #[arg(long)]
     pub out: PathBuf,
     /// Phase retrieval method.
@@ -151,6 +152,9 @@ pub struct Cmd {
     /// Do not triangulate even when a rig is available.
     #[arg(long)]
     pub no_triangulate: bool,
+    /// Allow images.files entries outside the capture folder (absolute paths, `..`, links).
+    #[arg(long)]
+    pub allow_outside_files: bool,
 }
 
 impl Cmd {
@@ -164,6 +168,7 @@ impl Cmd {
         o.intermediates = !self.no_intermediates;
         o.triangulate = !self.no_triangulate;
         o.rig = self.rig.clone();
+        o.allow_outside_files = self.allow_outside_files;
         o
     }
 
@@ -230,7 +235,7 @@ impl Cmd {
         bar: &mut Bar,
     ) -> Result<ReconstructSummary, fringe_recon::ReconError> {
         use fringe_recon::ReconError;
-        let capture = pipeline::load_capture(&self.dir, opts.rig.as_deref(), bar)?;
+        let capture = pipeline::load_capture_for(&self.dir, opts, bar)?;
         let suite = self.suite_options();
         let steps = capture.spec.pattern.steps;
         let ftp = match self.method {
@@ -300,6 +305,7 @@ impl Cmd {
     /// Runs the subcommand.
     pub fn run(self) -> anyhow::Result<()> {
         let opts = self.options();
+        pipeline::check_output(&self.dir, &self.out)?;
         let mut bar = Bar::new();
         let summary = if self.uses_suite() {
             self.run_suite(&opts, &mut bar)

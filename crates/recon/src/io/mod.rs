@@ -1,7 +1,10 @@
 //! File formats people can open: NumPy `.npy`, binary PLY, and atomic writes.
 
+pub mod image_header;
 pub mod npy;
+pub mod out_dir;
 pub mod ply;
+pub mod safe_read;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -12,7 +15,7 @@ use std::path::{Path, PathBuf};
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = temp_name(path);
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
+        let mut f = std::fs::File::create_new(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
@@ -23,8 +26,8 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
-/// The temporary sibling name used by [`atomic_write`]: `.NAME.tmp-PID`.
+/// A fresh temporary sibling name, as used by [`atomic_write`]: `.NAME.tmp-PID-N`, unique within
+/// the process (and created with `create_new`, so an existing file of that name is never reused).
 pub fn temp_name(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+    out_dir::unique_sibling(path, "tmp")
 }

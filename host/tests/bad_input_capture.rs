@@ -1,0 +1,296 @@
+//! Bad capture folders and output folders given to `fringe reconstruct`: each class of bad input
+//! is refused with a message naming the file, field or option and the limit, within bounded
+//! memory, touching nothing outside the output.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const W: u32 = 40;
+const H: u32 = 6;
+const FREQS: [u32; 3] = [73, 64, 56];
+const STEPS: u32 = 4;
+/// Address-space limit of the resource cases: 1 GiB.
+const MEMORY_LIMIT: u64 = 1 << 30;
+
+/// Writes a valid 3-frequency 4-step capture of `W × H` 8-bit frames into `dir`; returns the
+/// file names.
+fn write_capture(dir: &Path) -> Vec<String> {
+    let mut files = Vec::new();
+    for &f in &FREQS {
+        for k in 0..STEPS {
+            let img = image::GrayImage::from_fn(W, H, |x, _| {
+                let phi =
+                    std::f64::consts::TAU * f64::from(f) * (10.0 + 20.0 * f64::from(x)) / 912.0;
+                let d = std::f64::consts::TAU * f64::from(k) / f64::from(STEPS);
+                image::Luma([(120.0 + 90.0 * (phi + d).cos()).round() as u8])
+            });
+            let name = format!("f{f}_s{k}.png");
+            img.save(dir.join(&name)).unwrap();
+            files.push(name);
+        }
+    }
+    write_toml(dir, "frequencies = [73, 64, 56]", &files);
+    files
+}
+
+fn write_toml(dir: &Path, freqs: &str, files: &[String]) {
+    let list: Vec<String> = files.iter().map(|f| format!("\"{f}\"")).collect();
+    let toml = format!(
+        "[pattern]\nwidth = 912\nheight = 1140\norientation = \"vertical\"\nsteps = {STEPS}\n\
+         {freqs}\nshift = 1\noffset = 0.0\n[images]\nfiles = [{}]\n",
+        list.join(", ")
+    );
+    std::fs::write(dir.join("capture.toml"), toml).unwrap();
+}
+
+/// Every file under `root` with its bytes (symlinks and FIFOs by name only).
+fn snapshot(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![root.to_owned()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            let m = std::fs::symlink_metadata(&p).unwrap();
+            if m.is_dir() {
+                stack.push(p);
+            } else if m.is_file() {
+                out.insert(p.clone(), std::fs::read(&p).unwrap());
+            } else {
+                out.insert(p, Vec::new());
+            }
+        }
+    }
+    out
+}
+
+/// Runs `fringe reconstruct DIR --out OUT EXTRA...` under a 1 GiB address-space limit (when
+/// `prlimit` exists) and a 60 s timeout; returns (success, stdout+stderr).
+fn run(dir: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
+    let bin = env!("CARGO_BIN_EXE_fringe");
+    let mut cmd = if Path::new("/usr/bin/prlimit").exists() {
+        let mut c = Command::new("/usr/bin/prlimit");
+        c.arg(format!("--as={MEMORY_LIMIT}")).arg(bin);
+        c
+    } else {
+        eprintln!("prlimit not found: running without the memory limit");
+        Command::new(bin)
+    };
+    let o = cmd.arg("reconstruct").arg(dir).arg("--out").arg(out).args(extra).output().unwrap();
+    let text =
+        format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    (o.status.success(), text)
+}
+
+/// A failing case: non-zero exit, every needle in the message, nothing in `root` changed except
+/// that OUT does not exist.
+fn refused(root: &Path, dir: &Path, out: &Path, extra: &[&str], needles: &[&str]) -> String {
+    let before = snapshot(root);
+    let (ok, text) = run(dir, out, extra);
+    assert!(!ok, "expected a refusal, got success:\n{text}");
+    for n in needles {
+        assert!(text.contains(n), "message lacks {n:?}:\n{text}");
+    }
+    assert!(!text.contains("panicked"), "{text}");
+    assert_eq!(snapshot(root), before, "files changed by a refused run:\n{text}");
+    text
+}
+
+fn setup() -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    let cap = tmp.path().join("cap");
+    std::fs::create_dir(&cap).unwrap();
+    (tmp, cap.clone(), tmp.path().join("out"))
+}
+
+/// A PNG of nothing but a signature and an IHDR claiming `w × h`, `bits`, `colour`.
+fn png_header_only(w: u32, h: u32, bits: u8, colour: u8) -> Vec<u8> {
+    let mut b = b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR".to_vec();
+    b.extend_from_slice(&w.to_be_bytes());
+    b.extend_from_slice(&h.to_be_bytes());
+    b.extend_from_slice(&[bits, colour, 0, 0, 0, 0, 0, 0, 0]);
+    b
+}
+
+#[test]
+fn frequencies_beyond_nyquist_are_refused_before_any_allocation() {
+    let (tmp, cap, out) = setup();
+    let files = write_capture(&cap);
+    for (freqs, f) in [
+        ("frequencies = [4294967295, 4294967294, 4294967293]", "4294967295"),
+        ("frequencies = [1000000007, 1000000000, 999999937]", "1000000007"),
+        ("frequencies = [73, 64, 560]", "560"),
+    ] {
+        write_toml(&cap, freqs, &files);
+        for unwrap in ["number-theoretic", "auto", "fused"] {
+            refused(
+                tmp.path(),
+                &cap,
+                &out,
+                &["--unwrap", unwrap],
+                &["capture.toml", "pattern.frequencies", f, "Nyquist limit of 456"],
+            );
+        }
+    }
+}
+
+#[test]
+fn oversized_frame_headers_are_refused_before_decoding() {
+    let (tmp, cap, out) = setup();
+    let files = write_capture(&cap);
+    // Twelve frames each claiming 20000 × 20000 (400 Mpx): refused from the header alone.
+    for f in &files {
+        std::fs::write(cap.join(f), png_header_only(20000, 20000, 8, 0)).unwrap();
+    }
+    refused(tmp.path(), &cap, &out, &[], &["f73_s0.png", "20000x20000", "67108864 pixels"]);
+    // One frame of another size than the first: refused by header, naming both.
+    let files = write_capture(&cap);
+    std::fs::write(cap.join(&files[5]), png_header_only(4000, 4000, 8, 0)).unwrap();
+    refused(tmp.path(), &cap, &out, &[], &["f64_s1.png", "4000x4000", "f73_s0.png is 40x6"]);
+}
+
+#[test]
+fn palette_low_depth_colour_and_duplicate_frames_are_refused() {
+    let (tmp, cap, out) = setup();
+    let files = write_capture(&cap);
+    std::fs::write(cap.join(&files[2]), png_header_only(W, H, 8, 3)).unwrap();
+    refused(tmp.path(), &cap, &out, &[], &["f73_s2.png", "palette", "8- or 16-bit grey"]);
+    std::fs::write(cap.join(&files[2]), png_header_only(W, H, 4, 0)).unwrap();
+    refused(tmp.path(), &cap, &out, &[], &["f73_s2.png", "4-bit", "8 or 16 bits"]);
+    // A real RGB frame among grey ones.
+    write_capture(&cap);
+    image::RgbImage::from_pixel(W, H, image::Rgb([100, 120, 140]))
+        .save(cap.join(&files[7]))
+        .unwrap();
+    refused(
+        tmp.path(),
+        &cap,
+        &out,
+        &[],
+        &["f64_s3.png", "8-bit RGB", "same size, bit depth and colour type"],
+    );
+    write_capture(&cap);
+    let mut dup = files.clone();
+    dup[4] = dup[3].clone();
+    write_toml(&cap, "frequencies = [73, 64, 56]", &dup);
+    refused(
+        tmp.path(),
+        &cap,
+        &out,
+        &[],
+        &["images.files", "f73_s3.png", "twice", "entries 4 and 5"],
+    );
+}
+
+#[test]
+fn fifos_devices_and_files_outside_the_capture_are_refused() {
+    let (tmp, cap, out) = setup();
+    let files = write_capture(&cap);
+    // A FIFO as a frame: refused without blocking (the test would hang otherwise).
+    let fifo = cap.join(&files[0]);
+    std::fs::remove_file(&fifo).unwrap();
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    refused(tmp.path(), &cap, &out, &[], &["f73_s0.png", "not a regular file (a FIFO)"]);
+    std::fs::remove_file(&fifo).unwrap();
+    write_capture(&cap);
+    // capture.toml linked to /dev/zero.
+    std::fs::remove_file(cap.join("capture.toml")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", cap.join("capture.toml")).unwrap();
+    refused(tmp.path(), &cap, &out, &[], &["capture.toml", "a character device"]);
+    std::fs::remove_file(cap.join("capture.toml")).unwrap();
+    // Entries outside the folder: absolute, `..`, a link pointing out.
+    let other = tmp.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::copy(cap.join(&files[1]), other.join("x.png")).unwrap();
+    std::os::unix::fs::symlink(other.join("x.png"), cap.join("link.png")).unwrap();
+    for bad in ["/etc/passwd", "../other/x.png", "link.png"] {
+        let mut list = files.clone();
+        list[1] = bad.into();
+        write_toml(&cap, "frequencies = [73, 64, 56]", &list);
+        refused(tmp.path(), &cap, &out, &[], &[bad, "lies outside", "inside their folder"]);
+    }
+    // ... unless the flag allows it.
+    let mut list = files.clone();
+    list[1] = "../other/x.png".into();
+    write_toml(&cap, "frequencies = [73, 64, 56]", &list);
+    let (ok, text) = run(&cap, &out, &["--allow-outside-files"]);
+    assert!(ok, "{text}");
+}
+
+#[test]
+fn the_output_never_overlaps_the_input_and_is_replaced_as_a_whole() {
+    let (tmp, cap, out) = setup();
+    write_capture(&cap);
+    let root = tmp.path();
+    refused(root, &cap, &cap, &[], &["output folder", "is the input folder"]);
+    refused(root, &cap, &cap.join("o"), &[], &["lies inside the input folder"]);
+    refused(root, &cap, root, &[], &["contains the input folder"]);
+    // A foreign non-empty folder is refused; nothing in it is touched.
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("thesis.tex"), "years of work").unwrap();
+    refused(root, &cap, &out, &[], &["out", "not empty", "reconstruction.json"]);
+    std::fs::remove_file(out.join("thesis.tex")).unwrap();
+    // A previous output is replaced whole: no stale file of the first run survives.
+    let (ok, text) = run(&cap, &out, &[]);
+    assert!(ok, "{text}");
+    std::fs::write(out.join("depth.npy"), "stale").unwrap();
+    std::fs::create_dir_all(out.join("intermediate/old")).unwrap();
+    let (ok, text) = run(&cap, &out, &["--no-intermediates"]);
+    assert!(ok, "{text}");
+    assert!(!out.join("depth.npy").exists() && !out.join("intermediate").exists());
+    let siblings: Vec<_> =
+        std::fs::read_dir(root).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(siblings.len(), 2, "staging folders left behind: {siblings:?}");
+    // An unwritable output is found before any frame is decoded.
+    std::fs::write(root.join("file"), "x").unwrap();
+    refused(root, &cap, &root.join("file/sub"), &[], &["file/sub", "cannot write"]);
+}
+
+#[test]
+fn no_valid_pixel_is_an_error_naming_the_test() {
+    let (tmp, cap, out) = setup();
+    write_capture(&cap);
+    refused(
+        tmp.path(),
+        &cap,
+        &out,
+        &["--saturation", "0"],
+        &["no valid pixel", "saturation level 0", "--saturation"],
+    );
+    refused(
+        tmp.path(),
+        &cap,
+        &out,
+        &["--min-modulation", "1000"],
+        &["no valid pixel", "modulation below 1000", "--min-modulation"],
+    );
+}
+
+#[test]
+fn messages_name_field_and_line_and_say_nothing_twice() {
+    let (tmp, cap, out) = setup();
+    let files = write_capture(&cap);
+    let text = std::fs::read_to_string(cap.join("capture.toml")).unwrap();
+    std::fs::write(cap.join("capture.toml"), text.replace("steps = 4", "steps = \"four\""))
+        .unwrap();
+    let msg = refused(
+        tmp.path(),
+        &cap,
+        &out,
+        &[],
+        &["capture.toml", "line 5", "steps = \"four\"", "invalid type"],
+    );
+    assert_eq!(msg.matches("capture.toml").count(), 1, "{msg}");
+    write_capture(&cap);
+    std::fs::remove_file(cap.join(&files[0])).unwrap();
+    let msg = refused(tmp.path(), &cap, &out, &[], &["f73_s0.png", "No such file or directory"]);
+    assert_eq!(msg.matches("No such file").count(), 1, "{msg}");
+    let msg = refused(tmp.path(), &tmp.path().join("nope"), &out, &[], &["nope", "No such file"]);
+    assert_eq!(msg.matches("No such file").count(), 1, "{msg}");
+    // A byte-order mark is accepted.
+    write_capture(&cap);
+    let text = std::fs::read_to_string(cap.join("capture.toml")).unwrap();
+    std::fs::write(cap.join("capture.toml"), format!("\u{feff}{text}")).unwrap();
+    let (ok, text) = run(&cap, &out, &[]);
+    assert!(ok, "{text}");
+}
