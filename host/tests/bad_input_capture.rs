@@ -100,7 +100,8 @@ fn setup() -> (tempfile::TempDir, PathBuf, PathBuf) {
     let tmp = tempfile::tempdir().unwrap();
     let cap = tmp.path().join("cap");
     std::fs::create_dir(&cap).unwrap();
-    (tmp, cap.clone(), tmp.path().join("out"))
+    let out = tmp.path().join("out");
+    (tmp, cap, out)
 }
 
 /// A PNG of nothing but a signature and an IHDR claiming `w × h`, `bits`, `colour`.
@@ -293,4 +294,50 @@ fn messages_name_field_and_line_and_say_nothing_twice() {
     std::fs::write(cap.join("capture.toml"), format!("\u{feff}{text}")).unwrap();
     let (ok, text) = run(&cap, &out, &[]);
     assert!(ok, "{text}");
+}
+
+#[test]
+fn report_panels_are_bounded_and_stay_inside_the_folder() {
+    let (tmp, cap, out) = setup();
+    write_capture(&cap);
+    let (ok, text) = run(&cap, &out, &[]);
+    assert!(ok, "{text}");
+    let manifest_path = out.join("reconstruction.json");
+    let original: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&manifest_path).unwrap()).unwrap();
+    let secret = tmp.path().join("secret.npy");
+    std::fs::write(
+        &secret,
+        fringe_recon::io::npy::encode(&[H as usize, W as usize], &[7.0f32; (W * H) as usize]),
+    )
+    .unwrap();
+    let report = |m: &serde_json::Value| {
+        std::fs::write(&manifest_path, serde_json::to_vec(m).unwrap()).unwrap();
+        let o =
+            Command::new(env!("CARGO_BIN_EXE_fringe")).arg("report").arg(&out).output().unwrap();
+        (
+            o.status.success(),
+            format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)),
+        )
+    };
+    // 2000 panels: refused at once, naming the count and the limit.
+    let mut m = original.clone();
+    let one = m["panels"][0].clone();
+    m["panels"] = serde_json::Value::Array(vec![one; 2000]);
+    let (ok, text) = report(&m);
+    assert!(!ok && text.contains("2000 entries") && text.contains("at most 64"), "{text}");
+    // Panels outside the folder are not read (so never embedded), with a note naming them.
+    let mut m = original.clone();
+    m["panels"][0]["file"] = serde_json::json!(secret.display().to_string());
+    m["panels"][1]["file"] = serde_json::json!("../secret.npy");
+    let (ok, text) = report(&m);
+    assert!(ok, "{text}");
+    let html: String = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "html"))
+        .map(|p| std::fs::read_to_string(p).unwrap())
+        .collect();
+    assert!(html.contains("lies outside"), "no note about the outside panels");
+    assert!(!html.contains("secret.npy not shown") || html.contains("outside"));
 }

@@ -58,7 +58,8 @@ fn expect_error(dir: &Path, needles: &[&str]) {
 }
 
 fn expect_error_with(dir: &Path, extra: &[&str], needles: &[&str]) {
-    let out = dir.join("out");
+    // A sibling of the capture (an output inside the capture is refused).
+    let out = dir.with_extension("out");
     let (ok, _, err) = reconstruct_with(dir, &out, extra);
     assert!(!ok, "should fail");
     assert_eq!(err.trim_end().lines().count(), 1, "one-line error, got: {err}");
@@ -74,7 +75,8 @@ fn expect_error_with(dir: &Path, extra: &[&str], needles: &[&str]) {
 fn reconstructs_a_capture_and_writes_the_contract_files() {
     let tmp = tempfile::tempdir().unwrap();
     write_capture(tmp.path());
-    let out = tmp.path().join("out");
+    let elsewhere = tempfile::tempdir().unwrap();
+    let out = elsewhere.path().join("out");
     let (ok, stdout, err) = reconstruct(tmp.path(), &out);
     assert!(ok, "{err}");
     assert!(stdout.contains("heterodyne"), "{stdout}");

@@ -521,6 +521,12 @@ pub fn finish(
     if let Some(c) = &cloud {
         obj.insert("points".into(), json!(c.points.len()));
     }
+    // JSON text is Unicode: a path that is not UTF-8 is also kept exactly, as its bytes.
+    #[cfg(unix)]
+    if capture.dir.to_str().is_none() {
+        use std::os::unix::ffi::OsStrExt;
+        obj.insert("capture_path_bytes".into(), json!(capture.dir.as_os_str().as_bytes()));
+    }
     if let Some(t) = &truth {
         obj.insert(
             "truth".into(),
@@ -823,7 +829,8 @@ mod tests {
         let mut r = rig();
         r.camera.width = 50;
         std::fs::write(tmp.path().join(RIG_FILE), r.to_toml()).unwrap();
-        let out = tmp.path().join("out");
+        let elsewhere = tempfile::tempdir().unwrap();
+        let out = elsewhere.path().join("out");
         let e = reconstruct_capture(tmp.path(), &out, &Default::default(), &mut NoProgress)
             .unwrap_err()
             .to_string();

@@ -208,7 +208,8 @@ impl Spatial {
 }
 
 impl SuiteOptions {
-    /// Checks the numeric options: `noise_sigma` finite and > 0, `min_confidence` finite.
+    /// Checks the numeric options: `noise_sigma` finite and > 0, `min_confidence` finite and
+    /// >= 0 (a negative threshold would accept every pixel: no test at all).
     pub fn check(&self) -> Result<(), ReconError> {
         if let Some(s) = self.noise_sigma
             && !(s.is_finite() && s > 0.0)
@@ -218,10 +219,10 @@ impl SuiteOptions {
             )));
         }
         if let Some(m) = self.min_confidence
-            && !m.is_finite()
+            && !(m.is_finite() && m >= 0.0)
         {
             return Err(ReconError::Option(format!(
-                "--min-confidence must be a finite number (got {m})"
+                "--min-confidence must be a finite number >= 0 (got {m}; 0 keeps every pixel)"
             )));
         }
         Ok(())

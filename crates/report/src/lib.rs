@@ -17,6 +17,7 @@
 
 pub mod cloud;
 pub mod example;
+pub mod guard;
 pub mod html;
 pub mod kinds;
 pub mod manifest;
@@ -528,6 +529,7 @@ pub fn build(out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary, Repo
         return Err(ReportError::NotAFolder(out_dir.to_path_buf()));
     }
     let m = Manifest::load(out_dir)?;
+    guard::check_panel_count(&m, &out_dir.join(manifest::MANIFEST_FILE))?;
     let ctx = Context {
         ftp: m.is_ftp(),
         unwrap: m.unwrap.clone(),
@@ -627,7 +629,13 @@ pub fn build(out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary, Repo
     let ftp_window = m.ftp.as_ref().and_then(|f| f.window.clone());
     let mut listed: Vec<&str> = Vec::new();
     for entry in &m.panels {
-        let path = out_dir.join(&entry.file);
+        let path = match guard::panel_path(out_dir, &entry.file, &m) {
+            Ok(p) => p,
+            Err(e) => {
+                notes.push(format!("panel {} ({}) not shown: {e}", entry.file, entry.kind));
+                continue;
+            }
+        };
         let map = match maps::read_map(&path) {
             Ok(map) => map,
             Err(e) => {

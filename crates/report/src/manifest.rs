@@ -110,13 +110,22 @@ impl Manifest {
     /// Reads `OUT/reconstruction.json`.
     pub fn load(out_dir: &Path) -> Result<Self, ReportError> {
         let path = out_dir.join(MANIFEST_FILE);
-        let text = std::fs::read_to_string(&path).map_err(|e| ReportError::Manifest {
-            path: path.clone(),
-            message: if e.kind() == std::io::ErrorKind::NotFound {
-                "not found: is this the OUT folder of `fringe reconstruct`?".into()
-            } else {
-                e.to_string()
-            },
+        let text = fringe_recon::io::safe_read::read_text(&path).map_err(|e| {
+            use fringe_recon::io::safe_read::InputError;
+            ReportError::Manifest {
+                path: path.clone(),
+                message: match &e {
+                    InputError::Io { source, .. }
+                        if source.kind() == std::io::ErrorKind::NotFound =>
+                    {
+                        "not found: is this the OUT folder of `fringe reconstruct`?".into()
+                    }
+                    _ => e
+                        .to_string()
+                        .trim_start_matches(&format!("{}: ", path.display()))
+                        .to_owned(),
+                },
+            }
         })?;
         Self::parse(&text, &path)
     }

@@ -367,6 +367,13 @@ mod std_io {
     /// Reads an image file (refusing files over TI's 30 MiB cap before reading them).
     pub fn read_image(path: &Path) -> io::Result<Vec<u8>> {
         let meta = fs::metadata(path)?;
+        if !meta.is_file() {
+            // A FIFO or device would block or never end.
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                std::format!("{} is not a regular file", path.display()),
+            ));
+        }
         if meta.len() > super::layout::MAX_IMAGE_BYTES as u64 {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidData,

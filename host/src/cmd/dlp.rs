@@ -70,6 +70,8 @@ pub enum DeviceKind {
 
 /// Images the command-line emulator reports in flash when no firmware image is preloaded.
 pub const DEFAULT_EMULATOR_IMAGES: u32 = 16;
+/// Most images `--emulator-images` may ask for: the image count is one byte on the wire.
+pub const MAX_EMULATOR_IMAGES: u32 = 255;
 
 /// Device flags shared by every device-touching subcommand (`#[command(flatten)]`).
 #[derive(Debug, Clone, clap::Args)]
@@ -101,20 +103,50 @@ pub struct DeviceArgs {
 impl DeviceArgs {
     /// The emulator these flags describe.
     pub fn emulator(&self) -> anyhow::Result<Emulator> {
+        if self.emulator_images > MAX_EMULATOR_IMAGES {
+            anyhow::bail!(
+                "--emulator-images {}: the flash holds at most {MAX_EMULATOR_IMAGES} splash images",
+                self.emulator_images
+            );
+        }
         Ok(match &self.emulator_flash {
             Some(path) => {
-                let image = std::fs::read(path)
+                let image = fringe_firmware::image::read_image(path)
                     .with_context(|| format!("reading firmware image {}", path.display()))?;
+                fringe_firmware::image::FlashImage::parse(&image)
+                    .and_then(|p| p.check_table())
+                    .map_err(|e| anyhow::anyhow!("--emulator-flash {}: {e}", path.display()))?;
                 Emulator::new().with_flash_image(&image)
             }
             None => Emulator::new().with_images(self.emulator_images),
         })
+    }
+
+    /// Refuses a `--transcript`/`--record` file that is one of the command's `inputs` (or the
+    /// `--emulator-flash` image): writing it would replace the input.
+    pub fn check_outputs(&self, inputs: &[&Path]) -> anyhow::Result<()> {
+        use fringe_recon::io::out_dir::resolve_lenient;
+        let outputs = [("--transcript", &self.transcript), ("--record", &self.record)];
+        let flash = self.emulator_flash.as_deref();
+        for (flag, out) in outputs {
+            let Some(out) = out else { continue };
+            for input in inputs.iter().copied().chain(flash) {
+                if resolve_lenient(out) == resolve_lenient(input) {
+                    anyhow::bail!(
+                        "{flag} {} is an input of this command; writing the transcript would replace it",
+                        out.display()
+                    );
+                }
+            }
+        }
+        Ok(())
     }
 }
 
 /// Opens the transport the flags select: hidapi, emulator, dry run (emulator replies, nothing
 /// sent), each optionally wrapped in a recorder.
 pub fn open_transport(args: &DeviceArgs) -> anyhow::Result<DynTransport> {
+    args.check_outputs(&[])?;
     if args.dry_run {
         let path = args.transcript.as_deref().context("--dry-run needs --transcript FILE")?;
         let rec = Recorder::create(
@@ -382,7 +414,13 @@ fn parse_rgb(s: &str) -> anyhow::Result<[u8; 3]> {
 
 fn parse_enable(s: &str) -> anyhow::Result<LedEnable> {
     let mut e = LedEnable::default();
-    for w in s.split(',').map(|w| w.trim().to_ascii_lowercase()) {
+    let words: Vec<String> = s.split(',').map(|w| w.trim().to_ascii_lowercase()).collect();
+    for exclusive in ["none", "sequencer", "seq"] {
+        if words.len() > 1 && words.iter().any(|w| w == exclusive) {
+            bail!("--enable {s}: `{exclusive}` cannot be combined with other LED enables");
+        }
+    }
+    for w in words {
         match w.as_str() {
             "sequencer" | "seq" => e.sequencer = true,
             "none" => {}

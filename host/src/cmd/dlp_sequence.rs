@@ -65,10 +65,10 @@ pub struct Cmd {
     explain: bool,
 
     /// Camera readout dead time after each exposure (µs), with --camera-exposure-us.
-    #[arg(long, value_name = "US", default_value_t = 0)]
+    #[arg(long, value_name = "US", default_value_t = 0, requires = "camera_exposure_us")]
     camera_readout_us: u32,
     /// Camera delay from trigger edge to exposure start (ns), with --camera-exposure-us.
-    #[arg(long, value_name = "NS", default_value_t = 0)]
+    #[arg(long, value_name = "NS", default_value_t = 0, requires = "camera_exposure_us")]
     camera_trigger_delay_ns: u32,
     /// With an external trigger: only the first pattern waits for it.
     #[arg(long)]
@@ -81,7 +81,7 @@ pub struct Cmd {
     #[arg(long, value_name = "US", default_value_t = WORST_CASE_IMAGE_LOAD_US)]
     image_load_us: u32,
     /// How 8-bit patterns are reduced to lower depths (with --capture).
-    #[arg(long, value_enum, default_value = "floyd-steinberg")]
+    #[arg(long, value_enum, default_value = "floyd-steinberg", conflicts_with = "count")]
     dither: DitherArg,
     /// Where the composites go (with --capture); default `DIR/composites`.
     #[arg(long, value_name = "DIR")]
@@ -96,7 +96,7 @@ pub struct Cmd {
     #[arg(long)]
     allow_warnings: bool,
     /// Plan, print and validate only; open no device.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "dry_run")]
     plan_only: bool,
     #[command(flatten)]
     device: super::dlp::DeviceArgs,
@@ -216,7 +216,24 @@ impl Cmd {
         }
     }
 
+    /// Combinations clap cannot see: a value-dependent conflict, named with both options.
+    fn check_combinations(&self) -> anyhow::Result<()> {
+        if self.trigger_first_only && self.trigger == TriggerArg::Internal {
+            bail!(
+                "--trigger-first-only needs an external trigger; with --trigger internal no \
+                 pattern waits for one"
+            );
+        }
+        if self.count.is_some() && self.composites.is_some() {
+            bail!(
+                "--composites is where --capture's composites go; with --count nothing is written"
+            );
+        }
+        Ok(())
+    }
+
     fn resolve(&self) -> anyhow::Result<Resolved> {
+        self.check_combinations()?;
         let depth = BitDepth::new(self.bit_depth)
             .with_context(|| format!("--bit-depth {} is outside 1…8", self.bit_depth))?;
         let patterns = match &self.capture {

@@ -532,6 +532,27 @@ fn load_capture_patterns(dir: &Path, depth: BitDepth) -> anyhow::Result<Vec<Vec<
 }
 
 impl BuildArgs {
+    /// Refuses, before any image is read or encoded, a build whose splash images would not fit
+    /// the flash's splash table.
+    fn check_splash_count(&self, depth: BitDepth) -> anyhow::Result<()> {
+        let patterns = match &self.capture {
+            Some(dir) => fringe_recon::CaptureSpec::load(dir)?.images.files.len(),
+            None => 0,
+        };
+        let per = depth.patterns_per_image() as usize;
+        let planned = self.images.len() + patterns.div_ceil(per);
+        let last = self.first_image as usize + planned;
+        if last > image::MAX_SPLASH {
+            bail!(
+                "{planned} new splash images from --first-image {} would end at image {last}; \
+                 the splash table holds at most {} images",
+                self.first_image,
+                image::MAX_SPLASH
+            );
+        }
+        Ok(())
+    }
+
     fn run(self) -> anyhow::Result<()> {
         let base = load(&self.base)?;
         let img = parse(&self.base, &base)?;
@@ -542,6 +563,7 @@ impl BuildArgs {
         });
         let depth = BitDepth::new(self.bit_depth)
             .with_context(|| format!("--bit-depth {} is outside 1..=8", self.bit_depth))?;
+        self.check_splash_count(depth)?;
         let mut new: Vec<(Vec<u8>, Option<Vec<u32>>)> = Vec::new(); // (brg, planes)
         let mut pattern_count = 0;
         if let Some(dir) = &self.capture {
@@ -808,6 +830,7 @@ mod flash {
             // Refuse a bad image before any device is opened.
             let check = check_image::<std::convert::Infallible>(&bytes)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", self.image.display()))?;
+            self.device.check_outputs(&[&self.image])?;
             let parsed = super::FlashImage::parse(&bytes).with_context(|| {
                 format!("{} is not a valid firmware image", self.image.display())
             })?;

@@ -43,10 +43,16 @@ impl<T: Transport<Error = TransportError>> Recorder<T> {
         replies: &str,
         synthetic: bool,
     ) -> Result<Self, TransportError> {
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".tmp");
-        let tmp = PathBuf::from(tmp);
-        let mut out = BufWriter::new(File::create(&tmp)?);
+        if path.is_dir() {
+            // Found now, not at the final rename after the whole run.
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::IsADirectory,
+                format!("{} is a directory, not a transcript file", path.display()),
+            )
+            .into());
+        }
+        let tmp = unique_temp(path);
+        let mut out = BufWriter::new(File::create_new(&tmp)?);
         write_record(
             &mut out,
             &Record::Meta {
@@ -164,6 +170,15 @@ impl<T: Transport<Error = TransportError>> Recorder<T> {
             reply_continuation: cont,
         }))
     }
+}
+
+/// A fresh temporary sibling of `path`, `PATH.tmp-PID-N` (never an existing file's name).
+fn unique_temp(path: &Path) -> PathBuf {
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(format!(".tmp-{}-{n}", std::process::id()));
+    PathBuf::from(tmp)
 }
 
 impl<T> Drop for Recorder<T> {

@@ -1,0 +1,49 @@
+//! What a report may read: a bounded number of panels, each a regular file inside the OUT
+//! folder of no more bytes than one map of the manifest's size can take. A manifest is input
+//! like any other: it must not make the report read any file on the disk (and embed it in the
+//! HTML), nor spend unbounded time, memory or disk.
+
+use std::path::{Path, PathBuf};
+
+use fringe_recon::io::safe_read::{confined, open_regular};
+
+use crate::ReportError;
+use crate::manifest::Manifest;
+
+/// Most panels a manifest may list; a reconstruction writes about a dozen.
+pub const MAX_PANELS: usize = 64;
+
+/// Largest panel file: one `width × height` map of 8-byte samples plus 64 KiB of header (or
+/// 512 MiB when the manifest states no size).
+pub fn max_panel_bytes(m: &Manifest) -> u64 {
+    match (m.width, m.height) {
+        (Some(w), Some(h)) => (w as u64).saturating_mul(h as u64).saturating_mul(8) + (64 << 10),
+        _ => 512 << 20,
+    }
+}
+
+/// Refuses a manifest listing more than [`MAX_PANELS`] panels.
+pub fn check_panel_count(m: &Manifest, manifest_path: &Path) -> Result<(), ReportError> {
+    if m.panels.len() > MAX_PANELS {
+        return Err(ReportError::Manifest {
+            path: manifest_path.to_owned(),
+            message: format!(
+                "panels lists {} entries; a report shows at most {MAX_PANELS}",
+                m.panels.len()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// The path of panel `file` when it may be read: inside `out_dir`, a regular file, within
+/// [`max_panel_bytes`]; else why not (for the report's notes).
+pub fn panel_path(out_dir: &Path, file: &str, m: &Manifest) -> Result<PathBuf, String> {
+    let path = confined(out_dir, Path::new(file), false).map_err(|e| e.to_string())?;
+    let (_, size) = open_regular(&path).map_err(|e| e.to_string())?;
+    let limit = max_panel_bytes(m);
+    if size > limit {
+        return Err(format!("{size} bytes, more than the {limit} bytes of one map of this size"));
+    }
+    Ok(path)
+}

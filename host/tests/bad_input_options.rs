@@ -1,0 +1,165 @@
+//! Conflicting or meaningless option combinations are errors naming both options; outputs that
+//! would replace an input are refused; nothing is written or sent.
+
+use std::path::Path;
+use std::process::Command;
+
+fn fringe(args: &[&str]) -> (bool, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_fringe")).args(args).output().unwrap();
+    let text =
+        format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    (o.status.success(), text)
+}
+
+fn refused(args: &[&str], needles: &[&str]) {
+    let (ok, text) = fringe(args);
+    assert!(!ok, "{args:?} accepted:\n{text}");
+    for n in needles {
+        assert!(text.contains(n), "{args:?}: message lacks {n:?}:\n{text}");
+    }
+    assert!(!text.contains("panicked"), "{text}");
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+const SEQ: [&str; 10] = [
+    "dlp",
+    "sequence",
+    "--count",
+    "12",
+    "--bit-depth",
+    "8",
+    "--exposure-us",
+    "50000",
+    "--source",
+    "flash",
+];
+
+fn seq(extra: &[&str]) -> Vec<String> {
+    SEQ.iter().chain(extra).map(|s| s.to_string()).collect()
+}
+
+fn refused_seq(extra: &[&str], needles: &[&str]) {
+    let args = seq(extra);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    refused(&args, needles);
+}
+
+#[test]
+fn sequence_option_conflicts_name_both_options() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = dir.path().join("t.jsonl");
+    // The valid baseline plans fine.
+    let args = seq(&["--trigger", "internal", "--plan-only"]);
+    let (ok, text) = fringe(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(ok, "{text}");
+    refused_seq(
+        &["--trigger", "internal", "--plan-only", "--dry-run", "--transcript", p(&t)],
+        &["--plan-only", "--dry-run"],
+    );
+    assert!(!t.exists());
+    refused_seq(
+        &["--trigger", "internal", "--trigger-first-only", "--plan-only"],
+        &["--trigger-first-only", "internal"],
+    );
+    refused_seq(
+        &["--trigger", "internal", "--camera-readout-us", "100", "--plan-only"],
+        &["--camera-readout-us", "--camera-exposure-us"],
+    );
+    refused_seq(
+        &["--trigger", "internal", "--dither", "ordered", "--plan-only"],
+        &["--dither", "--count"],
+    );
+    refused_seq(
+        &["--trigger", "internal", "--composites", p(dir.path()), "--plan-only"],
+        &["--composites", "--count"],
+    );
+    refused_seq(
+        &["--trigger", "internal", "--device", "emulator", "--emulator-images", "100000"],
+        &["--emulator-images 100000", "at most 255"],
+    );
+}
+
+#[test]
+fn led_enables_emulator_images_and_confidence_must_make_sense() {
+    refused(
+        &["dlp", "led", "--enable", "none,red", "--device", "emulator"],
+        &["--enable none,red", "`none`"],
+    );
+    refused(
+        &["dlp", "led", "--enable", "sequencer,blue", "--device", "emulator"],
+        &["`sequencer`"],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let (ok, text) = fringe(&[
+        "patterns",
+        "--out",
+        p(&dir.path().join("cap")),
+        "--frequencies",
+        "70,64,59",
+        "--steps",
+        "4",
+    ]);
+    assert!(ok, "{text}");
+    refused(
+        &[
+            "reconstruct",
+            p(&dir.path().join("cap")),
+            "--out",
+            p(&dir.path().join("o")),
+            "--unwrap",
+            "fused",
+            "--min-confidence",
+            "-1",
+        ],
+        &["--min-confidence", ">= 0", "-1"],
+    );
+    assert!(!dir.path().join("o").exists());
+}
+
+#[test]
+fn emulator_flash_images_are_checked_and_transcripts_never_replace_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let fw = dir.path().join("fw.bin");
+    let (ok, text) = fringe(&["firmware", "new", p(&fw)]);
+    assert!(ok, "{text}");
+    let original = std::fs::read(&fw).unwrap();
+    // The transcript is the image being flashed, or the emulator's image: refused, image intact.
+    refused(
+        &["firmware", "flash", p(&fw), "--dry-run", "--transcript", p(&fw)],
+        &["--transcript", "fw.bin", "input"],
+    );
+    let other = dir.path().join("other.bin");
+    std::fs::copy(&fw, &other).unwrap();
+    refused(
+        &[
+            "firmware",
+            "flash",
+            p(&other),
+            "--device",
+            "emulator",
+            "--emulator-flash",
+            p(&fw),
+            "--record",
+            p(&fw),
+        ],
+        &["--record", "fw.bin", "input"],
+    );
+    assert_eq!(std::fs::read(&fw).unwrap(), original);
+    // A transcript that names a folder is refused before anything runs.
+    refused(
+        &["firmware", "flash", p(&fw), "--dry-run", "--transcript", p(dir.path())],
+        &["is a directory"],
+    );
+    // A truncated or random --emulator-flash image.
+    let bad = dir.path().join("bad.bin");
+    for bytes in [original[..original.len() / 2].to_vec(), vec![0x5Au8; 200_000]] {
+        std::fs::write(&bad, &bytes).unwrap();
+        refused(
+            &["dlp", "led", "--enable", "red", "--device", "emulator", "--emulator-flash", p(&bad)],
+            &["--emulator-flash", "bad.bin"],
+        );
+    }
+}
