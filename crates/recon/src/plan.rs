@@ -326,13 +326,14 @@ pub(crate) fn check(s: &SuiteOptions) -> Result<(), PlanError> {
             limit: "a positive number of grey levels",
         });
     }
+    // A negative threshold would accept every pixel: no test at all.
     if let Some(v) = s.min_confidence
-        && !v.is_finite()
+        && !(v.is_finite() && v >= 0.0)
     {
         return Err(PlanError::OutOfRange {
             option: "min_confidence",
             value: v,
-            limit: "a finite number",
+            limit: "a finite number >= 0 (0 keeps every pixel)",
         });
     }
     Ok(())
@@ -346,9 +347,10 @@ pub fn reconstruct(
     request: Request,
     progress: &mut dyn Progress,
 ) -> Result<ReconstructSummary, ReconError> {
+    pipeline::check_output(dir, out)?;
     let spec = CaptureSpec::load(dir)?;
     let plan = Plan::resolve(&spec, suite::has_gray(dir), request)?;
-    let capture = pipeline::load_capture(dir, plan.request.options.rig.as_deref(), progress)?;
+    let capture = pipeline::load_capture_for(dir, &plan.request.options, progress)?;
     plan.run(&capture, out, progress)
 }
 

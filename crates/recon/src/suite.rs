@@ -177,7 +177,8 @@ impl Spatial {
 }
 
 impl SuiteOptions {
-    /// Checks the numeric options: `noise_sigma` finite and > 0, `min_confidence` finite.
+    /// Checks the numeric options: `noise_sigma` finite and > 0, `min_confidence` finite and
+    /// >= 0 (a negative threshold would accept every pixel: no test at all).
     pub fn check(&self) -> Result<(), ReconError> {
         Ok(crate::plan::check(self)?)
     }

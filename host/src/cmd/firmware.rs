@@ -9,6 +9,7 @@ use clap::{Subcommand, ValueEnum};
 use fringe_firmware::image::layout::{SECTOR_SIZE, TABLE_GROUPS};
 use fringe_firmware::image::placement::sectors_spanned;
 use fringe_firmware::image::plan::startup_from_plan;
+use fringe_firmware::image::sanity::{Finding, check_plausible as check_plausible_image};
 use fringe_firmware::image::splash::{PATTERN_HEIGHT, PATTERN_WIDTH, brg_to_rgb_in_place};
 use fringe_firmware::image::synthetic::{SyntheticOptions, minimal_image};
 use fringe_firmware::image::{
@@ -61,6 +62,44 @@ fn load(path: &Path) -> anyhow::Result<Vec<u8>> {
 fn parse<'a>(path: &Path, bytes: &'a [u8]) -> anyhow::Result<FlashImage<'a>> {
     FlashImage::parse(bytes)
         .with_context(|| format!("{} is not a valid firmware image", path.display()))
+}
+
+/// Prints the plausibility findings of `img` as warnings and fails on the first one that
+/// `fatal` rejects (see `fringe_firmware::image::sanity`).
+pub fn check_plausible(
+    path: &Path,
+    img: &FlashImage<'_>,
+    fatal: fn(&Finding) -> bool,
+) -> anyhow::Result<()> {
+    let mut first_fatal = None;
+    check_plausible_image(img, |f| {
+        if fatal(&f) {
+            first_fatal.get_or_insert(f);
+        } else {
+            eprintln!("warning: {}: {f}", path.display());
+        }
+    });
+    match first_fatal {
+        Some(f) => bail!("{}: {f}", path.display()),
+        None => Ok(()),
+    }
+}
+
+/// Validates a default sequence with the rules of `fringe dlp sequence` (the sequencer's own
+/// validate): an error refuses the build, a warning is printed.
+fn check_default_sequence(p: &SequencePlan) -> anyhow::Result<()> {
+    let v = fringe_firmware::sequence::validate::validate(p);
+    if !v.is_ok() {
+        let first = v.findings.first().map(|f| f.to_string()).unwrap_or_default();
+        bail!(
+            "refusing to build: the default sequence fails offline validation (status 0x{:02x}): {first}",
+            v.status.0
+        );
+    }
+    for f in &v.findings {
+        eprintln!("warning: default sequence: {f}");
+    }
+    Ok(())
 }
 
 #[derive(Debug, clap::Args)]
@@ -239,7 +278,7 @@ impl InfoArgs {
         let bytes = load(&self.image)?;
         let img = parse(&self.image, &bytes)?;
         print!("{}", describe(&img));
-        Ok(())
+        check_plausible(&self.image, &img, Finding::is_error)
     }
 }
 
@@ -262,6 +301,7 @@ impl ExtractArgs {
     fn run(self) -> anyhow::Result<()> {
         let bytes = load(&self.image)?;
         let img = parse(&self.image, &bytes)?;
+        check_plausible(&self.image, &img, Finding::is_error)?;
         std::fs::create_dir_all(&self.dir)
             .with_context(|| format!("creating {}", self.dir.display()))?;
         let mut n = 0;
@@ -492,6 +532,27 @@ fn load_capture_patterns(dir: &Path, depth: BitDepth) -> anyhow::Result<Vec<Vec<
 }
 
 impl BuildArgs {
+    /// Refuses, before any image is read or encoded, a build whose splash images would not fit
+    /// the flash's splash table.
+    fn check_splash_count(&self, depth: BitDepth) -> anyhow::Result<()> {
+        let patterns = match &self.capture {
+            Some(dir) => fringe_recon::CaptureSpec::load(dir)?.images.files.len(),
+            None => 0,
+        };
+        let per = depth.patterns_per_image() as usize;
+        let planned = self.images.len() + patterns.div_ceil(per);
+        let last = self.first_image as usize + planned;
+        if last > image::MAX_SPLASH {
+            bail!(
+                "{planned} new splash images from --first-image {} would end at image {last}; \
+                 the splash table holds at most {} images",
+                self.first_image,
+                image::MAX_SPLASH
+            );
+        }
+        Ok(())
+    }
+
     fn run(self) -> anyhow::Result<()> {
         let base = load(&self.base)?;
         let img = parse(&self.base, &base)?;
@@ -502,6 +563,7 @@ impl BuildArgs {
         });
         let depth = BitDepth::new(self.bit_depth)
             .with_context(|| format!("--bit-depth {} is outside 1..=8", self.bit_depth))?;
+        self.check_splash_count(depth)?;
         let mut new: Vec<(Vec<u8>, Option<Vec<u32>>)> = Vec::new(); // (brg, planes)
         let mut pattern_count = 0;
         if let Some(dir) = &self.capture {
@@ -559,6 +621,7 @@ impl BuildArgs {
                 TriggerArg::Vsync => Trigger::Vsync,
             };
             let p: SequencePlan = plan(&req).context("planning the default sequence")?;
+            check_default_sequence(&p)?;
             let mut entries = vec![SeqEntry::default(); p.steps().len()];
             let seq = startup_from_plan(&p, &mut entries, !self.no_autostart)?;
             b.set_startup(&seq)?;
@@ -621,6 +684,8 @@ mod flash {
         FlashMode, FlashOptions, FlashProgress, FlashReport, FlashTiming, Phase, check_image, flash,
     };
     use fringe_rig::transport::Recorder;
+
+    use super::Finding;
     use indicatif::{ProgressBar, ProgressStyle};
 
     use crate::cmd::dlp::{DeviceArgs, DeviceKind, open_transport};
@@ -765,6 +830,11 @@ mod flash {
             // Refuse a bad image before any device is opened.
             let check = check_image::<std::convert::Infallible>(&bytes)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", self.image.display()))?;
+            self.device.check_outputs(&[&self.image])?;
+            let parsed = super::FlashImage::parse(&bytes).with_context(|| {
+                format!("{} is not a valid firmware image", self.image.display())
+            })?;
+            super::check_plausible(&self.image, &parsed, Finding::blocks_flashing)?;
             // The emulator as the device: no waits (it re-enumerates at once; its virtual
             // clock measures the link). A dry run records TI's waits (virtual time).
             let emulator = !self.device.dry_run && self.device.device == DeviceKind::Emulator;

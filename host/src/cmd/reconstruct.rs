@@ -99,7 +99,8 @@ impl From<MethodArg> for Method {
 pub struct Cmd {
     /// Capture folder (capture.toml, images, optional rig.toml and truth/).
     pub dir: PathBuf,
-    /// Output folder (created; existing files of the same names are replaced).
+    /// Output folder: new, empty, or a previous reconstruction (replaced as a whole); never the
+    /// capture folder, inside it or containing it.
     #[arg(long)]
     pub out: PathBuf,
     /// Phase retrieval method.
@@ -165,6 +166,9 @@ pub struct Cmd {
     /// Do not triangulate even when a rig is available.
     #[arg(long)]
     pub no_triangulate: bool,
+    /// Allow images.files entries outside the capture folder (absolute paths, `..`, links).
+    #[arg(long)]
+    pub allow_outside_files: bool,
 }
 
 impl Cmd {
@@ -177,6 +181,7 @@ impl Cmd {
         o.intermediates = !self.no_intermediates;
         o.triangulate = !self.no_triangulate;
         o.rig = self.rig.clone();
+        o.allow_outside_files = self.allow_outside_files;
         o
     }
 
