@@ -4,9 +4,11 @@
 //! DLPC350 transports all implement [`fringe_protocol::Transport`] with
 //! [`TransportError`]; use [`DynTransport`] for a boxed one chosen at run time.
 
+pub mod camera;
 pub mod emulator;
 pub mod error;
 pub mod flash;
+pub mod sequencer_clock;
 pub mod transcript;
 pub mod transport;
 
