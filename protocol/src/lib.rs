@@ -46,6 +46,7 @@ pub mod command;
 pub mod encoder;
 pub mod error;
 pub mod frame;
+pub mod link;
 pub mod lut;
 pub mod transport;
 
