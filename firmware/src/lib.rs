@@ -7,6 +7,7 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+pub mod controller;
 pub mod i2c;
 pub mod image;
 pub mod sequence;
