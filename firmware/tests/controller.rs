@@ -147,7 +147,7 @@ impl OutputPin for StepPin {
         if !m.step_high && m.enabled {
             m.count += 1;
             // A slipping belt: every `slip_every`-th step does not turn the table.
-            if m.slip_every == 0 || m.count % m.slip_every != 0 {
+            if m.slip_every == 0 || !m.count.is_multiple_of(m.slip_every) {
                 m.table += if m.dir_high { 1 } else { -1 };
             }
             if m.record {
