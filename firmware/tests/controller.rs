@@ -511,3 +511,23 @@ fn random_byte_stream_loses_no_request() {
     assert_eq!(ctl.stepper().position(), expect);
     assert_eq!(m.borrow().table, expect);
 }
+
+#[test]
+fn a_repeated_id_is_answered_again_not_carried_out_twice() {
+    let (s, m) = model_stage(cfg(), 0);
+    let mut ctl = Controller::new(s, "test");
+    let mut wire = [0u8; link::MAX_ENCODED];
+    let mut out = Vec::new();
+    for (id, req) in [
+        (1, Request::Enable(true)),
+        (2, Request::Move { steps: 5 }),
+        (2, Request::Move { steps: 5 }),
+    ] {
+        let n = link::encode_request(id, &req, &mut wire).unwrap();
+        ctl.feed(&wire[..n], |r| out.extend_from_slice(r));
+    }
+    let r = replies(&out);
+    assert_eq!(r.len(), 3);
+    assert_eq!(r[1], r[2]);
+    assert_eq!(m.borrow().table, 5);
+}

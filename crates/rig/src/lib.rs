@@ -9,6 +9,7 @@ pub mod error;
 pub mod flash;
 pub mod transcript;
 pub mod transport;
+pub mod turntable;
 
 pub use emulator::Emulator;
 pub use error::{TranscriptError, TransportError};

@@ -34,6 +34,7 @@ pub struct Controller<STEP, DIR, EN, HOME, D> {
     triggers: TriggerRouter,
     decoder: FrameDecoder,
     board: &'static str,
+    last: Option<Reply>,
 }
 
 impl<STEP, DIR, EN, HOME, D> Controller<STEP, DIR, EN, HOME, D>
@@ -46,7 +47,13 @@ where
 {
     /// A controller named `board` (reported by hello) over `stepper`.
     pub fn new(stepper: Stepper<STEP, DIR, EN, HOME, D>, board: &'static str) -> Self {
-        Self { stepper, triggers: TriggerRouter::new(), decoder: FrameDecoder::new(), board }
+        Self {
+            stepper,
+            triggers: TriggerRouter::new(),
+            decoder: FrameDecoder::new(),
+            board,
+            last: None,
+        }
     }
 
     /// The stage.
@@ -66,6 +73,7 @@ where
 
     /// Takes received bytes; for every frame they complete, calls `send` with one encoded
     /// reply frame (a request's result, or the reason the frame was unusable).
+    /// The host must give consecutive requests different ids.
     pub fn feed(&mut self, bytes: &[u8], mut send: impl FnMut(&[u8])) {
         let mut out = [0u8; link::MAX_ENCODED];
         for &b in bytes {
@@ -77,7 +85,7 @@ where
                 Err(e) => Err((None, e)),
             };
             let reply = match parsed {
-                Ok((id, request)) => Reply { id: Some(id), result: self.handle(request) },
+                Ok((id, request)) => self.answer(id, request),
                 Err((id, e)) => Reply { id, result: Err(e) },
             };
             // Every reply fits: the largest answer is well inside MAX_FRAME.
@@ -85,6 +93,21 @@ where
                 send(&out[..n]);
             }
         }
+    }
+
+    /// The reply to request `id`. A request repeating the id just answered (the host sends
+    /// again when it saw a damaged frame) gets the same reply without being carried out twice;
+    /// a hello starts afresh.
+    fn answer(&mut self, id: u16, request: Request) -> Reply {
+        if let Some(last) = &self.last
+            && last.id == Some(id)
+            && !matches!(request, Request::Hello { .. })
+        {
+            return last.clone();
+        }
+        let reply = Reply { id: Some(id), result: self.handle(request) };
+        self.last = Some(reply.clone());
+        reply
     }
 
     /// Carries out one request.
