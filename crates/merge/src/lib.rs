@@ -1,0 +1,73 @@
+//! `fringe-merge`: turn the views of a turntable scan into one model.
+//!
+//! ```text
+//!  view θ (camera frame) ──► Axis::to_reference(θ) ──► ICP refine (point-to-plane, k-d tree)
+//!        ──► fuse (voxel grid, quality-weighted, sides kept apart by normal) ──► merged.ply
+//!  sphere target at several θ ──► fit_sphere per view ──► calibrate_axis (plane + circle fit)
+//! ```
+//!
+//! * [`cloud`]: a view's points, normals and quality; normal estimation; PLY in and out;
+//! * [`axis`]: the turntable axis, its calibration from a sphere target;
+//! * [`icp`]: point-to-plane ICP;
+//! * [`fuse`]: weighted fusion of overlapping views;
+//! * [`scan`]: the multi-angle scan (rotate, settle, capture, keep each angle's folder,
+//!   resume, merge), over any capture-and-reconstruct step.
+//!
+//! The merged model is a point cloud with normals (a mesh — Poisson or ball pivoting — is a
+//! later step over it).
+
+use std::path::PathBuf;
+
+pub mod axis;
+pub mod cloud;
+pub mod fuse;
+pub mod icp;
+pub mod scan;
+
+pub use axis::{Axis, AxisFit, calibrate_axis, fit_sphere};
+pub use cloud::View;
+pub use fuse::{FuseOptions, fuse};
+pub use icp::{IcpOptions, icp_point_to_plane};
+pub use scan::{AnglePlan, MergeOptions, ScanSummary, merge_views, run_multi_angle};
+
+/// What can go wrong merging or scanning.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum MergeError {
+    /// A parameter is out of range; the message names it and the limit.
+    #[error("{0}")]
+    Invalid(String),
+    /// Too few or degenerate data for a fit.
+    #[error("{0}")]
+    Degenerate(String),
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A PLY file is not one this crate wrote.
+    #[error("{path}: {message}")]
+    Ply {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The turntable failed.
+    #[error(transparent)]
+    Turntable(#[from] fringe_rig::turntable::TurntableError),
+    /// Capturing or reconstructing a view failed.
+    #[error("view at {angle_deg}°: {message}")]
+    View {
+        /// The table angle.
+        angle_deg: f64,
+        /// The capture step's error chain.
+        message: String,
+    },
+}
+
+/// A 3-vector.
+pub type Vec3 = nalgebra::Vector3<f64>;

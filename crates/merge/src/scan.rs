@@ -1,0 +1,145 @@
+//! The multi-angle scan: for each table angle rotate, settle, capture and reconstruct (a step
+//! the caller supplies), keep the view as `DIR/angle_NNN/`, then merge into `DIR/merged.ply`.
+//!
+//! Each angle is captured into `DIR/angle_NNN.partial/` and renamed to `DIR/angle_NNN/` once
+//! its `view.ply` is written, so an angle folder is complete by construction: a run
+//! interrupted anywhere resumes by skipping the complete folders and redoing the rest.
+
+use std::path::{Path, PathBuf};
+
+use fringe_rig::turntable::Turntable;
+
+use crate::axis::Axis;
+use crate::cloud::{View, read_ply, write_ply};
+use crate::fuse::{FuseOptions, fuse};
+use crate::icp::{IcpOptions, icp_point_to_plane};
+use crate::{MergeError, Vec3};
+
+/// The table angles of a scan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AnglePlan {
+    /// Angles, degrees in `[0, 360)`, increasing.
+    pub angles_deg: Vec<f64>,
+}
+
+impl AnglePlan {
+    /// `count` angles evenly round the table (`--angles N`), 1..=360.
+    pub fn count(count: u32) -> Result<Self, MergeError> {
+        if !(1..=360).contains(&count) {
+            return Err(MergeError::Invalid(format!("--angles {count} is out of range (1..=360)")));
+        }
+        Self::step(360.0 / f64::from(count))
+    }
+
+    /// Angles `0, step, 2·step, …` below 360° (`--step-deg`), step in `[1, 360]`.
+    pub fn step(step_deg: f64) -> Result<Self, MergeError> {
+        if !(1.0..=360.0).contains(&step_deg) {
+            return Err(MergeError::Invalid(format!(
+                "--step-deg {step_deg} is out of range (1..=360)"
+            )));
+        }
+        let n = (360.0 / step_deg - 1e-9).floor() as usize + 1;
+        Ok(Self { angles_deg: (0..n).map(|i| i as f64 * step_deg).collect() })
+    }
+
+    /// The folder name of `deg`: `angle_NNN` with the angle in whole degrees.
+    pub fn folder(deg: f64) -> String {
+        format!("angle_{:03}", deg.round() as i64)
+    }
+}
+
+/// How views are merged.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MergeOptions {
+    /// ICP settings (refining each view against the others).
+    pub icp: IcpOptions,
+    /// Rounds of ICP over all views (0: trust the axis alone).
+    pub icp_rounds: usize,
+    /// Fusion settings.
+    pub fuse: FuseOptions,
+}
+
+/// What a scan did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanSummary {
+    /// Angles captured in this run.
+    pub captured: Vec<f64>,
+    /// Angles found complete from an earlier run.
+    pub resumed: Vec<f64>,
+    /// Points in the merged model.
+    pub merged_points: usize,
+    /// The merged model.
+    pub merged: PathBuf,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> MergeError + '_ {
+    move |source| MergeError::Io { path: path.to_path_buf(), source }
+}
+
+/// Runs the scan of `plan` into `dir`: for each angle without a complete folder, turns the
+/// table there and calls `capture(angle, folder)` to capture and reconstruct one view into
+/// `folder` (camera frame); then merges all views about `axis` into `dir/merged.ply`.
+pub fn run_multi_angle<E: std::fmt::Display>(
+    dir: &Path,
+    plan: &AnglePlan,
+    table: &mut dyn Turntable,
+    axis: &Axis,
+    opts: &MergeOptions,
+    mut capture: impl FnMut(f64, &Path) -> Result<View, E>,
+) -> Result<ScanSummary, MergeError> {
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let mut views = Vec::new();
+    let (mut captured, mut resumed) = (Vec::new(), Vec::new());
+    for &deg in &plan.angles_deg {
+        let done = dir.join(AnglePlan::folder(deg));
+        if done.join("view.ply").is_file() {
+            views.push((deg, read_ply(&done.join("view.ply"))?));
+            resumed.push(deg);
+            continue;
+        }
+        let partial = dir.join(format!("{}.partial", AnglePlan::folder(deg)));
+        if partial.exists() {
+            std::fs::remove_dir_all(&partial).map_err(io(&partial))?;
+        }
+        std::fs::create_dir_all(&partial).map_err(io(&partial))?;
+        table.goto_deg(deg)?;
+        let view = capture(deg, &partial)
+            .map_err(|e| MergeError::View { angle_deg: deg, message: e.to_string() })?;
+        write_ply(&partial.join("view.ply"), &view)?;
+        std::fs::rename(&partial, &done).map_err(io(&done))?;
+        views.push((deg, view));
+        captured.push(deg);
+    }
+    let merged = merge_views(&views, axis, opts);
+    let path = dir.join("merged.ply");
+    write_ply(&path, &merged)?;
+    Ok(ScanSummary { captured, resumed, merged_points: merged.len(), merged: path })
+}
+
+/// Views `(table angle, camera-frame cloud)` brought into the 0° frame by `axis`, refined by
+/// ICP against the union of the others (the first view stays fixed), and fused.
+pub fn merge_views(views: &[(f64, View)], axis: &Axis, opts: &MergeOptions) -> View {
+    let mut placed: Vec<View> = views
+        .iter()
+        .map(|(deg, v)| {
+            let (r, t) = axis.to_reference(*deg);
+            v.transformed(&r, &t)
+        })
+        .collect();
+    for _ in 0..opts.icp_rounds {
+        for i in 1..placed.len() {
+            let mut others = View::default();
+            for (j, v) in placed.iter().enumerate() {
+                if j != i {
+                    others.points.extend_from_slice(&v.points);
+                    others.normals.extend_from_slice(&v.normals);
+                    others.quality.extend_from_slice(&v.quality);
+                }
+            }
+            let (r, t, _) = icp_point_to_plane(&placed[i], &others, &opts.icp);
+            let t: Vec3 = t;
+            placed[i] = placed[i].transformed(&r, &t);
+        }
+    }
+    fuse(&placed, &opts.fuse)
+}
