@@ -40,6 +40,9 @@ pub fn icp_point_to_plane(
         return (r, t, rms);
     }
     let kd = tree(&target.points);
+    // Linearise about the source's centroid: rotation and translation then decouple, where
+    // about the camera centre (hundreds of mm away) they nearly cancel each other.
+    let centroid = source.points.iter().sum::<Vec3>() / source.len() as f64;
     let max_sq = opts.max_distance * opts.max_distance;
     for _ in 0..opts.iterations {
         let mut a = Matrix6::zeros();
@@ -57,7 +60,7 @@ pub fn icp_point_to_plane(
                 continue;
             }
             let res = (s - d).dot(&dn);
-            let c = s.cross(&dn);
+            let c = (s - centroid).cross(&dn);
             let j = Vector6::new(c.x, c.y, c.z, dn.x, dn.y, dn.z);
             a += j * j.transpose();
             b -= j * res;
@@ -75,7 +78,7 @@ pub fn icp_point_to_plane(
         let dt = Vec3::new(x[3], x[4], x[5]);
         let dr = Rotation3::new(w).into_inner();
         r = dr * r;
-        t = dr * t + dt;
+        t = dr * (t - centroid) + centroid + dt;
         if w.norm() + dt.norm() < opts.tolerance {
             break;
         }

@@ -9,11 +9,11 @@ use std::path::{Path, PathBuf};
 
 use fringe_rig::turntable::Turntable;
 
+use crate::MergeError;
 use crate::axis::Axis;
 use crate::cloud::{View, read_ply, write_ply};
 use crate::fuse::{FuseOptions, fuse};
 use crate::icp::{IcpOptions, icp_point_to_plane};
-use crate::{MergeError, Vec3};
 
 /// The table angles of a scan.
 #[derive(Debug, Clone, PartialEq)]
@@ -117,7 +117,10 @@ pub fn run_multi_angle<E: std::fmt::Display>(
 }
 
 /// Views `(table angle, camera-frame cloud)` brought into the 0° frame by `axis`, refined by
-/// ICP against the union of the others (the first view stays fixed), and fused.
+/// ICP, and fused. The first view stays fixed; in the first ICP round the others are registered
+/// in order of their angle from it, each against the views already placed (so every view is
+/// anchored to refined ones, not to the axis error of its neighbours); later rounds register
+/// each view against all the others.
 pub fn merge_views(views: &[(f64, View)], axis: &Axis, opts: &MergeOptions) -> View {
     let mut placed: Vec<View> = views
         .iter()
@@ -126,20 +129,34 @@ pub fn merge_views(views: &[(f64, View)], axis: &Axis, opts: &MergeOptions) -> V
             v.transformed(&r, &t)
         })
         .collect();
-    for _ in 0..opts.icp_rounds {
-        for i in 1..placed.len() {
-            let mut others = View::default();
-            for (j, v) in placed.iter().enumerate() {
-                if j != i {
-                    others.points.extend_from_slice(&v.points);
-                    others.normals.extend_from_slice(&v.normals);
-                    others.quality.extend_from_slice(&v.quality);
-                }
-            }
-            let (r, t, _) = icp_point_to_plane(&placed[i], &others, &opts.icp);
-            let t: Vec3 = t;
+    if views.is_empty() {
+        return View::default();
+    }
+    let from_first = |deg: f64| {
+        let d = (deg - views[0].0).rem_euclid(360.0);
+        d.min(360.0 - d)
+    };
+    let mut order: Vec<usize> = (1..views.len()).collect();
+    order.sort_by(|&a, &b| from_first(views[a].0).total_cmp(&from_first(views[b].0)));
+    for round in 0..opts.icp_rounds {
+        let mut done = vec![0usize];
+        for &i in &order {
+            let partners: &[usize] = if round == 0 { &done } else { &[] };
+            let target = union(&placed, |j| j != i && (round > 0 || partners.contains(&j)));
+            let (r, t, _) = icp_point_to_plane(&placed[i], &target, &opts.icp);
             placed[i] = placed[i].transformed(&r, &t);
+            done.push(i);
         }
     }
     fuse(&placed, &opts.fuse)
+}
+
+fn union(views: &[View], keep: impl Fn(usize) -> bool) -> View {
+    let mut out = View::default();
+    for (_, v) in views.iter().enumerate().filter(|(j, _)| keep(*j)) {
+        out.points.extend_from_slice(&v.points);
+        out.normals.extend_from_slice(&v.normals);
+        out.quality.extend_from_slice(&v.quality);
+    }
+    out
 }

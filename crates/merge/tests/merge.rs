@@ -198,6 +198,28 @@ fn eight_views_merge_within_the_single_view_error_and_cover_the_visible_surface(
 }
 
 #[test]
+fn icp_repairs_a_poorly_calibrated_axis() {
+    let truth_axis = true_axis();
+    let obj = object();
+    let samples = obj.samples(1.0);
+    let views: Vec<(f64, View)> = (0..8)
+        .map(|k| (45.0 * k as f64, view_of(&samples, &truth_axis, 45.0 * k as f64, 50 + k)))
+        .collect();
+    let (m0, t0) = table_to_camera(&truth_axis, 0.0);
+    let err_of =
+        |v: &View| rms(v.points.iter().map(|p| obj.distance(&(m0.transpose() * (p - t0)))));
+    // Axis 0.3° off and 0.5 mm aside.
+    let tilt = Rotation3::from_axis_angle(&Vec3::x_axis(), 0.3f64.to_radians());
+    let wrong = Axis::new(truth_axis.point + Vec3::new(0.5, 0.0, 0.0), tilt * truth_axis.dir);
+    let raw = err_of(&merge_views(&views, &wrong, &MergeOptions::default()));
+    let opts = MergeOptions { icp_rounds: 2, ..MergeOptions::default() };
+    let refined = err_of(&merge_views(&views, &wrong, &opts));
+    println!("poor axis: merged RMS {raw:.4} mm without ICP, {refined:.4} mm with");
+    assert!(raw > 0.15, "{raw}");
+    assert!(refined < 0.1, "{refined}");
+}
+
+#[test]
 fn scan_loop_keeps_angle_folders_and_resumes_after_interruption() {
     let dir = tempfile::tempdir().unwrap();
     let axis = true_axis();
