@@ -11,6 +11,7 @@ pub mod flash;
 pub mod sequencer_clock;
 pub mod transcript;
 pub mod transport;
+pub mod turntable;
 
 pub use emulator::Emulator;
 pub use error::{TranscriptError, TransportError};
