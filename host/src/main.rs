@@ -33,6 +33,8 @@ enum Command {
     Dlp(cmd::dlp::Cmd),
     /// Build, inspect and flash DLP4500 firmware images.
     Firmware(cmd::firmware::Cmd),
+    /// The measurement studio: a local web interface (live view, methods, scans, 3-D view).
+    Studio(cmd::studio::Cmd),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -45,6 +47,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Report(c) => c.run(),
         Command::Dlp(c) => c.run(),
         Command::Firmware(c) => c.run(),
+        Command::Studio(c) => c.run(),
     }
 }
 

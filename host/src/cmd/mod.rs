@@ -10,3 +10,4 @@ pub mod patterns;
 pub mod reconstruct;
 pub mod report;
 pub mod simulate;
+pub mod studio;
