@@ -61,6 +61,7 @@ function showError(text, warn) {
   setTimeout(() => d.remove(), 12000);
   console.warn("studio:", text);
   $("scan-btn").disabled = false;
+  if (studio.ftpBusy && !warn) ftpDone();
 }
 
 function onState(m) {
@@ -233,7 +234,7 @@ function onWrapped(h, px) {
   drawWrapped();
   drawSpectrum();
   const w = h.window;
-  $("window-info").textContent = `window ${w.shape} centre (${w.center[0].toFixed(1)}, ${w.center[1].toFixed(1)}) radius (${w.radius[0].toFixed(1)}, ${w.radius[1].toFixed(1)}) bins; carrier ${(h.carrier[0]).toFixed(4)} cycles/px; lobe/median ${h.peak_ratio.toFixed(0)}`;
+  $("window-info").textContent = `window ${w.shape} centre (${num(w.center[0], 1)}, ${num(w.center[1], 1)}) radius (${num(w.radius[0], 1)}, ${num(w.radius[1], 1)}) bins; carrier ${num(h.carrier[0], 4)} cycles/px; lobe/median ${num(h.peak_ratio, 0)}`;
   $("wrapped-info").textContent = `frame #${h.frame}${studio.roi ? `, ROI ${studio.roi.join(",")}` : ""}`;
   for (const w2 of h.warnings) showError(w2, true);
   if (teach.wait === "spectrum") teachDraw(teach.spectrum, true);
@@ -286,7 +287,8 @@ $("spectrum").addEventListener("pointermove", (e) => {
   const w = JSON.parse(JSON.stringify(drag.win));
   const [W, H] = studio.spectrumSize;
   if (drag.mode === "move") {
-    w.center = [clamp(w.center[0] + dx, -W / 2, W / 2), clamp(w.center[1] + dy, -H / 2, H / 2)];
+    // The +1 order lives in the half plane u > 0 (its mirror image is drawn faintly).
+    w.center = [clamp(w.center[0] + dx, 1, W / 2), clamp(w.center[1] + dy, 1 - H / 2, H / 2 - 1)];
   } else {
     w.radius = [clamp(Math.abs(w.radius[0] + Math.sign(drag.p0.x / drag.s - W / 2 - w.center[0] || 1) * dx), 1, W / 2), clamp(Math.abs(w.radius[1] + Math.sign(drag.p0.y / drag.s - H / 2 - w.center[1] || 1) * dy), 1, H / 2)];
   }
@@ -298,6 +300,8 @@ $("spectrum").addEventListener("pointermove", (e) => {
 $("spectrum").addEventListener("pointerup", () => { drag = null; });
 $("ftp-shape").onchange = () => { if (studio.window) { studio.window.shape = $("ftp-shape").value; studio.windowManual = true; requestFtp(false); } };
 $("ftp-auto").onclick = () => { studio.windowManual = false; requestFtp(false); };
+// A number for display (the server sends NaN as null).
+function num(v, digits) { return typeof v === "number" && Number.isFinite(v) ? v.toFixed(digits) : "—"; }
 function clamp(v, a, b) { return Math.min(b, Math.max(a, v)); }
 function canvasPoint(e, c) {
   const r = c.getBoundingClientRect();
@@ -354,7 +358,7 @@ function onScanDone(m) {
   selectScan(m.scan, m.panels, m.summary);
   const t = m.summary.truth;
   $("summary").textContent = `${m.scan}: ${m.summary.width}×${m.summary.height} ${m.summary.method} (${m.summary.unwrap} unwrapping), ${(100 * m.summary.valid_fraction).toFixed(1)}% valid, ${m.summary.points} points, ${m.seconds.toFixed(2)} s on the server` +
-    (t ? `\ntruth: RMS phase error ${t.rms_phase_error_rad.toFixed(4)} rad${t.rms_depth_error_mm != null ? `, RMS depth error ${t.rms_depth_error_mm.toFixed(4)} mm` : ""}, wrong orders ${(100 * t.wrong_order_fraction).toFixed(4)}%` : "") +
+    (t ? `\ntruth: RMS phase error ${num(t.rms_phase_error_rad, 4)} rad${t.rms_depth_error_mm != null ? `, RMS depth error ${num(t.rms_depth_error_mm, 4)} mm` : ""}, wrong orders ${num(100 * t.wrong_order_fraction, 4)}%` : "") +
     m.summary.warnings.map((w) => `\nwarning: ${w}`).join("");
   if (studio.teachScan) { studio.teachScan = false; teachShow(teach.index); }
   else document.querySelector("#tabs button[data-tab=results]").click();
@@ -405,8 +409,8 @@ function onMap(h, v) {
   ctx.fillStyle = "#1e232a"; ctx.fillRect(0, 0, c.width, c.height);
   for (let x = 0; x < c.width - 120; x++) { const [r, g, b] = cmap(m.table, x / (c.width - 121)); ctx.fillStyle = `rgb(${r},${g},${b})`; ctx.fillRect(60 + x, 4, 1, 18); }
   ctx.fillStyle = "#e6e6e6"; ctx.font = "12px sans-serif";
-  ctx.fillText(m.lo.toFixed(3), 4, 36); ctx.fillText(m.hi.toFixed(3), c.width - 60, 36); ctx.fillText(h.units || "", c.width / 2 - 10, 36);
-  $("map-info").textContent = `${h.file}: ${h.width}×${h.height} shown, range ${m.lo.toFixed(4)} … ${m.hi.toFixed(4)} ${h.units || ""}`;
+  ctx.fillText(num(m.lo, 3), 4, 36); ctx.fillText(num(m.hi, 3), c.width - 60, 36); ctx.fillText(h.units || "", c.width / 2 - 10, 36);
+  $("map-info").textContent = `${h.file}: ${h.width}×${h.height} shown, range ${num(m.lo, 4)} … ${num(m.hi, 4)} ${h.units || ""}`;
 }
 
 // ---- 3-D point cloud (WebGL) ------------------------------------------------------------
@@ -507,7 +511,7 @@ function onHistory(scans) {
   for (const s of scans) {
     const tr = document.createElement("tr");
     const m = s.scan, t = m.truth;
-    for (const v of [s.name, `${m.decoder} (${m.unwrap})`, m.points, `${(100 * m.valid_fraction).toFixed(1)}%`, t && t.rms_depth_error_mm != null ? `${t.rms_depth_error_mm.toFixed(4)} mm` : "—"]) {
+    for (const v of [s.name, `${m.decoder} (${m.unwrap})`, m.points, `${num(100 * m.valid_fraction, 1)}%`, t && t.rms_depth_error_mm != null ? `${num(t.rms_depth_error_mm, 4)} mm` : "—"]) {
       const td = document.createElement("td"); td.textContent = v; tr.appendChild(td);
     }
     const td = document.createElement("td"), b = document.createElement("button");

@@ -76,10 +76,12 @@ impl Window {
         let (hw, hh) = (width as f32 / 2.0, height as f32 / 2.0);
         let [u, v] = self.center;
         let [rx, ry] = self.radius;
-        if !(u.is_finite() && v.is_finite() && u.abs() <= hw && v.abs() <= hh) {
+        if !(u.is_finite() && v.is_finite() && u > 0.0 && u <= hw && v.abs() < hh) {
             return Err(StudioError::param(
                 "window.center",
-                format!("({u}, {v}) must lie within ±{hw} × ±{hh} bins"),
+                format!(
+                    "({u}, {v}) must have 0 < u <= {hw} and |v| < {hh} bins (the +1 order half plane)"
+                ),
             ));
         }
         if !(rx.is_finite() && ry.is_finite() && rx >= 1.0 && ry >= 1.0 && rx <= hw && ry <= hh) {

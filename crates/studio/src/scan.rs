@@ -31,6 +31,8 @@ pub struct ScanRecord {
     pub name: String,
     /// The scan manifest.
     pub scan: Value,
+    /// Its maps, in reading order (see [`panels`]).
+    pub panels: Value,
 }
 
 /// Lists the complete scans, newest first.
@@ -44,7 +46,8 @@ pub fn history(scans: &Path) -> Vec<ScanRecord> {
                 return None;
             }
             let text = std::fs::read_to_string(e.path().join(SCAN_FILE)).ok()?;
-            Some(ScanRecord { name, scan: serde_json::from_str(&text).ok()? })
+            let panels = panels(&e.path());
+            Some(ScanRecord { name, scan: serde_json::from_str(&text).ok()?, panels })
         })
         .collect();
     out.sort_by(|a, b| b.name.cmp(&a.name));
