@@ -380,10 +380,30 @@ struct PageProgress<'a> {
     tx: &'a mpsc::UnboundedSender<Out>,
     stage: String,
     total: u64,
+    /// Start of the current stage, and how long the finished ones took.
+    since: std::time::Instant,
+    times: Vec<(String, f64)>,
+}
+
+impl PageProgress<'_> {
+    /// Closes the current stage's timing.
+    fn lap(&mut self) {
+        if !self.stage.is_empty() {
+            self.times.push((self.stage.clone(), self.since.elapsed().as_secs_f64()));
+        }
+        self.since = std::time::Instant::now();
+    }
+
+    /// `stage 0.12 s, …` of the finished stages.
+    fn timings(&self) -> String {
+        let t: Vec<String> = self.times.iter().map(|(n, s)| format!("{n} {s:.2} s")).collect();
+        t.join(", ")
+    }
 }
 
 impl fringe_recon::pipeline::Progress for PageProgress<'_> {
     fn stage(&mut self, name: &str, total: u64) {
+        self.lap();
         self.stage = name.to_owned();
         self.total = total;
         self.set(0);
@@ -403,29 +423,31 @@ fn run_scan(
         return Err(StudioError::Busy("a scan is already running".into()));
     }
     let started = std::time::Instant::now();
+    let mut p =
+        PageProgress { tx, stage: String::new(), total: 0, since: started, times: Vec::new() };
     let result = (|| {
-        let mut p = PageProgress { tx, stage: String::new(), total: 0 };
         // Hold the camera for the whole capture, as a real rig would.
         let rig = s.rig.lock().map_err(|_| busy())?;
-        match &*rig {
-            Rig::Sim(src) => {
-                scan::run(&s.roots.scans, scan::Capture::Simulated(src.simulator()), method, &mut p)
-            }
+        let capture = match &*rig {
+            Rig::Sim(src) => scan::Capture::Simulated(src.simulator()),
             Rig::Other(_) => match &s.roots.open {
-                Some(dir) => scan::run(&s.roots.scans, scan::Capture::Folder(dir), method, &mut p),
-                None => Err(StudioError::param("scan", "no capture folder is open")),
+                Some(dir) => scan::Capture::Folder(dir),
+                None => return Err(StudioError::param("scan", "no capture folder is open")),
             },
-        }
+        };
+        scan::run(&s.roots.scans, capture, method, &mut p)
     })();
     s.busy.store(false, Ordering::Release);
+    p.lap();
     let (name, summary) = result?;
     let dir = s.roots.scan_path(&name)?;
     eprintln!(
-        "studio: {name}: {} ({} unwrapping), {} points in {:.2} s",
+        "studio: {name}: {} ({} unwrapping), {} points in {:.2} s ({})",
         summary.method,
         summary.unwrap,
         summary.points,
-        started.elapsed().as_secs_f64()
+        started.elapsed().as_secs_f64(),
+        p.timings()
     );
     let _ = tx.send(Out::Text(json!({"type": "scan_done", "scan": name,
         "seconds": started.elapsed().as_secs_f64(),
@@ -436,7 +458,9 @@ fn run_scan(
                         "rms_depth_error_mm": t.rms_depth_error_mm, "wrong_order_fraction": t.wrong_order_fraction}))},
         "files": summary.files, "panels": scan::panels(&dir)})));
     if summary.points > 0 {
+        let t = std::time::Instant::now();
         send_cloud(s, &name, tx)?;
+        eprintln!("studio: {name}: point cloud read in {:.2} s", t.elapsed().as_secs_f64());
     }
     let _ = tx.send(Out::Text(json!({"type": "history", "scans": scan::history(&s.roots.scans)})));
     Ok(())

@@ -236,6 +236,30 @@ fn studio_in_headless_chromium() {
     assert_ne!(hash0, hash1, "dragging the window did not change the wrapped phase");
     b.screenshot(&out.join("method.png"));
 
+    // Teaching mode: every step of the sequence shows its picture and its equation.
+    b.click("#tabs button[data-tab=teach]");
+    for k in 0..8 {
+        b.js(&format!("teachShow({k}); return true;"));
+        b.wait_for(&format!("teaching step {k}"), "return teach.wait === null;", 60);
+        let eq = b.js("return document.getElementById('teach-eq').textContent;");
+        assert!(
+            eq.as_str().is_some_and(|e| e.contains("eq") || e.contains("Fig")),
+            "step {k}: {eq}"
+        );
+    }
+    b.screenshot(&out.join("teaching.png"));
+
+    // Live view: frames keep arriving (the rate is printed, not asserted: it depends on the machine).
+    b.click("#tabs button[data-tab=live]");
+    b.click("#live-toggle");
+    let f0 = b.js("return window.studio.frames;").as_f64().unwrap();
+    std::thread::sleep(Duration::from_secs(4));
+    let f1 = b.js("return window.studio.frames;").as_f64().unwrap();
+    b.click("#live-toggle");
+    eprintln!("live view: {:.1} frames/s received at 1280x1024", (f1 - f0) / 4.0);
+    assert!(f1 > f0, "no live frames");
+    b.screenshot(&out.join("live.png"));
+
     let errors = b.console_errors();
     assert!(errors.is_empty(), "console errors: {errors:?}");
     let page_errors = b.js("return window.studio.errors;");
