@@ -317,3 +317,27 @@ async fn moving_the_ftp_window_changes_the_wrapped_phase() {
     assert!(diff(&auto, &other) > 0.5, "moving the window did not change the phase");
     assert!((h2["header"]["window"]["center"][0].as_f64().unwrap() - u * 0.6).abs() < 1e-3);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ftp_scan_on_a_one_frame_rig() {
+    let s = tokio::task::spawn_blocking(|| studio(640, 512, None)).await.unwrap();
+    let mut ws = connect(s.addr, Some(&format!("http://{}", s.addr))).await.unwrap();
+    let params = json!({"scene": "demo", "width": 640, "height": 512, "noise": 1.0, "gamma": 1.0,
+                        "frequencies": [73], "steps": 1, "seed": 3});
+    send(&mut ws, &json!({"type": "sim", "params": params}).to_string()).await;
+    let st = recv_type(&mut ws, "state", 60).await;
+    assert_eq!(st["source"]["patterns"], 1);
+    // Phase shifting is refused on one frame, with the reason.
+    send(&mut ws, r#"{"type":"scan","method":{"method":"phase-shift"}}"#).await;
+    let e = recv_type(&mut ws, "error", 60).await;
+    assert!(e["message"].as_str().unwrap().contains("phase shifting needs steps >= 3"), "{e}");
+    send(&mut ws, r#"{"type":"scan","method":{"method":"ftp","quality":true}}"#).await;
+    let done = recv_type(&mut ws, "scan_done", 120).await;
+    assert_eq!(done["summary"]["method"], "ftp");
+    assert!(done["summary"]["valid_fraction"].as_f64().unwrap() > 0.5, "{done}");
+    // The scan folder holds the one frame and the FTP manifest.
+    let name = done["scan"].as_str().unwrap();
+    let m = std::fs::read_to_string(s.scans.join(name).join("reconstruction/reconstruction.json"))
+        .unwrap();
+    assert!(m.contains("\"ftp\""));
+}
