@@ -37,6 +37,8 @@ enum Command {
     Firmware(cmd::firmware::Cmd),
     /// Drive the turntable controller: home, goto DEG, status.
     Turntable(cmd::turntable::Cmd),
+    /// The measurement studio: a local web interface (live view, methods, scans, 3-D view).
+    Studio(cmd::studio::Cmd),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -51,6 +53,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Dlp(c) => c.run(),
         Command::Firmware(c) => c.run(),
         Command::Turntable(c) => c.run(),
+        Command::Studio(c) => c.run(),
     }
 }
 

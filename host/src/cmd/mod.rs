@@ -12,3 +12,4 @@ pub mod reconstruct;
 pub mod report;
 pub mod simulate;
 pub mod turntable;
+pub mod studio;
