@@ -67,7 +67,9 @@ fn chain_text(err: &anyhow::Error) -> String {
     let mut line = String::new();
     for cause in err.chain() {
         let text = cause.to_string();
-        if line.contains(&text) {
+        // An OS error's text may already be in the line without its " (os error N)" suffix.
+        let bare = text.find(" (os error ").map_or(text.as_str(), |i| &text[..i]);
+        if line.contains(bare) {
             continue;
         }
         if line.is_empty() {

@@ -244,7 +244,8 @@ fn the_output_never_overlaps_the_input_and_is_replaced_as_a_whole() {
     assert_eq!(siblings.len(), 2, "staging folders left behind: {siblings:?}");
     // An unwritable output is found before any frame is decoded.
     std::fs::write(root.join("file"), "x").unwrap();
-    refused(root, &cap, &root.join("file/sub"), &[], &["file/sub", "cannot write"]);
+    let msg = refused(root, &cap, &root.join("file/sub"), &[], &["file", "cannot write"]);
+    assert!(!msg.contains("decoding"), "{msg}");
 }
 
 #[test]

@@ -50,12 +50,7 @@ fn set_height(b: &mut [u8], h: u16) {
 fn splash_headers_larger_than_the_dmd_are_errors_everywhere() {
     let dir = tempfile::tempdir().unwrap();
     for (h, name) in [(1163u16, "a.bin"), (64372, "b.bin"), (65535, "c.bin")] {
-        let img = new_image(dir.path(), name, |b| {
-            set_height(b, h);
-            if h == 65535 {
-                b[BLOB0 + 4..BLOB0 + 6].copy_from_slice(&65535u16.to_le_bytes());
-            }
-        });
+        let img = new_image(dir.path(), name, |b| set_height(b, h));
         let out = dir.path().join(format!("x{h}"));
         for args in [
             vec!["firmware", "info", p(&img)],

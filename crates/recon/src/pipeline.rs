@@ -207,8 +207,11 @@ pub fn load_capture_with(
 ) -> Result<Capture, ReconError> {
     let spec = CaptureSpec::load(dir)?;
     let rig_path = rig_override.map(Path::to_path_buf).unwrap_or_else(|| dir.join(RIG_FILE));
-    let rig = if rig_override.is_some() || rig_path.is_file() {
-        Some(Rig::load(&rig_path)?)
+    // Present means present: a rig.toml that is a FIFO, a device or a folder is an error, not
+    // silently no calibration (and never a read that blocks).
+    let rig = if rig_override.is_some() || std::fs::symlink_metadata(&rig_path).is_ok() {
+        let text = io::safe_read::read_text(&rig_path)?;
+        Some(Rig::parse(&text, &rig_path)?)
     } else {
         None
     };

@@ -232,7 +232,8 @@ impl Rig {
     /// Parses and checks a `rig.toml` text; `path` only names the file in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, RigError> {
         let malformed = |message: String| RigError::Malformed { path: path.to_owned(), message };
-        let rig: Rig = toml::from_str(text).map_err(|e| malformed(e.message().to_owned()))?;
+        let rig: Rig = toml::from_str(text)
+            .map_err(|e| malformed(crate::io::safe_read::toml_message(&e, text)))?;
         rig.camera.check("camera").map_err(malformed)?;
         rig.projector.check("projector").map_err(malformed)?;
         rig.pose.check().map_err(malformed)?;
