@@ -9,8 +9,11 @@
 //!   with the bound port), which a rebinding page cannot fake;
 //! * accepts a WebSocket upgrade only when its `Origin` is the studio's own origin (browsers
 //!   do not apply the same-origin policy to WebSockets);
-//! * when exposed with `--listen`, additionally asks for the random access token (in the URL
-//!   query `?token=` or the `fringe_token` cookie set on the first visit).
+//! * when exposed with `--listen`, asks for the random access token (in the URL query
+//!   `?token=` or the `fringe_token` cookie, `SameSite=Strict`, set on the first visit). The
+//!   machine is then reached under names the studio cannot know, so the `Host` may be any, and
+//!   a WebSocket's `Origin` must be the page's own (`http://` + that request's `Host`); a
+//!   rebinding page has neither the token nor the cookie.
 
 use std::net::SocketAddr;
 
@@ -62,18 +65,26 @@ impl Guard {
         self.token.as_deref()
     }
 
-    /// Checks the `Host` header.
+    /// Checks the `Host` header. When exposed (a token is required) the machine may be reached
+    /// under any of its names, so any non-empty host passes here and the token decides.
     pub fn check_host(&self, host: Option<&str>) -> Result<(), Refusal> {
         let host = host.unwrap_or("").trim().to_ascii_lowercase();
-        if self.hosts.contains(&host) { Ok(()) } else { Err(Refusal::Host(host)) }
+        let ok = if self.token.is_some() { !host.is_empty() } else { self.hosts.contains(&host) };
+        if ok { Ok(()) } else { Err(Refusal::Host(host)) }
     }
 
-    /// Checks the `Origin` of a WebSocket upgrade: exactly `http://` + an accepted host.
-    pub fn check_origin(&self, origin: Option<&str>) -> Result<(), Refusal> {
+    /// Checks the `Origin` of a WebSocket upgrade whose `Host` header is `host`: exactly
+    /// `http://` + an accepted host (exposed: `http://` + the request's own host).
+    pub fn check_origin(&self, origin: Option<&str>, host: Option<&str>) -> Result<(), Refusal> {
         let origin = origin.unwrap_or("").trim().to_ascii_lowercase();
-        let ok = origin
-            .strip_prefix("http://")
-            .is_some_and(|rest| self.hosts.iter().any(|h| *h == rest));
+        let host = host.unwrap_or("").trim().to_ascii_lowercase();
+        let ok = origin.strip_prefix("http://").is_some_and(|rest| {
+            if self.token.is_some() {
+                !rest.is_empty() && rest == host
+            } else {
+                self.hosts.iter().any(|h| *h == rest)
+            }
+        });
         if ok { Ok(()) } else { Err(Refusal::Origin(origin)) }
     }
 
@@ -125,10 +136,12 @@ mod tests {
         assert!(g.check_host(Some("evil.example:8350")).is_err());
         assert!(g.check_host(Some("127.0.0.1:8351")).is_err());
         assert!(g.check_host(None).is_err());
-        assert!(g.check_origin(Some("http://127.0.0.1:8350")).is_ok());
-        assert!(g.check_origin(Some("http://evil.example")).is_err());
-        assert!(g.check_origin(Some("null")).is_err());
-        assert!(g.check_origin(None).is_err());
+        let h = Some("127.0.0.1:8350");
+        assert!(g.check_origin(Some("http://127.0.0.1:8350"), h).is_ok());
+        assert!(g.check_origin(Some("http://evil.example"), h).is_err());
+        assert!(g.check_origin(Some("http://evil.example"), Some("evil.example")).is_err());
+        assert!(g.check_origin(Some("null"), h).is_err());
+        assert!(g.check_origin(None, h).is_err());
     }
 
     #[test]
@@ -139,6 +152,12 @@ mod tests {
         assert!(g.check_token(Some("token=abc124"), None).is_err());
         assert!(g.check_token(None, None).is_err());
         assert!(g.url().ends_with("/?token=abc123"));
+        // Exposed: reached under the machine's own name, the page's origin must match it.
+        assert!(g.check_host(Some("scanner.lab:9000")).is_ok());
+        assert!(g.check_host(None).is_err());
+        let h = Some("scanner.lab:9000");
+        assert!(g.check_origin(Some("http://scanner.lab:9000"), h).is_ok());
+        assert!(g.check_origin(Some("http://evil.example"), h).is_err());
         assert_eq!(random_token().len(), 32);
     }
 }

@@ -152,7 +152,8 @@ async fn file(
 
 async fn ws(State(s): State<Arc<Shared>>, headers: HeaderMap, up: WebSocketUpgrade) -> Response {
     let origin = headers.get(header::ORIGIN).and_then(|v| v.to_str().ok());
-    if let Err(e) = s.guard.check_origin(origin) {
+    let host = headers.get(header::HOST).and_then(|v| v.to_str().ok());
+    if let Err(e) = s.guard.check_origin(origin, host) {
         return refuse(StatusCode::FORBIDDEN, e.to_string());
     }
     up.max_message_size(wire::MAX_TEXT).on_upgrade(move |socket| session(socket, s))
