@@ -206,13 +206,17 @@ pub struct SimSource {
     params: SimParams,
     camera: CameraSettings,
     sim: Simulator,
+    /// Rendered frames by pattern. The simulator's noise is seeded per frame, so a frame is
+    /// the same every time it is rendered: kept until the rig or the camera changes.
+    cache: Vec<Option<Vec<u8>>>,
 }
 
 impl SimSource {
     /// Traces the scene for `params`.
     pub fn new(params: SimParams, camera: CameraSettings) -> Result<Self, StudioError> {
         let sim = params.simulator(camera)?;
-        Ok(Self { params, camera, sim })
+        let cache = vec![None; sim.frame_count()];
+        Ok(Self { params, camera, sim, cache })
     }
 
     /// The simulator (for writing a scan's capture folder).
@@ -245,14 +249,23 @@ impl FrameSource for SimSource {
         if pattern >= n {
             return Err(StudioError::param("pattern", format!("{pattern} is out of range 0..{n}")));
         }
-        let g = self.sim.render(pattern);
-        Ok(Frame { width: g.width, height: g.height, pixels: g.data, pattern })
+        let (width, height) = (self.params.width as usize, self.params.height as usize);
+        let pixels = match &self.cache[pattern] {
+            Some(p) => p.clone(),
+            None => {
+                let g = self.sim.render(pattern);
+                self.cache[pattern] = Some(g.data.clone());
+                g.data
+            }
+        };
+        Ok(Frame { width, height, pixels, pattern })
     }
 
     fn set_camera(&mut self, settings: CameraSettings) -> Result<(), StudioError> {
         settings.check()?;
         if settings != self.camera {
             self.sim = self.params.simulator(settings)?;
+            self.cache = vec![None; self.sim.frame_count()];
             self.camera = settings;
         }
         Ok(())
@@ -346,4 +359,29 @@ pub fn histogram(pixels: &[u8]) -> ([u32; 256], f64) {
     }
     let sat = f64::from(h[255]) / pixels.len().max(1) as f64;
     (h, sat)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn simulated_camera_frames_match_the_simulator_and_follow_exposure() {
+        let params = SimParams { width: 128, height: 100, ..SimParams::default() };
+        let mut src = SimSource::new(params.clone(), CameraSettings::default()).unwrap();
+        let fresh = params.simulator(CameraSettings::default()).unwrap();
+        for k in [0, 5, 0] {
+            assert_eq!(src.grab(k).unwrap().pixels, fresh.render(k).data, "pattern {k}");
+        }
+        assert!(src.grab(12).is_err());
+        let mean = |p: &[u8]| p.iter().map(|&v| f64::from(v)).sum::<f64>() / p.len() as f64;
+        let dim = mean(&src.grab(0).unwrap().pixels);
+        src.set_camera(CameraSettings { exposure_ms: 20.0, gain_db: 0.0 }).unwrap();
+        let bright = mean(&src.grab(0).unwrap().pixels);
+        assert!(bright > 1.6 * dim, "doubling the exposure: mean {dim:.1} -> {bright:.1}");
+        let (h, sat) = histogram(&src.grab(0).unwrap().pixels);
+        assert_eq!(h.iter().sum::<u32>(), 128 * 100);
+        assert!((0.0..=1.0).contains(&sat));
+        assert!(src.set_camera(CameraSettings { exposure_ms: 0.0, gain_db: 0.0 }).is_err());
+    }
 }
