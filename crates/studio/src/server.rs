@@ -276,11 +276,19 @@ fn grab_live(
     });
 }
 
+/// A camera frame for the page: the histogram of every pixel, the pixels subsampled to at most
+/// [`MAP_WIDTH`] columns (the width the page draws them at).
 fn frame_message(kind: &str, f: &crate::source::Frame) -> Vec<u8> {
     let (hist, sat) = histogram(&f.pixels);
-    let header = json!({"kind": kind, "width": f.width, "height": f.height, "pattern": f.pattern,
-                        "histogram": hist.to_vec(), "saturated": sat});
-    wire::binary(&header, &f.pixels)
+    let step = f.width.div_ceil(MAP_WIDTH).max(1);
+    let (w, h) = (f.width.div_ceil(step), f.height.div_ceil(step));
+    let mut px = Vec::with_capacity(w * h);
+    for row in f.pixels.chunks_exact(f.width).step_by(step) {
+        px.extend(row.iter().step_by(step));
+    }
+    let header = json!({"kind": kind, "width": w, "height": h, "sensor": [f.width, f.height],
+                        "pattern": f.pattern, "histogram": hist.to_vec(), "saturated": sat});
+    wire::binary(&header, &px)
 }
 
 fn state(s: &Shared) -> Result<Value, StudioError> {
