@@ -21,6 +21,8 @@ enum Command {
     Patterns(cmd::patterns::Cmd),
     /// Render a capture on the virtual rig, with ground truth.
     Simulate(cmd::simulate::Cmd),
+    /// Estimate a rig.toml from a calibration folder (or a simulated one with --rig sim).
+    Calibrate(cmd::calibrate::Cmd),
     /// Decode a capture folder to phase, modulation, mask, depth and a point cloud.
     Reconstruct(cmd::reconstruct::Cmd),
     /// The main job on the built-in simulated rig: simulate, reconstruct, report errors.
@@ -39,6 +41,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Patterns(c) => c.run(),
         Command::Simulate(c) => c.run(),
+        Command::Calibrate(c) => c.run(),
         Command::Reconstruct(c) => c.run(),
         Command::Demo(c) => c.run(),
         Command::Bench(c) => c.run(),

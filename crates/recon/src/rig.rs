@@ -229,8 +229,15 @@ impl Pose {
 }
 
 impl Rig {
-    /// Parses and checks a `rig.toml` text; `path` only names the file in errors.
+    /// Parses and checks a `rig.toml` text; `path` only names the file in errors. The
+    /// optional `projector.addressing` and `[response]` entries are read and checked by
+    /// [`RigFile::parse`] and dropped here.
     pub fn parse(text: &str, path: &Path) -> Result<Self, RigError> {
+        RigFile::parse(text, path).map(|f| f.rig)
+    }
+
+    /// Parses the core tables only (no plausibility checks beyond the models' own).
+    fn parse_core(text: &str, path: &Path) -> Result<Self, RigError> {
         let malformed = |message: String| RigError::Malformed { path: path.to_owned(), message };
         let rig: Rig = toml::from_str(text).map_err(|e| malformed(e.message().to_owned()))?;
         rig.camera.check("camera").map_err(malformed)?;
@@ -254,6 +261,9 @@ impl Rig {
         )
     }
 }
+
+mod file;
+pub use file::{Addressing, Response, RigFile};
 
 #[cfg(test)]
 mod tests {

@@ -13,11 +13,13 @@
 //! * [`scene`]: shapes, albedo and the built-in scenes;
 //! * [`setup`]: the default DLP4500 + camera rig;
 //! * [`render`]: the [`Simulator`] (geometry traced once, frames on demand, seeded noise);
+//! * [`calib`]: simulated calibration folders (a checkerboard in N poses);
 //! * [`capture`]: writing a capture folder with `truth/` and `rig.toml`;
 //! * [`eval`]: error of a reconstruction against the truth.
 
 use std::path::PathBuf;
 
+pub mod calib;
 pub mod capture;
 pub mod eval;
 pub mod render;

@@ -686,7 +686,7 @@ fn first_harmonic(set: &PatternSet, gamma: f64) -> f64 {
 }
 
 /// Separable Gaussian blur with clamped edges.
-fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
+pub(crate) fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
     let radius = (3.0 * sigma).ceil() as isize;
     let mut kernel: Vec<f32> =
         (-radius..=radius).map(|i| (-0.5 * (i as f64 / sigma).powi(2)).exp() as f32).collect();

@@ -499,6 +499,55 @@ pub enum Albedo {
         /// Period along y, mm.
         period_y: f64,
     },
+    /// A calibration board (see [`BoardAlbedo`]).
+    Board(BoardAlbedo),
+}
+
+/// A printed checkerboard on a plane: squares of `square` mm, inner corner `(i, j)` at board
+/// coordinates `(i·square, j·square, 0)`, the square between corners `(0, 0)` and `(1, 1)`
+/// black, one square of white margin around the squares, and `background` beyond.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoardAlbedo {
+    /// Board-to-camera rotation (row-major): `X_cam = R · X_board + origin`.
+    pub rotation: [[f64; 3]; 3],
+    /// The board origin (inner corner (0, 0)) in camera coordinates, mm.
+    pub origin: [f64; 3],
+    /// Inner corners along the board's x axis.
+    pub cols: u32,
+    /// Inner corners along its y axis.
+    pub rows: u32,
+    /// Square side, mm.
+    pub square: f64,
+    /// Albedo of the black squares.
+    pub black: f64,
+    /// Albedo of the white squares and the margin.
+    pub white: f64,
+    /// Albedo outside the board.
+    pub background: f64,
+}
+
+impl BoardAlbedo {
+    /// Board coordinates `(x, y)` (mm) of camera-frame point `p` (its board `z` is dropped).
+    pub fn board_xy(&self, p: &Vec3) -> (f64, f64) {
+        let d = [p.x - self.origin[0], p.y - self.origin[1], p.z - self.origin[2]];
+        let r = &self.rotation;
+        let x = r[0][0] * d[0] + r[1][0] * d[1] + r[2][0] * d[2];
+        let y = r[0][1] * d[0] + r[1][1] * d[1] + r[2][1] * d[2];
+        (x, y)
+    }
+
+    /// Albedo at board coordinates `(x, y)`, mm.
+    pub fn at_board(&self, x: f64, y: f64) -> f64 {
+        let (i, j) = ((x / self.square).floor(), (y / self.square).floor());
+        let (nx, ny) = (f64::from(self.cols), f64::from(self.rows));
+        if i < -2.0 || j < -2.0 || i > nx || j > ny {
+            return self.background;
+        }
+        if i < -1.0 || j < -1.0 || i > nx - 1.0 || j > ny - 1.0 {
+            return self.white;
+        }
+        if (i + j).rem_euclid(2.0) == 0.0 { self.black } else { self.white }
+    }
 }
 
 impl Albedo {
@@ -510,6 +559,10 @@ impl Albedo {
                 let tau = std::f64::consts::TAU;
                 mean + amplitude * (tau * p.x / period_x).sin() * (tau * p.y / period_y).sin()
             }
+            Albedo::Board(ref b) => {
+                let (x, y) = b.board_xy(p);
+                b.at_board(x, y)
+            }
         }
     }
 
@@ -518,6 +571,7 @@ impl Albedo {
         match *self {
             Albedo::Uniform(a) => a,
             Albedo::Textured { mean, amplitude, .. } => mean + amplitude.abs(),
+            Albedo::Board(ref b) => b.black.max(b.white).max(b.background),
         }
     }
 }

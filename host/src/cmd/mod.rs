@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod bench_suite;
+pub mod calibrate;
 pub mod demo;
 pub mod dlp;
 pub mod dlp_sequence;

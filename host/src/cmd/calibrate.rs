@@ -1,0 +1,148 @@
+//! `fringe calibrate`: estimate a rig's `rig.toml` from a calibration folder.
+//!
+//! * `fringe calibrate CALIB --out rig.toml` calibrates an existing folder;
+//! * `fringe calibrate --rig sim --out rig.toml [--poses 15 --noise 1]` simulates a folder first
+//!   (next to `--out`, or in `CALIB` when given), with its truth, then calibrates it and prints
+//!   the errors against the truth;
+//! * `fringe calibrate --rig RIG.toml --out rig.toml` is the guided capture on a real rig.
+//!
+//! The report goes next to the output: `calibration.txt` and `calibration.html`. Nothing is
+//! written when the calibration fails.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use fringe_calib::board::Board;
+use fringe_calib::model::DistortionModel;
+use fringe_calib::{CalibFolder, CalibOptions, calibrate, report};
+use fringe_recon::io::atomic_write;
+use fringe_recon::rig::Addressing;
+
+/// Arguments of `fringe calibrate`.
+#[derive(Debug, clap::Args)]
+pub struct Cmd {
+    /// The calibration folder (pose_*/board.png, vertical/, horizontal/, calib.toml).
+    pub calib: Option<PathBuf>,
+    /// Where to write the estimated rig.toml.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// `sim` to simulate the folder first, or a real rig's RIG.toml for the guided capture.
+    #[arg(long)]
+    pub rig: Option<String>,
+    /// Board inner corners COLSxROWS when the folder has no calib.toml.
+    #[arg(long)]
+    pub board: Option<String>,
+    /// Square side of --board, mm.
+    #[arg(long, default_value_t = 20.0)]
+    pub square: f64,
+    /// Simulated poses (with --rig sim).
+    #[arg(long, default_value_t = 15)]
+    pub poses: usize,
+    /// Simulated camera noise σ, grey levels (with --rig sim).
+    #[arg(long, default_value_t = 1.0)]
+    pub noise: f64,
+    /// Simulated camera WIDTHxHEIGHT (with --rig sim).
+    #[arg(long, default_value = "1280x1024")]
+    pub camera: String,
+    /// Noise seed (with --rig sim).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Projector column addressing: native (912 on the DLP4500) or doubled (1824).
+    #[arg(long, default_value = "native")]
+    pub addressing: Addressing,
+    /// Distortion terms estimated for both devices: none, k1k2, k1k2p1p2, k1k2p1p2k3.
+    #[arg(long, default_value = "k1k2p1p2")]
+    pub distortion: DistortionModel,
+    /// Drop poses whose board is not found instead of refusing the folder.
+    #[arg(long)]
+    pub skip_failed: bool,
+}
+
+fn camera_size(s: &str) -> anyhow::Result<(u32, u32)> {
+    let (w, h) =
+        s.split_once(['x', 'X']).context("--camera must be WIDTHxHEIGHT, e.g. 1280x1024")?;
+    let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
+    if !(64..=16384).contains(&w) || !(64..=16384).contains(&h) {
+        bail!("--camera {w}x{h} is out of range: 64..=16384 per side");
+    }
+    Ok((w, h))
+}
+
+impl Cmd {
+    /// Runs the command.
+    pub fn run(self) -> anyhow::Result<()> {
+        let board = match &self.board {
+            Some(b) => Some(Board::from_args(b, self.square).map_err(anyhow::Error::msg)?),
+            None => None,
+        };
+        let mut truth = None;
+        let dir = match self.rig.as_deref() {
+            Some("sim") => {
+                let dir = self.calib.clone().unwrap_or_else(|| sibling(&self.out, "_calib"));
+                let (w, h) = camera_size(&self.camera)?;
+                let sim = fringe_sim::calib::CalibSim {
+                    poses: self.poses,
+                    noise_sigma: self.noise,
+                    seed: self.seed,
+                    ..Default::default()
+                };
+                let rig = fringe_sim::setup::default_rig(w, h);
+                eprintln!("simulating {} poses into {}", self.poses, dir.display());
+                truth = Some(sim.write(&rig, &dir)?);
+                dir
+            }
+            Some(rig) => {
+                let rig = fringe_recon::rig::RigFile::load(Path::new(rig))?;
+                bail!(
+                    "guided capture needs a live camera and projector: this build has no camera backend for the {}x{} camera of {}; capture the poses with `fringe capture` and run `fringe calibrate CALIB --out {}`",
+                    rig.rig.camera.width,
+                    rig.rig.camera.height,
+                    self.rig.as_deref().unwrap_or_default(),
+                    self.out.display()
+                );
+            }
+            None => {
+                self.calib.clone().context("give the calibration folder CALIB, or --rig sim")?
+            }
+        };
+        let folder = CalibFolder::open(&dir, board)?;
+        let mut opts = CalibOptions {
+            camera_model: self.distortion,
+            projector_model: self.distortion,
+            skip_failed: self.skip_failed,
+            ..Default::default()
+        };
+        opts.decode.addressing = self.addressing;
+        let cal = calibrate(&folder, &opts)?;
+        let summary = report::summary(&cal);
+        print!("{summary}");
+        if let Some(t) = &truth {
+            let corners: Vec<Vec<[f64; 2]>> = cal.poses.iter().map(|p| p.camera.clone()).collect();
+            let scale = cal.rig.addressing().column_scale();
+            println!("{}", t.compare(&cal.rig.rig, scale, &corners, &folder.board.points()));
+        }
+        let out_dir = match self.out.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_owned(),
+            _ => PathBuf::from("."),
+        };
+        std::fs::create_dir_all(&out_dir).with_context(|| out_dir.display().to_string())?;
+        let stem = self.out.file_stem().and_then(|s| s.to_str()).unwrap_or("rig");
+        for (name, text) in [
+            (format!("{stem}.calibration.txt"), summary),
+            (format!("{stem}.calibration.html"), report::html(&cal)),
+        ] {
+            let p = out_dir.join(name);
+            atomic_write(&p, text.as_bytes()).with_context(|| p.display().to_string())?;
+        }
+        atomic_write(&self.out, cal.rig.to_toml().as_bytes())
+            .with_context(|| self.out.display().to_string())?;
+        eprintln!("wrote {}", self.out.display());
+        Ok(())
+    }
+}
+
+/// `path` with `suffix` appended to its file stem, as a folder next to it.
+fn sibling(path: &Path, suffix: &str) -> PathBuf {
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("rig");
+    path.with_file_name(format!("{stem}{suffix}"))
+}
