@@ -64,5 +64,23 @@ fn simulated_folder_recovers_the_rig() {
     for p in &cal.poses {
         eprintln!("{}: flat {:?} scale {:?}", p.name, p.flatness_rms_mm, p.scale_error);
     }
-    assert!(corner_median < 0.05, "corner median {corner_median}");
+    // Measured (seed 1): corner median 0.030 px, camera RMS 0.035 px, camera |fx| 0.15 px,
+    // projector |fx| 0.37 px, pose 0.022° / 0.17 mm. Each bound is about twice that.
+    assert!(corner_median < 0.06, "corner median {corner_median}");
+    assert!(cam_rms < 0.07, "camera RMS {cam_rms}");
+    assert!((r.camera.fx - t.camera.fx).abs() < 0.35, "camera fx {}", r.camera.fx);
+    assert!((r.projector.fx - t.projector.fx).abs() < 0.75, "projector fx {}", r.projector.fx);
+    assert!(rot < 0.045 && trans < 0.35, "pose {rot}° {trans} mm");
+    let mut scale: Vec<f64> =
+        cal.poses.iter().filter_map(|p| p.scale_error).map(f64::abs).collect();
+    assert_eq!(scale.len(), cal.poses.len());
+    scale.sort_by(f64::total_cmp);
+    assert!(scale[scale.len() / 2] < 1e-4, "median scale error {scale:?}");
+    // The truth's own evaluator agrees with the figures above.
+    let corners: Vec<Vec<[f64; 2]>> = cal.poses.iter().map(|p| p.camera.clone()).collect();
+    let e = truth.compare(r, 1.0, &corners, &board);
+    assert!(
+        (e.corner_median_px - corner_median).abs() < 1e-12
+            && (e.pose_rotation_deg - rot).abs() < 1e-9
+    );
 }
