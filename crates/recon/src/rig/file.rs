@@ -153,6 +153,9 @@ impl RigFile {
     fn plausibility(&self) -> Result<Vec<String>, String> {
         let rig = &self.rig;
         let mut warnings = Vec::new();
+        if rig.pose.rotation.iter().flatten().any(|v| !v.is_finite()) {
+            return Err("pose.rotation is not orthonormal: it contains NaN or infinity".into());
+        }
         let c = rig.pose.projector_centre();
         let baseline = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
         if !(baseline >= MIN_BASELINE_MM) {
