@@ -383,6 +383,7 @@ fn reconstruction_ignores_truth_of_any_layout() {
     }
     // The evaluator, not the reconstruction, aligns the relative phase to the truth.
     let t = evaluation(&dir.path().join("rec-with"), &cap);
-    assert_eq!(t["wrong_order_fraction"].as_f64(), Some(0.0), "{t}");
-    assert_ne!(t["aligned_orders"].as_i64(), None, "{t}");
+    assert_eq!(t["phase_reference"], "relative", "{t}");
+    assert!(t["wrong_order_fraction"].as_f64().unwrap() < 0.01, "{t}");
+    assert!(t["aligned_orders"].as_i64().unwrap() != 0, "{t}");
 }

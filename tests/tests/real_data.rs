@@ -2,7 +2,7 @@
 //!
 //! The captures are never copied: each test writes a `capture.toml` into a temporary folder
 //! whose `images.files` are the absolute paths of the real images (absolute paths are allowed
-//! by the capture contract's loader).
+//! by the capture loader).
 
 use std::path::{Path, PathBuf};
 

@@ -1,4 +1,4 @@
-//! Accuracy figures of the reconstruction suite (issue 3) on the simulated demo scene:
+//! Accuracy figures of the reconstruction suite on the simulated demo scene:
 //! fused decoding at σ = 2, 4, 8 against the inverse-variance bound and wrong-order targets,
 //! and FTP at σ = 2.
 

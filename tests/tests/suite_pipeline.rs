@@ -1,5 +1,5 @@
 //! The suite's methods through the reconstruction pipeline on simulated capture folders: the
-//! output folder (panels, `ftp` manifest entry) and the bad-input errors of issue 3.
+//! output folder (panels, `ftp` manifest entry) and the bad-input errors.
 
 use std::path::Path;
 

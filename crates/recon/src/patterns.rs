@@ -401,7 +401,7 @@ pub fn encode_png(img: &Grid<u8>) -> Result<Vec<u8>, String> {
 mod tests {
     use super::*;
 
-    /// The contract formula, restated independently of the implementation.
+    /// The pattern formula, restated independently of the implementation.
     fn formula(f: u32, k: u32, n: u32, x: u32, w: u32, offset: f64, shift: f64) -> u8 {
         let p = 2.0 * std::f64::consts::PI * f64::from(f) * f64::from(x) / f64::from(w)
             + offset

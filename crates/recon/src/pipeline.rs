@@ -4,7 +4,7 @@
 //! pieces are public so other decoders (e.g. FTP) can produce a [`DecodeResult`] of their own and
 //! reuse triangulation and the output folder writer. Nothing here reads a capture's `truth/`.
 //!
-//! The output folder (`OUT`) follows the contract: `phase.npy`, `modulation.npy`, `mask.png`,
+//! The output folder (`OUT`) is: `phase.npy`, `modulation.npy`, `mask.png`,
 //! `phase.png`, `modulation.png`, with a `rig.toml` also `depth.npy` and `points.ply`,
 //! `intermediate/*.npy` listed as `panels`, and `reconstruction.json` written last. Every file is
 //! written atomically (temporary name + rename); all inputs are loaded and checked, and all
@@ -124,7 +124,7 @@ pub struct ReconstructSummary {
 pub struct Panel {
     /// File relative to the output folder, e.g. `intermediate/wrapped_f73.npy`.
     pub file: String,
-    /// Contract kind (`wrapped_phase`, `beat_phase`, `fringe_order`, `background`, ...).
+    /// Panel kind (`wrapped_phase`, `beat_phase`, `fringe_order`, `background`, ...).
     pub kind: String,
     /// Human title.
     pub title: String,

@@ -1,9 +1,9 @@
-//! A small synthetic capture and OUT folder built from the formulas of the contracts (a
+//! A small synthetic capture and OUT folder built from the documented formulas (a
 //! Gaussian bump on a plane, three-frequency four-step phase shifting, heterodyne unwrapping),
 //! for tests and for previewing the report without the simulator and the reconstruction.
 //!
 //! The capture folder gets `capture.toml`, 8-bit frames `f{f}_s{k}.png`, `rig.toml` and
-//! `truth/depth.npy`; the OUT folder gets every file of the `fringe reconstruct` contract,
+//! `truth/depth.npy`; the OUT folder gets every file of a `fringe reconstruct` folder,
 //! intermediates listed as `panels`, and `reconstruction.json` last.
 
 use std::f64::consts::{PI, TAU};

@@ -611,7 +611,7 @@ pub fn build(out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary, Repo
 
     // ---- listed panels, rendered generically by kind
     // DC pixel of the shifted spectrum: `ftp.spectrum_dc` when the writer states it, else
-    // `(W/2, H/2)` (the contract's fft-shift convention).
+    // `(W/2, H/2)` (the output folder's fft-shift convention).
     let dc = m.ftp.as_ref().and_then(|f| f.extra.get("spectrum_dc")).and_then(|v| {
         let a = v.as_array()?;
         Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?])

@@ -12,8 +12,8 @@ use serde_json::Value;
 
 use crate::ReportError;
 
-/// File name of the manifest inside an OUT folder.
-pub const MANIFEST_FILE: &str = "reconstruction.json";
+/// File name of the manifest inside an OUT folder (defined where the manifest is written).
+pub use fringe_recon::pipeline::MANIFEST_FILE;
 
 /// The manifest of one reconstruction.
 #[derive(Debug, Clone, Default, Deserialize)]

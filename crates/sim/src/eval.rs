@@ -12,7 +12,8 @@
 //!   decoded depth.
 //! * Relative phase: a spatially unwrapped phase (`phase_reference = "relative"` in the
 //!   manifest) is right only up to a constant `2πk`; [`evaluate`] first shifts it by the median
-//!   `k` against the truth ([`align_relative`]) and reports that `k`.
+//!   `k` against the truth ([`align_relative`]) and reports that `k`; its depth, triangulated
+//!   from the unaligned phase, is not compared.
 //!
 //! This is the one place where a reconstruction meets the truth: the reconstruction itself
 //! never reads `truth/`.
@@ -270,7 +271,8 @@ pub fn evaluate(
         ));
     }
     let depth_path = recon_dir.join("depth.npy");
-    let depth = if depth_path.is_file() { Some(read_map(&depth_path)?) } else { None };
+    // The depth of a relative phase is offset by its unknown 2πk: not comparable.
+    let depth = if depth_path.is_file() && !relative { Some(read_map(&depth_path)?) } else { None };
     if depth.as_ref().is_some_and(|d| d.len() != phase.len()) {
         return Err(invalid(&depth_path, "size differs from phase.npy"));
     }

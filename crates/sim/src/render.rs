@@ -727,7 +727,7 @@ mod tests {
         Simulator::new(scene, default_rig(320, 256), PatternSet::default(), options).unwrap()
     }
 
-    /// The N-step wrapped phase (contract formula), restated.
+    /// The N-step wrapped phase (the pattern formula), restated.
     fn wrapped(frames: &[Grid<u8>], i: usize, n: usize) -> f64 {
         let (mut s, mut c) = (0.0, 0.0);
         for (k, f) in frames.iter().enumerate() {

@@ -97,7 +97,7 @@ impl From<MethodArg> for Method {
 /// Arguments of `fringe reconstruct`.
 #[derive(Debug, clap::Args)]
 pub struct Cmd {
-    /// Capture folder (capture.toml, images, optional rig.toml and truth/).
+    /// Capture folder (capture.toml, images, optional rig.toml; a truth/ folder is not read).
     pub dir: PathBuf,
     /// Output folder (created; existing files of the same names are replaced).
     #[arg(long)]

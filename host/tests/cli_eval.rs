@@ -1,0 +1,117 @@
+//! `fringe simulate` → `fringe reconstruct` → `fringe eval` (→ `fringe report`): the
+//! reconstruction options and simulator variants, each judged by the simulator's truth with
+//! the bound from the true modulation (320×256 cameras).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn fringe(args: &[&str]) {
+    let out = Command::new(env!("CARGO_BIN_EXE_fringe")).args(args).output().expect("runs");
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+/// Simulates `scene` with `extra` flags into `dir/name`.
+fn simulate(dir: &Path, name: &str, scene: &str, extra: &[&str]) -> PathBuf {
+    let cap = dir.join(name);
+    let mut args = vec!["simulate", "--scene", scene, "--out", cap.to_str().unwrap()];
+    args.extend(["--camera", "320x256"]);
+    args.extend(extra);
+    fringe(&args);
+    cap
+}
+
+/// Reconstructs `cap` with `extra` flags, evaluates it; returns (manifest, evaluation).
+fn judge(cap: &Path, name: &str, extra: &[&str]) -> (serde_json::Value, serde_json::Value) {
+    let rec = cap.with_file_name(format!("rec-{name}"));
+    let (c, r) = (cap.to_str().unwrap(), rec.to_str().unwrap());
+    let mut args = vec!["reconstruct", c, "--out", r];
+    args.extend(extra);
+    fringe(&args);
+    fringe(&["eval", r, c]);
+    (json(&rec.join("reconstruction.json")), json(&rec.join("evaluation.json")))
+}
+
+fn ratio(e: &serde_json::Value) -> f64 {
+    e["theory_ratio"].as_f64().unwrap()
+}
+
+/// A real reconstruction folder (with its evaluation) makes a report that shows the error map.
+#[test]
+fn reconstruct_eval_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = simulate(dir.path(), "cap", "sphere", &[]);
+    let (m, e) = judge(&cap, "plain", &[]);
+    assert_eq!(m["unwrap"], "heterodyne");
+    assert!((0.9..1.1).contains(&ratio(&e)), "{e}");
+    assert_eq!(e["strong_modulation"]["wrong_orders"], 0, "{e}");
+    let rec = dir.path().join("rec-plain");
+    fringe(&["report", rec.to_str().unwrap()]);
+    let html = std::fs::read_to_string(rec.join("report.html")).unwrap();
+    assert!(html.contains("Phase error vs. ground truth (fringe eval)"), "no error panel");
+}
+
+/// Number-theoretic unwrapping of 73/64/56 masks low-confidence pixels and keeps the rest at
+/// the phase-shifting bound, with no wrong order where B ≥ 60 (measured: ratio 0.80).
+#[test]
+fn number_theoretic_unwrapping() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = simulate(dir.path(), "cap", "sphere", &[]);
+    let (m, e) = judge(&cap, "nt", &["--unwrap", "number-theoretic"]);
+    assert_eq!(m["unwrap"], "number-theoretic");
+    assert!(ratio(&e) < 1.0, "{e}");
+    assert_eq!(e["strong_modulation"]["wrong_orders"], 0, "{e}");
+    assert!(e["compared_pixels"].as_u64().unwrap() > 40_000, "{e}");
+}
+
+/// A projector gamma of 2.2 costs phase accuracy (measured ratio 1.09); estimating it from the
+/// harmonics (`--gamma-correct`) or pre-compensating the patterns (`--pattern-gamma`) brings it
+/// back to the noise bound (1.01).
+#[test]
+fn gamma_is_corrected_or_precompensated() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = simulate(dir.path(), "g", "plane", &["--gamma", "2.2"]);
+    let (_, plain) = judge(&cap, "plain", &[]);
+    let (m, corrected) = judge(&cap, "gc", &["--gamma-correct"]);
+    let g = m["gamma"]["estimated"].as_f64().unwrap();
+    assert!((1.9..2.5).contains(&g), "estimated gamma {g}");
+    assert!(ratio(&plain) > 1.05, "{plain}");
+    assert!(ratio(&corrected) < 1.04, "{corrected}");
+    let pre = simulate(dir.path(), "pg", "plane", &["--gamma", "2.2", "--pattern-gamma", "2.2"]);
+    let (_, e) = judge(&pre, "pg", &[]);
+    assert!(ratio(&e) < 1.04, "{e}");
+}
+
+/// Shot noise adds to the read noise σ = 2 the bound assumes (measured ratio 1.24); pixel
+/// sampling of the 8-bit DMD patterns adds their quantisation and pixel steps (measured 3.0).
+#[test]
+fn shot_noise_and_pixel_sampling_raise_the_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = simulate(dir.path(), "shot", "plane", &["--shot-noise"]);
+    let (_, e) = judge(&shot, "shot", &[]);
+    assert!((1.12..1.4).contains(&ratio(&e)), "{e}");
+    let pix = simulate(dir.path(), "pix", "plane", &["--sampling", "pixels"]);
+    let (_, e) = judge(&pix, "pix", &[]);
+    assert!((2.2..4.0).contains(&ratio(&e)), "{e}");
+    assert_eq!(e["wrong_orders"], 0, "{e}");
+}
+
+/// FTP on one frame of the plane: a relative phase the evaluator aligns, with (almost) every
+/// order right; one frame instead of four costs accuracy (measured RMS 0.097 rad).
+#[test]
+fn ftp_gives_a_relative_phase() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = simulate(dir.path(), "cap", "plane", &[]);
+    let (m, e) = judge(&cap, "ftp", &["--method", "ftp"]);
+    assert_eq!(
+        (m["method"].as_str(), m["phase_reference"].as_str()),
+        (Some("ftp"), Some("relative"))
+    );
+    assert_eq!(e["phase_reference"], "relative");
+    assert!(e["wrong_order_fraction"].as_f64().unwrap() < 1e-3, "{e}");
+    assert!(e["rms_phase_error_rad"].as_f64().unwrap() < 0.15, "{e}");
+    assert!(e["rms_depth_error_mm"].is_null(), "{e}");
+}
