@@ -1,15 +1,15 @@
 //! The phase-retrieval method the page asks for, and the one place that runs a reconstruction.
 //!
-//! [`reconstruct`] is the studio's only call into the reconstruction library: the same entry
-//! points `fringe reconstruct` uses (`pipeline::reconstruct_capture`, or the suite's decoders
-//! followed by `pipeline::finish`), so the studio never decodes a capture any other way.
+//! [`reconstruct`] is the studio's only call into the reconstruction library: the library's
+//! plan ([`fringe_recon::plan`]), as `fringe reconstruct` uses it, so the studio never decides
+//! or decodes a capture any other way.
 
 use std::path::Path;
 
 use fringe_recon::ftp::{FtpParams, WindowShape};
-use fringe_recon::pipeline::{self, Progress, ReconstructOptions, ReconstructSummary};
-use fringe_recon::suite::{self, Spatial, SuiteOptions, Temporal};
-use fringe_recon::unwrap::{Scheme, UnwrapMethod};
+use fringe_recon::pipeline::{self, Progress, ReconstructSummary};
+use fringe_recon::plan::{self, Plan, Request};
+use fringe_recon::suite;
 use serde::{Deserialize, Serialize};
 
 use crate::error::StudioError;
@@ -132,84 +132,51 @@ impl Default for Method {
 }
 
 /// Reconstructs `capture_dir` into `out_dir` with `method` (the output folder layout of
-/// `fringe reconstruct`).
+/// `fringe reconstruct`): the page's choice becomes a [`plan::Request`], and the library's
+/// plan decides and runs exactly as for `fringe reconstruct`.
 pub fn reconstruct(
     capture_dir: &Path,
     out_dir: &Path,
     method: &Method,
     progress: &mut dyn Progress,
 ) -> Result<ReconstructSummary, StudioError> {
-    let opts = ReconstructOptions::default();
+    let request = method.request();
+    pipeline::check_output(capture_dir, out_dir)?;
     let spec = fringe_recon::CaptureSpec::load(capture_dir)?;
-    let freqs = &spec.pattern.frequencies;
-    let foundation = |m: UnwrapMethod| Scheme::plan(freqs, m).is_ok();
-    let mut s = SuiteOptions::default();
-    let temporal = match method {
-        Method::PhaseShift { unwrap } => {
-            if spec.pattern.steps < 3 {
-                return Err(StudioError::param(
-                    "method",
-                    format!(
-                        "phase shifting needs steps >= 3 (the capture has {})",
-                        spec.pattern.steps
-                    ),
-                ));
+    let plan = Plan::resolve(&spec, suite::has_gray(capture_dir), request)?;
+    let capture = pipeline::load_capture_for(capture_dir, &plan.request().options, progress)?;
+    if let Method::Ftp { window: Some(w), .. } = method {
+        w.check(capture.frames.width, capture.frames.height)?;
+    }
+    Ok(plan.run(&capture, out_dir, progress)?)
+}
+
+impl Method {
+    /// The library request of this choice.
+    pub fn request(&self) -> Request {
+        let mut r = Request::default();
+        match self {
+            Method::PhaseShift { unwrap } => {
+                r.method = plan::Method::PhaseShift;
+                r.unwrap = match unwrap {
+                    Unwrap::Auto => plan::Unwrap::Auto,
+                    Unwrap::Heterodyne => plan::Unwrap::Heterodyne,
+                    Unwrap::Hierarchical => plan::Unwrap::Hierarchical,
+                    Unwrap::Fused => plan::Unwrap::Fused,
+                    Unwrap::NumberTheoretic => plan::Unwrap::NumberTheoretic,
+                    Unwrap::Quality => plan::Unwrap::Quality,
+                    Unwrap::LeastSquares => plan::Unwrap::LeastSquares,
+                };
             }
-            match unwrap {
-                Unwrap::Auto | Unwrap::Heterodyne | Unwrap::Hierarchical => {
-                    let m = match unwrap {
-                        Unwrap::Heterodyne => UnwrapMethod::Heterodyne,
-                        Unwrap::Hierarchical => UnwrapMethod::Hierarchical,
-                        _ => UnwrapMethod::Auto,
-                    };
-                    if foundation(m) {
-                        let mut o = opts.clone();
-                        o.unwrap = m;
-                        return Ok(pipeline::reconstruct_capture(
-                            capture_dir,
-                            out_dir,
-                            &o,
-                            progress,
-                        )?);
-                    }
-                    if *unwrap != Unwrap::Auto {
-                        return Err(StudioError::param(
-                            "unwrap",
-                            format!("{unwrap:?} cannot unwrap frequencies {freqs:?}"),
-                        ));
-                    }
-                    Some(Temporal::Fused)
+            Method::Ftp { window, quality } => {
+                r.method = plan::Method::Ftp;
+                r.unwrap =
+                    if *quality { plan::Unwrap::Quality } else { plan::Unwrap::LeastSquares };
+                if let Some(w) = window {
+                    r.suite.ftp = w.params();
                 }
-                Unwrap::Fused => Some(Temporal::Fused),
-                Unwrap::NumberTheoretic => Some(Temporal::NumberTheoretic),
-                Unwrap::Quality => {
-                    s.spatial = Spatial::Quality;
-                    None
-                }
-                Unwrap::LeastSquares => None,
             }
         }
-        Method::Ftp { window, quality } => {
-            if let Some(w) = window {
-                s.ftp = w.params();
-            }
-            if *quality {
-                s.spatial = Spatial::Quality;
-            }
-            let capture = pipeline::load_capture(capture_dir, None, progress)?;
-            if let Some(w) = window {
-                w.check(capture.frames.width, capture.frames.height)?;
-            }
-            progress.stage("decoding", 1);
-            let result = suite::decode_ftp(&capture, &opts, &s)?;
-            return Ok(pipeline::finish(&capture, result, out_dir, &opts, progress)?);
-        }
-    };
-    let capture = pipeline::load_capture(capture_dir, None, progress)?;
-    progress.stage("decoding", 1);
-    let result = match temporal {
-        Some(t) => suite::decode_temporal(&capture, &opts, &s, t)?,
-        None => suite::decode_phase_shift_spatial(&capture, &opts, &s)?,
-    };
-    Ok(pipeline::finish(&capture, result, out_dir, &opts, progress)?)
+        r
+    }
 }

@@ -85,13 +85,13 @@ pub fn run(
     capture: Capture<'_>,
     method: &Method,
     progress: &mut dyn Progress,
-) -> Result<(String, ReconstructSummary), StudioError> {
+) -> Result<(String, ReconstructSummary, Option<Value>), StudioError> {
     let name = next_name(scans);
     let partial = scans.join(format!(".{name}.partial"));
     let _ = std::fs::remove_dir_all(&partial);
     std::fs::create_dir_all(&partial).map_err(|e| StudioError::io(&partial, e))?;
     let result = fill(&partial, capture, method, progress);
-    let (capture_dir, summary) = match result {
+    let (capture_dir, summary, truth) = match result {
         Ok(v) => v,
         Err(e) => {
             let _ = std::fs::remove_dir_all(&partial);
@@ -110,11 +110,7 @@ pub fn run(
         "valid_fraction": summary.valid_fraction,
         "points": summary.points,
         "warnings": summary.warnings,
-        "truth": summary.truth.as_ref().map(|t| json!({
-            "rms_phase_error_rad": t.rms_phase_error_rad,
-            "rms_depth_error_mm": t.rms_depth_error_mm,
-            "wrong_order_fraction": t.wrong_order_fraction,
-        })),
+        "truth": truth,
     });
     let path = partial.join(SCAN_FILE);
     let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
@@ -122,7 +118,7 @@ pub fn run(
         .map_err(|e| StudioError::io(&path, e))?;
     let done = scans.join(&name);
     std::fs::rename(&partial, &done).map_err(|e| StudioError::io(&done, e))?;
-    Ok((name, summary))
+    Ok((name, summary, truth))
 }
 
 fn fill(
@@ -130,7 +126,7 @@ fn fill(
     capture: Capture<'_>,
     method: &Method,
     progress: &mut dyn Progress,
-) -> Result<(String, ReconstructSummary), StudioError> {
+) -> Result<(String, ReconstructSummary, Option<Value>), StudioError> {
     let (capture_dir, shown) = match capture {
         Capture::Simulated(sim) => {
             progress.stage("capturing", 1);
@@ -141,8 +137,28 @@ fn fill(
         }
         Capture::Folder(p) => (p.to_owned(), p.display().to_string()),
     };
-    let summary = reconstruct(&capture_dir, &dir.join("reconstruction"), method, progress)?;
-    Ok((shown, summary))
+    let recon_dir = dir.join("reconstruction");
+    let summary = reconstruct(&capture_dir, &recon_dir, method, progress)?;
+    Ok((shown, summary, evaluation(&recon_dir, &capture_dir)))
+}
+
+/// Pixels whose true modulation is at least this many grey levels count as strongly lit (as
+/// in `fringe demo`).
+const STRONG_MODULATION: f64 = 60.0;
+
+/// Errors against the truth of a simulated capture (`None` for a capture without `truth/`),
+/// measured by the simulator's evaluator after the reconstruction, never inside it.
+fn evaluation(recon_dir: &Path, capture_dir: &Path) -> Option<Value> {
+    if !capture_dir.join("truth").is_dir() {
+        return None;
+    }
+    let e = fringe_sim::eval::evaluate(recon_dir, capture_dir, STRONG_MODULATION).ok()?;
+    Some(json!({
+        "rms_phase_error_rad": e.all.rms_phase_error_rad,
+        "rms_depth_error_mm": e.all.rms_depth_error_mm,
+        "wrong_order_fraction": e.all.wrong_order_fraction,
+        "theory_rms_phase_rad": e.all.theory_rms_phase_rad,
+    }))
 }
 
 /// The capture folder of scan folder `scan_dir` (from its manifest).

@@ -448,7 +448,7 @@ fn run_scan(
     })();
     s.busy.store(false, Ordering::Release);
     p.lap();
-    let (name, summary) = result?;
+    let (name, summary, truth) = result?;
     let dir = s.roots.scan_path(&name)?;
     eprintln!(
         "studio: {name}: {} ({} unwrapping), {} points in {:.2} s ({})",
@@ -463,8 +463,7 @@ fn run_scan(
         "summary": {"method": summary.method, "unwrap": summary.unwrap, "points": summary.points,
                     "valid_fraction": summary.valid_fraction, "warnings": summary.warnings,
                     "width": summary.width, "height": summary.height,
-                    "truth": summary.truth.as_ref().map(|t| json!({"rms_phase_error_rad": t.rms_phase_error_rad,
-                        "rms_depth_error_mm": t.rms_depth_error_mm, "wrong_order_fraction": t.wrong_order_fraction}))},
+                    "truth": truth},
         "files": summary.files, "panels": scan::panels(&dir)})));
     if summary.points > 0 {
         let t = std::time::Instant::now();
