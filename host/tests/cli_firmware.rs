@@ -500,3 +500,138 @@ fn flash_transcripts_follow_protocol_section_5() {
         assert!(!success && err.contains("cannot be used with"), "{err}");
     }
 }
+
+/// TI's v4.4.0 image from `../shared/data/ti-firmware/`, or `None` (with a message) when the
+/// shared data is not next to the checkout.
+fn ti_image() -> Option<Vec<u8>> {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let path = repo.join("../shared/data/ti-firmware/DLPR350PROM_v4.4.0.bin");
+    match std::fs::read(&path) {
+        Ok(b) => Some(b),
+        Err(e) => {
+            eprintln!("skipped: TI's firmware image {} not readable ({e})", path.display());
+            None
+        }
+    }
+}
+
+/// The v4.0-era layout of the same image: TI's older `g_iniParam_Info` table has no
+/// `PERIPHERALS.I2CBUSYGPIO_ENABLE`/`_SELECT` (bytes 29651/29652 of the v4.4 config), so every
+/// later field sits 2 bytes earlier; the config keeps its size (0x7570).
+fn as_v4_0_layout(v44: &[u8]) -> Vec<u8> {
+    let cfg = 0x93C00;
+    let mut out = v44.to_vec();
+    let tail = &v44[cfg + 29653..cfg + 30064];
+    out[cfg + 29651..cfg + 29651 + tail.len()].copy_from_slice(tail);
+    out[cfg + 30062..cfg + 30064].fill(0);
+    out
+}
+
+/// Pattern `k` of an 8-bit sequence from the `firmware extract` PNGs: image k / 3, bit planes
+/// 0–7 = green, 8–15 = red, 16–23 = blue (DLPC350 24-bit port order).
+fn extracted_pattern(dir: &Path, k: usize) -> Vec<u8> {
+    let img = image::open(dir.join(format!("splash_{:03}.png", k / 3))).unwrap().to_rgb8();
+    let channel = [1, 0, 2][k % 3];
+    img.pixels().map(|px| px.0[channel]).collect()
+}
+
+/// TI's own image: `info` reads the default sequence TI ships (`g_iniParam_Info` defaults:
+/// SEQPATLUT 0x00061800, 0x00022804, 0x00024808 — patterns 0/1/2 of 8 bits on R/G/B, internal
+/// trigger, buffer swap on the first — 500 ms exposure and period, image LUT [1]); the paper's
+/// twelve 8-bit patterns build into 4 composites, flash to the emulator, come back bit-exact,
+/// and a change of one pattern re-flashes only the sector that holds it (on the v4.4 file).
+/// Info, build, flash and extract also run on its v4.0-era layout; a config whose layout is
+/// unknown is refused.
+#[test]
+fn ti_image_build_flash_extract_and_differential_reflash() {
+    let Some(ti) = ti_image() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let pats = dir.path().join("pats");
+    ok(&["patterns", "--out", p(&pats), "--frequencies", "73,64,56", "--steps", "4"]);
+    for (name, base) in [("v4.4", ti.clone()), ("v4.0", as_v4_0_layout(&ti))] {
+        let d = dir.path().join(name);
+        std::fs::create_dir(&d).unwrap();
+        let base_path = d.join("base.bin");
+        std::fs::write(&base_path, &base).unwrap();
+        let info = ok(&["firmware", "info", p(&base_path)]);
+        assert!(info.contains(&format!("firmware {name} layout")), "{info}");
+        assert!(info.contains("splash at startup on, splash startup timeout 5000 ms"), "{info}");
+        assert!(info.contains("default sequence: video mode, autostart off, source flash, trigger mode 1, exposure 500000 µs, period 500000 µs, repeat, 3 patterns to display\n  image LUT: 1\n"), "{info}");
+        assert!(info.contains("LUT   0: pattern  0, 8 bit, LEDs R, trigger internal, buffer swap, black fill\n  LUT   1: pattern  1, 8 bit, LEDs G, trigger internal, black fill\n  LUT   2: pattern  2, 8 bit, LEDs B, trigger internal, black fill\n"), "{info}");
+
+        let build = |caps: &Path, out: &Path| {
+            ok(&[
+                "firmware",
+                "build",
+                "--base",
+                p(&base_path),
+                "--capture",
+                p(caps),
+                "--bit-depth",
+                "8",
+                "--exposure-us",
+                "50000",
+                "--out",
+                p(out),
+            ])
+        };
+        let new = d.join("new.bin");
+        let out = build(&pats, &new);
+        assert!(out.contains("default sequence: 12 patterns of 8 bit"), "{out}");
+        let emu = d.join("emu.bin");
+        let args = ["firmware", "flash", p(&new), "--device", "emulator", "--emulator-flash-out"];
+        let out = ok(&[&args[..], &[p(&emu)]].concat());
+        assert!(out.contains("verified"), "{out}");
+        let x = d.join("x");
+        ok(&["firmware", "extract", p(&emu), p(&x)]);
+        let files: Vec<_> = (0..12)
+            .map(|k| {
+                let f = ["73", "64", "56"][k / 4];
+                format!("f{f}_s{}.png", k % 4)
+            })
+            .collect();
+        for (k, f) in files.iter().enumerate() {
+            let want = image::open(pats.join(f)).unwrap().to_luma8().into_raw();
+            assert!(extracted_pattern(&x, k) == want, "{name}: pattern {k} ({f}) differs");
+        }
+
+        if name != "v4.4" {
+            continue; // The layouts differ only in the config tail; one re-flash suffices.
+        }
+        // One pattern changes (pattern 5 = f64_s1, image 1): only its sector is rewritten.
+        let pats2 = d.join("pats2");
+        std::fs::create_dir(&pats2).unwrap();
+        for e in std::fs::read_dir(&pats).unwrap() {
+            let e = e.unwrap();
+            std::fs::copy(e.path(), pats2.join(e.file_name())).unwrap();
+        }
+        let mut g = image::open(pats2.join(&files[5])).unwrap().to_luma8();
+        g.pixels_mut().for_each(|v| v.0[0] = 255 - v.0[0]);
+        g.save(pats2.join(&files[5])).unwrap();
+        let new2 = d.join("new2.bin");
+        build(&pats2, &new2);
+        let emu2 = d.join("emu2.bin");
+        let args = ["firmware", "flash", p(&new2), "--device", "emulator", "--emulator-flash"];
+        let out = ok(&[&args[..], &[p(&emu), "--emulator-flash-out", p(&emu2)]].concat());
+        let a = std::fs::read(&new).unwrap();
+        let b = std::fs::read(&new2).unwrap();
+        let changed: std::collections::BTreeSet<usize> = (0x20000..a.len().max(b.len()))
+            .filter(|&i| a.get(i) != b.get(i))
+            .map(|i| i / 0x20000)
+            .collect();
+        assert_eq!(changed.len(), 1, "{name}: {changed:?}");
+        assert!(out.contains("1 written (1 erased)"), "{name}: {out}");
+        let x2 = d.join("x2");
+        ok(&["firmware", "extract", p(&emu2), p(&x2)]);
+        assert!(extracted_pattern(&x2, 5) != extracted_pattern(&x, 5));
+        assert!(extracted_pattern(&x2, 4) == extracted_pattern(&x, 4));
+    }
+
+    // Neither layout: refused by name, before anything is read as a sequence.
+    let mut bad = ti.clone();
+    bad[0x93C00 + 29658] = b'X';
+    let bad_path = dir.path().join("bad.bin");
+    std::fs::write(&bad_path, &bad).unwrap();
+    let (success, _, err) = fringe(&["firmware", "info", p(&bad_path)]);
+    assert!(!success && err.contains("unknown application-config layout"), "{err}");
+}

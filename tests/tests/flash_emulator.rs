@@ -53,7 +53,8 @@ fn build_image_in(
     app_code_len: usize,
     patterns: &[Vec<u8>],
 ) -> (Vec<u8>, Vec<Vec<u32>>) {
-    let base = base_image(&SyntheticOptions { app_code_len, tag: b"fringe test" });
+    let base =
+        base_image(&SyntheticOptions { app_code_len, tag: b"fringe test", ..Default::default() });
     let parsed = FlashImage::parse(&base).unwrap();
     let mut b = ImageBuilder::from_image(&parsed);
     b.set_layout(layout);
@@ -361,17 +362,30 @@ fn verify_only_reports_differences_without_writing() {
     assert_eq!(flash_contents(&emu, a.len()), before);
 }
 
-/// Shifting every fringe by a whole number of periods' worth of bytes keeps byte sums: the
-/// differential check must still see the change (partial sums).
+/// Every pattern's rows rotated by 5 pixels: each composite holds the same bytes in other
+/// places, so byte sums are unchanged; the differential check must still see the change
+/// (partial sums) and rewrite it.
 #[test]
 fn differential_detects_content_that_only_moved() {
-    // Period 57 px divides 912 (16 periods): a phase shift permutes each row's bytes.
-    let (a, _) = build_image(256, &paper_patterns([16.0, 16.0, 16.0], 0.0));
-    let (b, _) = build_image(256, &paper_patterns([16.0, 16.0, 16.0], std::f64::consts::PI / 8.0));
-    let sa: u32 = a[0x20000..].iter().map(|&x| x as u32).sum();
-    let sb: u32 = b[0x20000..].iter().map(|&x| x as u32).sum();
+    let pats = paper_patterns([16.0, 16.0, 16.0], 0.0);
+    let moved: Vec<Vec<u8>> = pats
+        .iter()
+        .map(|p| {
+            p.chunks(W)
+                .flat_map(|row| {
+                    let mut r = row.to_vec();
+                    r.rotate_left(5);
+                    r
+                })
+                .collect()
+        })
+        .collect();
+    let (a, _) = build_image(256, &pats);
+    let (b, _) = build_image(256, &moved);
+    assert_eq!(a.len(), b.len());
     assert_ne!(a, b);
-    let _ = (sa, sb);
+    let sum = |v: &[u8]| v[0x20000..].iter().map(|&x| x as u64).sum::<u64>();
+    assert_eq!(sum(&a), sum(&b), "only moved: same byte sum");
     let mut emu = Emulator::new().with_flash_image(&a);
     let mut dev = Device::new(&mut emu);
     let r = flash(&mut dev, &b, &emu_opts(FlashMode::Differential), &mut NoProgress).unwrap();

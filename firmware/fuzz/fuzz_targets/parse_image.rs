@@ -10,7 +10,7 @@ use libfuzzer_sys::fuzz_target;
 
 fn base() -> &'static [u8] {
     static BASE: OnceLock<Vec<u8>> = OnceLock::new();
-    BASE.get_or_init(|| base_image(&SyntheticOptions { app_code_len: 16, tag: b"fuzz" }))
+    BASE.get_or_init(|| base_image(&SyntheticOptions { app_code_len: 16, tag: b"fuzz", ..Default::default() }))
 }
 
 fuzz_target!(|data: &[u8]| {

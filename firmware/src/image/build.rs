@@ -20,9 +20,11 @@ struct Slot {
 /// Builds a new image: the original up to the splash block (with the startup sequence patched
 /// into the application config when set), then a new splash block placed by the
 /// [`SplashLayout`] (TI's packed layout unless [`Self::set_layout`] says otherwise). As TI's
-/// builder does, whatever followed the old splash block is dropped and nothing else in the
-/// flash table changes, except `Splash_Data[0].address` when a sector-aware layout moves the
-/// block. When no splash image changed, the old splash block and everything after it are
+/// builder does, whatever followed the old splash block is dropped. Unlike TI's builder, the
+/// flash table of a rebuilt image is made consistent: `Splash_Data[0]` gives the block's
+/// address and the sectors it occupies, and the entries `[1]`…`[3]` (stale in TI's images, never used by TI's
+/// firmware) are marked unused, so that no table entry points past the end of the new image.
+/// Nothing else in the table changes. When no splash image changed, the old splash block and everything after it are
 /// kept byte for byte, whatever the layout: parse → build → identical bytes.
 #[derive(Debug, Clone)]
 pub struct ImageBuilder {
@@ -165,14 +167,8 @@ impl ImageBuilder {
             });
         }
         if block > out.len() as u64 {
-            // Moved to a sector boundary: 0xFF (erased) padding, and the flash table points
-            // to the new place.
+            // Moved to a sector boundary: 0xFF (erased) padding before it.
             out.resize(block as usize, 0xFF);
-            layout::put_u32(
-                &mut out,
-                FLASH_TABLE_OFFSET as usize + SPLASH_DATA_FIELD,
-                FLASH_BASE + block as u32,
-            );
         }
         out.extend_from_slice(&SPLASH_SIG1.to_le_bytes());
         out.extend_from_slice(&SPLASH_SIG2.to_le_bytes());
@@ -201,7 +197,24 @@ impl ImageBuilder {
             out[e + 4..e + 8].copy_from_slice(&(blob.len() as u32).to_le_bytes());
             out.extend_from_slice(blob);
         }
+        write_splash_entries(&mut out, block as u32);
         Ok(out)
+    }
+}
+
+/// Points `Splash_Data[0]` at the splash block at file offset `block` and marks
+/// `Splash_Data[1..4]` unused. The size given is the flash the block occupies in whole erase
+/// sectors (from its address to the end of the sector holding its last byte): a change that
+/// keeps the splash data inside the same sectors leaves the flash-table sector, with its
+/// 128 KiB of application code, untouched by a differential flash.
+fn write_splash_entries(out: &mut [u8], block: u32) {
+    let field = FLASH_TABLE_OFFSET as usize + SPLASH_DATA_FIELD;
+    let end = (out.len() as u32).div_ceil(layout::SECTOR_SIZE) * layout::SECTOR_SIZE;
+    layout::put_u32(out, field, FLASH_BASE + block);
+    layout::put_u32(out, field + 4, end - block);
+    for i in 1..4 {
+        layout::put_u32(out, field + 8 * i, layout::UNUSED);
+        layout::put_u32(out, field + 8 * i + 4, layout::UNUSED);
     }
 }
 
@@ -224,7 +237,11 @@ mod tests {
     }
 
     fn builder(app_code_len: usize, layout: SplashLayout) -> ImageBuilder {
-        let base = base_image(&SyntheticOptions { app_code_len, tag: b"placement test" });
+        let base = base_image(&SyntheticOptions {
+            app_code_len,
+            tag: b"placement test",
+            ..Default::default()
+        });
         let mut b = ImageBuilder::from_image(&FlashImage::parse(&base).unwrap());
         b.set_layout(layout);
         b

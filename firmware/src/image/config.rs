@@ -1,23 +1,105 @@
 //! The application configuration ("ini" defaults, `APPL_Config_Data[0]`, PROTOCOL.md §4.5):
 //! default display mode, startup pattern sequence, LUTs, exposure, trigger settings, LEDs.
 //!
-//! **Offsets are firmware-version specific.** They are those of TI firmware **v4.4.0**
-//! (`DLPR350PROM_v4.4.0.bin`, verified field by field there); v4.0.0 shifts everything from
-//! byte 167 on by 1–2 bytes. [`ConfigLayout`] names the layout; only v4.4 is implemented, and
-//! the parser does not guess: a v4.0 image would be read with the wrong LUT offsets.
+//! # Layouts per firmware release
+//! TI's builder (`dlpc350_firmware.cpp`, table `g_iniParam_Info`) writes each field at a fixed
+//! byte offset, and that table changed between releases. Two layouts are established:
+//!
+//! | layout | what differs from byte 29651 on | `USB_SRL[0]` | `SPLASHSTARTUPTIMEOUT` | `SPLASHATSTARTUPENABLE` | `BRILLIANTCOLORLOOK` |
+//! |---|---|---|---|---|---|
+//! | [`ConfigLayout::V4_0`] | nothing (TI's v4.0-era table) | 29656 | 29676 | 29680 | 29750 |
+//! | [`ConfigLayout::V4_4`] | `PERIPHERALS.I2CBUSYGPIO_ENABLE`/`_SELECT` at 29651/29652 | 29658 | 29678 | 29682 | 29752 |
+//!
+//! Every field before byte 29651 (startup sequence, LUTs, LEDs, triggers) sits at the same
+//! offset in both. The v4.4 offsets are checked byte by byte on TI's `DLPR350PROM_v4.4.0.bin`
+//! (TI's own v4.4-era table still comments `USB_SRL` at 29656/29664, but the image holds it at
+//! 29658/29666; the image wins).
+//!
+//! [`ConfigLayout::detect`] reads the layout from the image itself: the USB serial strings
+//! (`PERIPHERALS.USB_SRL`, UTF-16 "LCR2"/"LCR3", which TI's tools never rewrite) sit at 29656
+//! in one layout and 29658 in the other. An image where they are in neither place, or in
+//! both, is refused with [`ImageError::UnknownConfigLayout`]: a guessed layout would misread
+//! or miswrite the tail fields.
 
 use super::error::{ImageError, Place};
 
-/// Which firmware version's byte layout the configuration follows.
+/// Which firmware release's byte layout the configuration follows (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[non_exhaustive]
 pub enum ConfigLayout {
-    /// TI firmware v4.4.0 (the only layout implemented).
+    /// TI's v4.0-era table: no I2C busy GPIO fields, `USB_SRL` at 29656.
+    V4_0,
+    /// TI firmware v4.4.0: two I2C busy GPIO bytes at 29651/29652, `USB_SRL` at 29658.
     #[default]
     V4_4,
 }
 
-/// Field offsets of the v4.4 layout (bytes from the start of the configuration).
+/// What a valid `PERIPHERALS.USB_SRL` pair starts with: UTF-16LE "LCR".
+const USB_SERIAL_MARK: [u8; 6] = [b'L', 0, b'C', 0, b'R', 0];
+
+impl ConfigLayout {
+    /// Every layout this crate reads and writes.
+    pub const ALL: [ConfigLayout; 2] = [ConfigLayout::V4_0, ConfigLayout::V4_4];
+
+    /// Short name for reports ("v4.0", "v4.4").
+    pub fn name(self) -> &'static str {
+        match self {
+            ConfigLayout::V4_0 => "v4.0",
+            ConfigLayout::V4_4 => "v4.4",
+        }
+    }
+
+    /// Bytes the layout inserts at 29651 relative to the v4.0-era table.
+    const fn shift(self) -> usize {
+        match self {
+            ConfigLayout::V4_0 => 0,
+            ConfigLayout::V4_4 => 2,
+        }
+    }
+
+    /// Offset of PERIPHERALS.USB_SRL\[0\] (8 bytes, UTF-16; `[1]` follows).
+    pub const fn usb_serial(self) -> usize {
+        29656 + self.shift()
+    }
+
+    /// Offset of DATAPATH.SPLASHSTARTUPTIMEOUT (u16 ms).
+    pub const fn splash_startup_timeout(self) -> usize {
+        29676 + self.shift()
+    }
+
+    /// Offset of DATAPATH.SPLASHATSTARTUPENABLE.
+    pub const fn splash_at_startup(self) -> usize {
+        29680 + self.shift()
+    }
+
+    /// Offset of MACHINE_DATA.COLORPROFILE_0_BRILLIANTCOLORLOOK (the last field).
+    pub const fn brilliant_color_look(self) -> usize {
+        29750 + self.shift()
+    }
+
+    /// Smallest configuration holding every field of this layout.
+    pub const fn min_size(self) -> usize {
+        self.brilliant_color_look() + 1
+    }
+
+    fn has_serial(self, cfg: &[u8]) -> bool {
+        let o = self.usb_serial();
+        cfg.get(o..o + 6) == Some(&USB_SERIAL_MARK[..])
+            && cfg.get(o + 8..o + 14) == Some(&USB_SERIAL_MARK[..])
+    }
+
+    /// Reads the layout from the configuration bytes (see the module doc); `offset` is the
+    /// file offset, for the error.
+    pub fn detect(cfg: &[u8], offset: u32) -> Result<ConfigLayout, ImageError> {
+        let mut found = ConfigLayout::ALL.iter().copied().filter(|l| l.has_serial(cfg));
+        match (found.next(), found.next()) {
+            (Some(l), None) => Ok(l),
+            _ => Err(ImageError::UnknownConfigLayout { place: Place::AppConfig(offset) }),
+        }
+    }
+}
+
+/// Field offsets shared by every layout (bytes from the start of the configuration).
 pub mod offsets {
     /// APPCONFIG.VERSION subminor, minor, major (3 bytes).
     pub const VERSION: usize = 0;
@@ -65,16 +147,12 @@ pub mod offsets {
     pub const SEQPATLUT: usize = 432;
     /// DEFAULT.LED_ENABLE_MAN_MODE, MAN_ENABLE_RED/GRN/BLU_LED.
     pub const LED_MANUAL: usize = 29616;
-    /// DATAPATH.SPLASHSTARTUPTIMEOUT (u16 ms).
-    pub const SPLASH_STARTUP_TIMEOUT: usize = 29676;
-    /// DATAPATH.SPLASHATSTARTUPENABLE.
-    pub const SPLASH_AT_STARTUP: usize = 29680;
-    /// MACHINE_DATA.COLORPROFILE_0_BRILLIANTCOLORLOOK (last field).
-    pub const BRILLIANT_COLOR_LOOK: usize = 29750;
+    /// PERIPHERALS.I2CADDRESS\[0\], \[1\].
+    pub const I2C_ADDRESS: usize = 29649;
 }
 
-/// Smallest configuration size holding every v4.4 field (TI images: 0x7570).
-pub const CONFIG_MIN_SIZE: usize = offsets::BRILLIANT_COLOR_LOOK + 1;
+/// Smallest configuration size holding every field of every layout (TI images: 0x7570).
+pub const CONFIG_MIN_SIZE: usize = ConfigLayout::V4_4.min_size();
 /// Size TI gives the configuration region.
 pub const TI_CONFIG_SIZE: usize = 0x7570;
 /// Pattern LUT entries in fixed-exposure trigger modes 0–2.
@@ -138,20 +216,38 @@ fn var_exp(trigger_mode: u8) -> bool {
 pub struct AppConfig<'a> {
     bytes: &'a [u8],
     offset: u32,
+    layout: ConfigLayout,
 }
 
 impl<'a> AppConfig<'a> {
-    /// Wraps the configuration bytes found at file offset `offset`.
+    /// Wraps the configuration bytes found at file offset `offset`, detecting their layout
+    /// ([`ConfigLayout::detect`]).
     pub fn new(bytes: &'a [u8], offset: u32) -> Result<Self, ImageError> {
-        if bytes.len() < CONFIG_MIN_SIZE {
+        let layout = ConfigLayout::detect(bytes, offset)?;
+        if bytes.len() < layout.min_size() {
             return Err(ImageError::Value {
                 place: Place::AppConfig(offset),
                 field: "APPL_Config_Data[0] size",
                 found: bytes.len() as u64,
-                expected: "at least 29751 bytes (v4.4 layout; TI: 0x7570)",
+                expected: "at least the last field of its layout (TI: 0x7570 bytes)",
             });
         }
-        Ok(AppConfig { bytes, offset })
+        Ok(AppConfig { bytes, offset, layout })
+    }
+
+    /// The layout the configuration follows.
+    pub fn layout(&self) -> ConfigLayout {
+        self.layout
+    }
+
+    /// DATAPATH.SPLASHSTARTUPTIMEOUT in ms.
+    pub fn splash_startup_timeout_ms(&self) -> u16 {
+        self.u16(self.layout.splash_startup_timeout())
+    }
+
+    /// DATAPATH.SPLASHATSTARTUPENABLE.
+    pub fn splash_at_startup(&self) -> bool {
+        self.bytes[self.layout.splash_at_startup()] != 0
     }
 
     /// File offset of the configuration.
@@ -357,9 +453,14 @@ pub fn write_startup(cfg: &mut [u8], seq: &StartupSequence<'_>) -> Result<(), Im
 }
 
 /// Fills `cfg` (≥ [`CONFIG_MIN_SIZE`]) with TI's documented defaults (§4.5 "TI default"
-/// column; other bytes 0): video mode, LED currents 0x97/0x78/0x7D, 500 ms exposure/period,
-/// flash source, trigger mode 1, three LUT entries 0x061800, 0x022804, 0x024808, image LUT \[1\].
-pub fn write_ti_defaults(cfg: &mut [u8], tag: &[u8]) -> Result<(), ImageError> {
+/// column; other bytes 0) in `layout`: video mode, LED currents 0x97/0x78/0x7D, 500 ms
+/// exposure/period, flash source, trigger mode 1, three LUT entries 0x061800, 0x022804,
+/// 0x024808, image LUT \[1\], USB serials "LCR2"/"LCR3".
+pub fn write_ti_defaults(
+    cfg: &mut [u8],
+    tag: &[u8],
+    layout: ConfigLayout,
+) -> Result<(), ImageError> {
     if cfg.len() < CONFIG_MIN_SIZE {
         return Err(ImageError::BufferTooSmall { need: CONFIG_MIN_SIZE, have: cfg.len() });
     }
@@ -375,11 +476,14 @@ pub fn write_ti_defaults(cfg: &mut [u8], tag: &[u8]) -> Result<(), ImageError> {
         cfg[o] = 0xBB; // LED strobe delays
     }
     cfg[offsets::LED_CURRENT..offsets::LED_CURRENT + 3].copy_from_slice(&[0x97, 0x78, 0x7D]);
-    cfg[29649] = 0x34;
-    cfg[29650] = 0x3A;
-    cfg[offsets::SPLASH_STARTUP_TIMEOUT..offsets::SPLASH_STARTUP_TIMEOUT + 2]
-        .copy_from_slice(&5000u16.to_le_bytes());
-    cfg[offsets::SPLASH_AT_STARTUP] = 1;
+    cfg[offsets::I2C_ADDRESS] = 0x34;
+    cfg[offsets::I2C_ADDRESS + 1] = 0x3A;
+    for (i, c) in b"LCR2LCR3".iter().enumerate() {
+        cfg[layout.usb_serial() + 2 * i] = *c;
+    }
+    let t = layout.splash_startup_timeout();
+    cfg[t..t + 2].copy_from_slice(&5000u16.to_le_bytes());
+    cfg[layout.splash_at_startup()] = 1;
     let entries = [
         SeqEntry { lut: [0x00, 0x18, 0x06], ..Default::default() },
         SeqEntry { lut: [0x04, 0x28, 0x02], ..Default::default() },

@@ -206,6 +206,14 @@ pub enum ImageError {
         /// Number of splash slots.
         count: usize,
     },
+    /// The application configuration follows no layout this crate knows.
+    #[error(
+        "{place}: unknown application-config layout: the USB serial (UTF-16 \"LCR…\") is neither at byte 29656 (v4.0 layout) nor at 29658 (v4.4 layout) alone; refusing to read or write the startup sequence of an unknown firmware release"
+    )]
+    UnknownConfigLayout {
+        /// Where.
+        place: Place,
+    },
     /// A startup-sequence field is outside its range.
     #[error("startup sequence: {field} is {found}, allowed {min}..={max}")]
     Sequence {

@@ -119,6 +119,9 @@ pub const TABLE_GROUPS: [(&str, usize, usize); 9] = [
     ("Batch_File", 336, 16),
 ];
 
+/// Index of `Splash_Data` in [`TABLE_GROUPS`].
+pub const SPLASH_GROUP: usize = 5;
+
 impl FlashTable {
     /// A table with every region unused and the TI header values.
     pub fn empty() -> FlashTable {
@@ -223,15 +226,19 @@ impl FlashTable {
     }
 
     /// Checks that every used region lies in the flash address space, outside the
-    /// bootloader region and inside an image of `image_len` bytes. The splash entry's size is
-    /// not checked (TI's builder leaves it stale). Returns the first problem.
+    /// bootloader region and inside an image of `image_len` bytes. Returns the first problem.
+    ///
+    /// Of the splash entries only `Splash_Data[0].address` is checked: TI's firmware and
+    /// tools (`dlpc350_firmware.cpp`) only ever use `Splash_Data[0]`, and TI's builder leaves
+    /// its size and the entries `[1]`…`[3]` stale (TI's v4.4.0 image keeps `[1]`/`[2]` of an
+    /// older splash set; after a rebuild they can point past the end of the new image).
     pub fn check_regions(&self, image_len: usize) -> Result<(), ImageError> {
         let place = Place::FlashTable(FLASH_TABLE_OFFSET);
         let lo = FLASH_BASE + BOOTLOADER_SIZE;
         let hi = FLASH_BASE.wrapping_add(image_len.min(u32::MAX as usize) as u32);
         for (g, &(name, _, _)) in TABLE_GROUPS.iter().enumerate() {
-            for reg in self.group(g) {
-                if reg.is_unused() {
+            for (i, reg) in self.group(g).iter().enumerate() {
+                if reg.is_unused() || (g == SPLASH_GROUP && i > 0) {
                     continue;
                 }
                 if reg.address < lo || reg.address >= hi {
@@ -243,7 +250,7 @@ impl FlashTable {
                         end: hi,
                     });
                 }
-                let skip_size = g == 5;
+                let skip_size = g == SPLASH_GROUP;
                 if !skip_size && (reg.address as u64 + reg.size as u64) > hi as u64 {
                     return Err(ImageError::Truncated {
                         place,

@@ -42,8 +42,8 @@
 //! # Starting from TI's official firmware
 //! No TI binary ships with this project. To put patterns into a real projector:
 //! 1. Download TI's LightCrafter 4500 firmware (`DLPR350PROM_v4.4.0.bin`, part of the
-//!    "DLPR350" / LightCrafter 4500 GUI download on ti.com; the v4.4 layout is the one the
-//!    application-config offsets here are written for — v4.0 differs, see [`config`]).
+//!    "DLPR350" / LightCrafter 4500 GUI download on ti.com). The application-config layout
+//!    (v4.0-era or v4.4) is detected from the image; an unknown one is refused, see [`config`].
 //! 2. `fringe firmware info DLPR350PROM_v4.4.0.bin` — check it parses (versions, splash
 //!    images, default sequence).
 //! 3. `fringe firmware build --base DLPR350PROM_v4.4.0.bin --capture DIR --bit-depth 8

@@ -1,7 +1,7 @@
 //! Synthetic images that follow the documented layout (feature `alloc`). No TI binary is
 //! available to tests or to the emulator, so these stand in for `DLPR350PROM_v4.x.bin`: the
 //! bootloader region and the application code are placeholders (not runnable firmware), the
-//! flash table, the application configuration (v4.4 layout, TI defaults) and the splash block
+//! flash table, the application configuration (TI defaults in the chosen layout, v4.4 by default) and the splash block
 //! are real.
 //!
 //! Layout of [`base_image`] (file offsets):
@@ -29,11 +29,17 @@ pub struct SyntheticOptions<'a> {
     pub app_code_len: usize,
     /// DEFAULT.FIRMWARE_TAG.
     pub tag: &'a [u8],
+    /// Layout of the application configuration.
+    pub layout: config::ConfigLayout,
 }
 
 impl Default for SyntheticOptions<'_> {
     fn default() -> Self {
-        SyntheticOptions { app_code_len: 256, tag: b"fringe synthetic" }
+        SyntheticOptions {
+            app_code_len: 256,
+            tag: b"fringe synthetic",
+            layout: config::ConfigLayout::V4_4,
+        }
     }
 }
 
@@ -69,7 +75,11 @@ pub fn base_image(opts: &SyntheticOptions<'_>) -> Vec<u8> {
     img.resize(splash_at + 12, 0xFF);
     let _ = t.write(&mut img[FLASH_TABLE_OFFSET as usize..]);
     fill(&mut img[app_at..app_at + opts.app_code_len], 0xA99);
-    let _ = config::write_ti_defaults(&mut img[cfg_at..cfg_at + config::TI_CONFIG_SIZE], opts.tag);
+    let _ = config::write_ti_defaults(
+        &mut img[cfg_at..cfg_at + config::TI_CONFIG_SIZE],
+        opts.tag,
+        opts.layout,
+    );
     img[splash_at..splash_at + 4].copy_from_slice(&SPLASH_SIG1.to_le_bytes());
     img[splash_at + 4..splash_at + 8].copy_from_slice(&SPLASH_SIG2.to_le_bytes());
     img[splash_at + 8..splash_at + 12].copy_from_slice(&0u32.to_le_bytes());

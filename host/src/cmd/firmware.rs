@@ -95,8 +95,15 @@ pub fn describe(img: &FlashImage<'_>) -> String {
     let (off, size) = img.config_region();
     let _ = writeln!(
         s,
-        "application config @0x{off:X} ({size} bytes, read with the firmware v4.4 layout): version {maj}.{min}.{sub}, tag {:?}",
+        "application config @0x{off:X} ({size} bytes, firmware {} layout, detected from the USB serial's place): version {maj}.{min}.{sub}, tag {:?}",
+        cfg.layout().name(),
         String::from_utf8_lossy(cfg.firmware_tag())
+    );
+    let _ = writeln!(
+        s,
+        "  splash at startup {}, splash startup timeout {} ms",
+        if cfg.splash_at_startup() { "on" } else { "off" },
+        cfg.splash_startup_timeout_ms()
     );
     let led = cfg.led_currents();
     let _ = writeln!(
