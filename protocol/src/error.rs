@@ -27,6 +27,16 @@ pub enum Error {
         /// The rejected raw value.
         value: u32,
     },
+    /// Reserved bits are set (a device reply masks them; a strict decode names them).
+    #[error("{command}: reserved bits 0x{bits:02x} set in byte {byte}")]
+    ReservedBits {
+        /// Command name.
+        command: &'static str,
+        /// Byte index in the payload or reply data.
+        byte: usize,
+        /// The reserved bits that are set.
+        bits: u8,
+    },
     /// The payload of a command has the wrong number of bytes.
     #[error("{command}: payload has {got} bytes, expected {min}..={max}")]
     PayloadLength {

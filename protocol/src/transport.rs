@@ -234,7 +234,7 @@ impl<T: Transport> Device<T> {
         let frame = self.encoder.read(req).map_err(proto)?;
         let reply = self.send_frame(&frame, R::NAME)?;
         match reply {
-            Some(r) => <R::Reply as crate::command::Payload>::decode(r.data()).map_err(proto),
+            Some(r) => <R::Reply as crate::command::Payload>::decode_reply(r.data()).map_err(proto),
             None => Err(proto(Error::EmptyReply)),
         }
     }
@@ -249,7 +249,7 @@ impl<T: Transport> Device<T> {
         let proto = |source| DeviceError::Protocol { code: msg.code(), name: msg.name(), source };
         let frame = self.encoder.message(msg).map_err(proto)?;
         match self.send_frame(&frame, msg.name())? {
-            Some(r) if frame.flags().is_read() => msg.parse_reply(r.data()).map_err(proto),
+            Some(r) if frame.flags().is_read() => msg.parse_device_reply(r.data()).map_err(proto),
             _ => Ok(None),
         }
     }

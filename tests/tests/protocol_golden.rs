@@ -555,3 +555,134 @@ fn parsing_random_bytes_never_panics() {
     }
     assert!(decoded > 0);
 }
+
+/// Every read of the command table: for each code, the shortest zero payload (0–8 bytes) that
+/// decodes as a read request. Generated, so a new read command is covered without a new line.
+fn every_read() -> Vec<Message> {
+    (0..=u16::MAX)
+        .filter_map(|code| {
+            (0..=8).find_map(|n| Message::decode(Direction::Read, code, &[0u8; 8][..n]).ok())
+        })
+        .collect()
+}
+
+/// The shortest reply data that a strict decode accepts for `msg`: zeros, ones, or the bytes
+/// 00 18 06 00 repeated (TI's default pattern-LUT entry 0x061800; as u32 words 399 360 µs).
+fn valid_reply(msg: &Message) -> Vec<u8> {
+    (1..=64)
+        .flat_map(|n| {
+            let words = [0u8, 0x18, 0x06, 0].iter().copied().cycle().take(n).collect();
+            [vec![0u8; n], vec![1u8; n], words]
+        })
+        .find(|d| msg.parse_reply(d).is_ok())
+        .unwrap_or_else(|| panic!("{}: no valid reply of up to 64 bytes", msg.name()))
+}
+
+/// Answers every request with one prepared reply (flags, data), echoing its sequence byte.
+struct OneReply {
+    flags: u8,
+    data: Vec<u8>,
+    seq: Option<u8>,
+    reports: std::collections::VecDeque<[u8; 64]>,
+}
+
+impl Transport for OneReply {
+    type Error = std::convert::Infallible;
+    fn write_report(&mut self, report: &[u8; 64]) -> Result<(), Self::Error> {
+        if self.seq.is_none() {
+            self.seq = Some(report[1]);
+            let reply = fringe_protocol::frame::Reply::new(
+                fringe_protocol::frame::Flags(self.flags),
+                report[1],
+                &self.data,
+            )
+            .unwrap();
+            self.reports = (0..reply.report_count()).filter_map(|i| reply.report(i)).collect();
+        }
+        Ok(())
+    }
+    fn read_report(&mut self, report: &mut [u8; 64], _: u32) -> Result<bool, Self::Error> {
+        match self.reports.pop_front() {
+            Some(r) => {
+                *report = r;
+                Ok(true)
+            }
+            None => Ok(false),
+        }
+    }
+}
+
+/// Sends `msg` to a device answering `data` with `flags`; the decoded reply or the error text.
+fn ask(msg: &Message, flags: u8, data: &[u8]) -> Result<fringe_protocol::ReplyData, String> {
+    let t = OneReply { flags, data: data.to_vec(), seq: None, reports: Default::default() };
+    let mut dev = fringe_protocol::Device::new(t);
+    match dev.send(msg) {
+        Ok(Some(d)) => Ok(d),
+        Ok(None) => Err("no reply data".into()),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// As TI's code reads replies (only "not empty" is checked): every read of the table accepts
+/// a reply padded with extra bytes and decodes it to the same value; a reply one byte short,
+/// an empty one and a NACK are errors naming the command. Reply flags: 0x80 (read reply),
+/// NACK = bit 5 (PROTOCOL.md §1.5).
+#[test]
+fn every_read_accepts_padded_replies_and_refuses_short_ones_and_nacks() {
+    let reads = every_read();
+    assert!(reads.len() >= 40, "only {} reads found", reads.len());
+    for msg in &reads {
+        let name = msg.name();
+        let data = valid_reply(msg);
+        let want = ask(msg, 0x80, &data).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut padded = data.clone();
+        padded.extend_from_slice(&[0xA5; 7]);
+        match msg.parse_reply(&padded) {
+            // Fixed layout: the padding is ignored.
+            Err(_) => assert_eq!(ask(msg, 0x80, &padded), Ok(want), "{name}: padded reply"),
+            // Variable length (firmware tag, bootloader info): the padding is data.
+            Ok(_) => assert!(ask(msg, 0x80, &padded).is_ok(), "{name}: padded reply"),
+        }
+        let short = ask(msg, 0x80, &data[..data.len() - 1]);
+        if data.len() > 1 || short.is_err() {
+            let e = short.expect_err(name);
+            assert!(e.contains(name), "{name}: short reply error {e:?}");
+        }
+        let e = ask(msg, 0x80, &[]).expect_err(name);
+        assert!(e.contains(name) && e.contains("no data"), "{name}: {e}");
+        let e = ask(msg, 0xA0, &data).expect_err(name);
+        assert!(e.contains(name) && e.contains("NACK"), "{name}: {e}");
+    }
+}
+
+/// Reserved bits and booleans as TI's API reads them (restated from TI's DLPC350 API: power
+/// `& 0x03` → standby when non-zero, test pattern `& 0x0F`, source bits 2:0 and width 5:3,
+/// LED enable bits 3:0, booleans `!= 0`): a device reply with them set decodes like the
+/// clean one, while the strict decode of the analyser names the reserved bits.
+#[test]
+fn replies_with_reserved_bits_decode_as_ti_reads_them() {
+    let get = |code: u16| Message::decode(Direction::Read, code, &[]).unwrap();
+    // (read code, clean reply, reply with reserved bits / non-0/1 boolean)
+    let cases: &[(u16, &[u8], &[u8])] = &[
+        (0x0200, &[1], &[0x02]),    // power: bits 1:0 ≠ 0 = standby
+        (0x0200, &[0], &[0xFC]),    // power: bits 7:2 ignored
+        (0x1203, &[7], &[0xF7]),    // test pattern & 0x0F
+        (0x1A00, &[0x02], &[0xC2]), // input source: bits 7:6 reserved
+        (0x1A07, &[0x08], &[0xF8]), // LED enable: bits 7:4 reserved
+        (0x1A37, &[0x81], &[0xF9]), // data channel swap: bits 6:3 reserved
+        (0x1008, &[1], &[0x80]),    // long-axis flip: boolean != 0
+        (0x1009, &[1], &[0x02]),    // short-axis flip
+        (0x1A1D, &[1, 0xBB, 0xBB], &[0x40, 0xBB, 0xBB]), // TRIG_OUT_1 invert
+        (0x1A1E, &[1, 0xBB], &[0x04, 0xBB]), // TRIG_OUT_2 invert
+        (0x1A31, &[2, 1, 2, 0], &[2, 0x09, 2, 0]), // pattern LUT repeat
+    ];
+    for &(code, clean, dirty) in cases {
+        let msg = get(code);
+        let want = msg.parse_reply(clean).unwrap_or_else(|e| panic!("{code:04x}: {e}"));
+        assert_eq!(ask(&msg, 0x80, dirty).ok(), want, "0x{code:04x} {dirty:02x?}");
+        assert!(msg.parse_reply(dirty).is_err(), "0x{code:04x}: strict decode accepted it");
+    }
+    // The analyser's strict decode names the reserved bits.
+    let e = get(0x1A00).parse_reply(&[0xC2]).unwrap_err();
+    assert_eq!(e.to_string(), "Input source select: reserved bits 0xc0 set in byte 0");
+}

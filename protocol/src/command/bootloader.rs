@@ -103,6 +103,10 @@ impl Payload for BootloaderReply {
             max: 60,
         })
     }
+    /// A reply report holds at most 60 data bytes; more are ignored.
+    fn decode_reply(b: &[u8]) -> Result<Self> {
+        Self::decode(&b[..b.len().min(60)])
+    }
 }
 
 read_request! {

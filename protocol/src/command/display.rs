@@ -57,6 +57,7 @@ pub struct InputSource {
     pub width: ParallelWidth,
 }
 impl Fixed<1> for InputSource {
+    const RESERVED: [u8; 1] = [0xC0];
     fn to_array(&self) -> [u8; 1] {
         [self.source as u8 | (self.width as u8) << 3]
     }
@@ -121,6 +122,7 @@ impl DataChannelSwap {
     }
 }
 impl Fixed<1> for DataChannelSwap {
+    const RESERVED: [u8; 1] = [0x78];
     fn to_array(&self) -> [u8; 1] {
         [(self.fpd_port as u8) << 7 | self.swap]
     }
@@ -160,6 +162,7 @@ impl FpdMode {
     }
 }
 impl Fixed<1> for FpdMode {
+    const RESERVED: [u8; 1] = [0x30];
     fn to_array(&self) -> [u8; 1] {
         [self.mapping << 6 | (self.swap_polarity as u8) << 3 | self.field_select]
     }
@@ -174,7 +177,7 @@ fixed_command!(FpdMode, 1, 0x1A04, Some(0x05), "FPD mode / field", Write);
 impl Register for FpdMode {}
 
 byte_enum! {
-    /// Internal test pattern `0x1203` (I2C 0x0A).
+    /// Internal test pattern `0x1203` (I2C 0x0A). A reply is read as TI does, `& 0x0F`.
     pub enum TestPattern {
         /// 0: solid field.
         Solid = 0,
@@ -199,6 +202,12 @@ byte_enum! {
         /// 10: step bars.
         StepBars = 10,
     }
+    reply = test_pattern_reply
+}
+
+/// TI's reading of a test-pattern reply: bits 3:0.
+fn test_pattern_reply(b: u8) -> u8 {
+    b & 0x0F
 }
 fixed_command!(TestPattern, 1, 0x1203, Some(0x0A), "Test pattern select", Write);
 impl Register for TestPattern {}

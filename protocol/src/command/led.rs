@@ -22,6 +22,7 @@ impl LedEnable {
         LedEnable { sequencer: true, red: false, green: false, blue: false };
 }
 impl Fixed<1> for LedEnable {
+    const RESERVED: [u8; 1] = [0xF0];
     fn to_array(&self) -> [u8; 1] {
         [self.red as u8
             | (self.green as u8) << 1

@@ -105,11 +105,22 @@ macro_rules! messages {
                 }
             }
 
-            /// Decodes reply data for this message: `None` for writes.
+            /// Decodes reply data for this message strictly ([`Payload::decode`]: exact
+            /// length, reserved bits named): `None` for writes. For analysers.
             pub fn parse_reply(&self, data: &[u8]) -> Result<Option<ReplyData>> {
                 match self {
                     $(Message::$w(_) => Ok(None),)*
                     $(Message::$r(_) => <<$rt as Read>::Reply as Payload>::decode(data)
+                        .map(|d| Some(ReplyData::$r(d))),)*
+                }
+            }
+
+            /// Decodes a device's reply data as TI's code does ([`Payload::decode_reply`]:
+            /// longer data accepted, reserved bits masked): `None` for writes.
+            pub fn parse_device_reply(&self, data: &[u8]) -> Result<Option<ReplyData>> {
+                match self {
+                    $(Message::$w(_) => Ok(None),)*
+                    $(Message::$r(_) => <<$rt as Read>::Reply as Payload>::decode_reply(data)
                         .map(|d| Some(ReplyData::$r(d))),)*
                 }
             }

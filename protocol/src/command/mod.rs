@@ -11,7 +11,7 @@
 
 use core::marker::PhantomData;
 
-use crate::error::{Result, check_buf, check_len};
+use crate::error::{Error, Result, check_buf, check_len};
 use crate::frame::Direction;
 
 pub mod bootloader;
@@ -26,8 +26,17 @@ pub mod varexp;
 pub trait Payload: Sized {
     /// Writes the bytes into `out`, returns how many were written.
     fn encode(&self, out: &mut [u8]) -> Result<usize>;
-    /// Parses the bytes (all of them: the length must match).
+    /// Parses the bytes (all of them: the length must match), strictly: reserved bits set
+    /// or undefined values are errors, so anything decoded re-encodes to identical bytes.
+    /// This is what an analyser needs.
     fn decode(bytes: &[u8]) -> Result<Self>;
+    /// Parses the reply data of a device the way TI's DLPC350 API reads it: bytes beyond the
+    /// ones the value needs are ignored, reserved bits are masked and boolean bytes are
+    /// `!= 0` (e.g. power `& 0x03`, test pattern `& 0x0F`, source `& 7`). Too few bytes and
+    /// undefined codes are still errors. The default is [`Payload::decode`].
+    fn decode_reply(bytes: &[u8]) -> Result<Self> {
+        Self::decode(bytes)
+    }
 }
 
 /// A typed DLPC350 message.
@@ -116,8 +125,13 @@ impl<R: Register> Read for Get<R> {
 
 /// Fixed-size payloads: a `[u8; N]` image of the value.
 pub(crate) trait Fixed<const N: usize>: Sized {
+    /// Reserved bits per byte: must be 0 in a strict decode, masked in a device reply.
+    const RESERVED: [u8; N] = [0; N];
     fn to_array(&self) -> [u8; N];
     fn from_array(b: [u8; N]) -> Result<Self>;
+    /// Normalises a device reply after masking [`Fixed::RESERVED`] the way TI's code reads
+    /// the fields (booleans `!= 0`); the default changes nothing.
+    fn tolerate(_b: &mut [u8; N]) {}
 }
 
 pub(crate) fn encode_fixed<const N: usize, T: Fixed<N>>(v: &T, out: &mut [u8]) -> Result<usize> {
@@ -130,6 +144,27 @@ pub(crate) fn decode_fixed<const N: usize, T: Fixed<N>>(name: &'static str, b: &
     check_len(name, b, N)?;
     let mut a = [0u8; N];
     a.copy_from_slice(b);
+    if let Some(byte) = (0..N).find(|&i| a[i] & T::RESERVED[i] != 0) {
+        return Err(Error::ReservedBits { command: name, byte, bits: a[byte] & T::RESERVED[byte] });
+    }
+    T::from_array(a)
+}
+
+/// [`decode_fixed`] for a device reply: at least `N` bytes (more are ignored), reserved bits
+/// masked, then [`Fixed::tolerate`].
+pub(crate) fn decode_fixed_reply<const N: usize, T: Fixed<N>>(
+    name: &'static str,
+    b: &[u8],
+) -> Result<T> {
+    if b.len() < N {
+        return Err(Error::PayloadLength { command: name, got: b.len(), min: N, max: N });
+    }
+    let mut a = [0u8; N];
+    a.copy_from_slice(&b[..N]);
+    for (v, r) in a.iter_mut().zip(T::RESERVED) {
+        *v &= !r;
+    }
+    T::tolerate(&mut a);
     T::from_array(a)
 }
 
@@ -142,6 +177,9 @@ macro_rules! fixed_command {
             }
             fn decode(b: &[u8]) -> $crate::error::Result<Self> {
                 $crate::command::decode_fixed::<$n, _>($name, b)
+            }
+            fn decode_reply(b: &[u8]) -> $crate::error::Result<Self> {
+                $crate::command::decode_fixed_reply::<$n, _>($name, b)
             }
         }
         impl $crate::command::Command for $t {
@@ -164,6 +202,9 @@ macro_rules! fixed_payload {
             }
             fn decode(b: &[u8]) -> $crate::error::Result<Self> {
                 $crate::command::decode_fixed::<$n, _>($name, b)
+            }
+            fn decode_reply(b: &[u8]) -> $crate::error::Result<Self> {
+                $crate::command::decode_fixed_reply::<$n, _>($name, b)
             }
         }
     };
@@ -224,9 +265,12 @@ macro_rules! empty_write {
 }
 pub(crate) use empty_write;
 
-/// A one-byte enum: `#[repr(u8)]`, `from_u8`, and `Fixed<1>`.
+/// A one-byte enum: `#[repr(u8)]`, `from_u8`, and `Fixed<1>`; `reply = f` gives the
+/// normalisation of a device reply (a `fn(u8) -> u8`, see [`Fixed::tolerate`]: e.g. TI's
+/// mask of the field).
 macro_rules! byte_enum {
-    ($(#[$m:meta])* pub enum $t:ident { $($(#[$vm:meta])* $v:ident = $n:literal,)+ }) => {
+    ($(#[$m:meta])* pub enum $t:ident { $($(#[$vm:meta])* $v:ident = $n:literal,)+ }
+     $(reply = $tol:path)?) => {
         $(#[$m])*
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
         #[repr(u8)]
@@ -252,6 +296,9 @@ macro_rules! byte_enum {
             fn from_array(b: [u8; 1]) -> $crate::error::Result<Self> {
                 Self::from_u8(b[0])
             }
+            $(fn tolerate(b: &mut [u8; 1]) {
+                b[0] = $tol(b[0]);
+            })?
         }
     };
 }
@@ -269,6 +316,9 @@ macro_rules! bool_command {
             }
             fn from_array(b: [u8; 1]) -> $crate::error::Result<Self> {
                 Ok($t($crate::error::bool_byte($name, b[0])?))
+            }
+            fn tolerate(b: &mut [u8; 1]) {
+                b[0] = (b[0] != 0) as u8;
             }
         }
         $crate::command::fixed_command!($t, 1, $code, $i2c, $name, Write);

@@ -161,6 +161,9 @@ impl Fixed<4> for PatternConfig {
             b[3] as u32 + 1,
         )
     }
+    fn tolerate(b: &mut [u8; 4]) {
+        b[1] = (b[1] != 0) as u8;
+    }
 }
 fixed_command!(PatternConfig, 4, 0x1A31, Some(0x75), "Pattern LUT control", Write);
 impl Register for PatternConfig {}
@@ -354,6 +357,9 @@ impl Fixed<3> for TrigOut1 {
     fn from_array(b: [u8; 3]) -> Result<Self> {
         Self::new(bool_byte("TrigOut1.invert", b[0])?, b[1], b[2])
     }
+    fn tolerate(b: &mut [u8; 3]) {
+        b[0] = (b[0] != 0) as u8;
+    }
 }
 fixed_command!(TrigOut1, 3, 0x1A1D, Some(0x6A), "TRIG_OUT_1 control", Write);
 impl Register for TrigOut1 {}
@@ -375,6 +381,9 @@ impl Fixed<2> for TrigOut2 {
     }
     fn from_array(b: [u8; 2]) -> Result<Self> {
         Ok(TrigOut2 { invert: bool_byte("TrigOut2.invert", b[0])?, rising: b[1] })
+    }
+    fn tolerate(b: &mut [u8; 2]) {
+        b[0] = (b[0] != 0) as u8;
     }
 }
 fixed_command!(TrigOut2, 2, 0x1A1E, None, "TRIG_OUT_2 control", Write);

@@ -11,13 +11,20 @@ byte_enum! {
     /// Power control `0x0200` (I2C 0x07): normal operation or standby.
     ///
     /// Stop the sequence before standby; leave standby before sending new data. On a read the
-    /// device reports standby when bits 1:0 ≠ 0; this type accepts exactly 0 and 1.
+    /// device reports standby when bits 1:0 ≠ 0 (TI: `& 0x03`): a reply decodes that way,
+    /// a strict decode accepts exactly 0 and 1.
     pub enum PowerControl {
         /// 0: normal operation.
         Normal = 0,
         /// 1: standby (low power, DMD interface off).
         Standby = 1,
     }
+    reply = power_reply
+}
+
+/// TI's reading of a power-mode reply: standby when bits 1:0 ≠ 0.
+fn power_reply(b: u8) -> u8 {
+    (b & 0x03 != 0) as u8
 }
 fixed_command!(PowerControl, 1, 0x0200, Some(0x07), "Power control", Write);
 impl Register for PowerControl {}
@@ -212,6 +219,10 @@ impl super::Payload for FirmwareTag {
             min: 0,
             max: 32,
         })
+    }
+    /// TI reads 32 bytes of tag: anything after them is ignored.
+    fn decode_reply(b: &[u8]) -> Result<Self> {
+        Self::decode(&b[..b.len().min(32)])
     }
 }
 

@@ -131,6 +131,9 @@ impl Fixed<6> for VarExpConfig {
             bool_byte("VarExpConfig.repeat", b[5])?,
         )
     }
+    fn tolerate(b: &mut [u8; 6]) {
+        b[5] = (b[5] != 0) as u8;
+    }
 }
 fixed_command!(VarExpConfig, 6, 0x1A40, Some(0x5B), "Var-exp LUT control", Write);
 impl Register for VarExpConfig {}
