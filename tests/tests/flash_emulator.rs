@@ -744,3 +744,60 @@ fn unknown_flash_id_is_refused_before_erasing() {
     assert!(!t.sent.contains(&0x0028) && !t.sent.contains(&0x0025) && !t.sent.contains(&0x002F));
     assert_eq!(flash_contents(&emu, old.len()), before);
 }
+
+/// A device that ignores a checksum length below one 128 KiB sector (it sums a whole sector
+/// from the address instead): `0x002C` sizes under 0x20000 are raised to 0x20000 on the way.
+/// Downloads of the whole image range are left as they are.
+struct SectorSums<'a> {
+    inner: &'a mut Emulator,
+}
+
+impl Transport for SectorSums<'_> {
+    type Error = <Emulator as Transport>::Error;
+    fn write_report(&mut self, r: &[u8; REPORT_LEN]) -> Result<(), Self::Error> {
+        let mut r = *r;
+        // Message start: flags, seq, length (2), command LE at 4..6, payload from 6.
+        if r[4..6] == [0x2C, 0x00] && u16::from_le_bytes([r[2], r[3]]) == 6 {
+            let size = u32::from_le_bytes([r[6], r[7], r[8], r[9]]);
+            r[6..10].copy_from_slice(&size.max(0x20000).to_le_bytes());
+        }
+        self.inner.write_report(&r)
+    }
+    fn read_report(&mut self, r: &mut [u8; REPORT_LEN], t: u32) -> Result<bool, Self::Error> {
+        self.inner.read_report(r, t)
+    }
+    fn reconnect(&mut self) -> Result<(), Self::Error> {
+        self.inner.reconnect()
+    }
+    fn delay_ms(&mut self, ms: u32) {
+        self.inner.delay_ms(ms)
+    }
+}
+
+/// Differential flashing needs checksums of chosen ranges, which TI's routine never asks for:
+/// a device whose range sums do not add up (here: lengths ignored) gets a full flash with a
+/// message, and ends with the image; an honest device passes the self-test and gets a
+/// partial update.
+#[test]
+fn differential_self_test_falls_back_to_a_full_flash() {
+    let (a, _) = build_image(300_000, &paper_patterns([70.0, 64.0, 59.0], 0.0));
+    let (b, _) = build_image(300_000, &paper_patterns([70.0, 64.0, 56.0], 0.0));
+    assert!(b.len() > 0x60000);
+    let mut emu = Emulator::new().with_flash_image(&a);
+    let mut notes = Notes::default();
+    let r = {
+        let mut dev = Device::new(SectorSums { inner: &mut emu });
+        flash(&mut dev, &b, &emu_opts(FlashMode::Differential), &mut notes).unwrap()
+    };
+    assert!(notes.0.iter().any(|n| n.contains("flashing every sector instead")), "{:?}", notes.0);
+    assert_eq!(r.sectors_written, r.sectors_total);
+    assert!(r.verified);
+    assert_eq!(flash_contents(&emu, b.len())[0x20000..], b[0x20000..]);
+
+    let mut emu = Emulator::new().with_flash_image(&a);
+    let mut notes = Notes::default();
+    let mut dev = Device::new(&mut emu);
+    let r = flash(&mut dev, &b, &emu_opts(FlashMode::Differential), &mut notes).unwrap();
+    assert!(notes.0.is_empty(), "{:?}", notes.0);
+    assert!(r.sectors_written < r.sectors_total, "{r}");
+}

@@ -39,7 +39,9 @@
 //! [`FlashMode::Differential`] (the default of `fringe firmware flash` on a device) asks the
 //! device for checksums of each sector's part of the image after step 4 (`0x0029` start,
 //! `0x002C` length, `0x0026`, poll, read) and erases and downloads only sectors that differ,
-//! then checks the whole range as step 8.
+//! then checks the whole range as step 8. It first self-tests range checksums (four sums in
+//! the first sector after the bootloader must be consistent); a device that fails gets a
+//! full flash, with a message.
 //!
 //! The device's checksum is a plain byte sum. It cannot see bytes that merely move (a
 //! phase-shifted fringe row has the same sum), nor a pattern replaced by one with the same
@@ -594,6 +596,26 @@ impl<T: Transport> Flasher<'_, '_, T> {
         self.compute_and_read()
     }
 
+    /// Self-test of range checksums before a differential flash relies on them (TI's
+    /// routine only ever asks for the checksum of the whole image, never of a chosen range).
+    /// The model every honest device follows, whatever its flash holds: the sums of the two
+    /// halves of the first sector after the bootloader add up to the sum of the whole
+    /// sector, and a one-byte range sums to at most 0xFF. A device that ignores the start or
+    /// the length fails it. The bootloader region itself is never addressed (see
+    /// [`Flasher::set_address`]), so it is not used as the known range.
+    fn range_sums_work(&mut self, sector_end: u32) -> Result<bool, FlashError<T::Error>> {
+        let (a, e) = (FLASH_START, sector_end);
+        if e - a < 2 {
+            return Ok(true); // Nothing to halve; the comparison is one byte anyway.
+        }
+        let mid = a + (e - a) / 2;
+        let whole = self.device_sum(a, e - a)?;
+        let first = self.device_sum(a, mid - a)?;
+        let second = self.device_sum(mid, e - mid)?;
+        let one = self.device_sum(a, 1)?;
+        Ok(first.wrapping_add(second) == whole && one <= 0xFF && first != whole)
+    }
+
     fn compute_and_read(&mut self) -> Result<u32, FlashError<T::Error>> {
         self.dev.write(&ComputeChecksum)?;
         self.checksums += 1;
@@ -788,7 +810,14 @@ pub fn flash<T: Transport>(
     let mut dirty: Vec<(u32, bool)> = Vec::new();
     // The last 0x0029/0x002C pair sent is [0x20000, end) (the state S2's step 9 relies on).
     let mut whole_range_set = false;
-    match opts.mode {
+    let mut mode = opts.mode;
+    if mode == FlashMode::Differential && !f.range_sums_work(sector_part(first).1)? {
+        f.progress.note(
+            "differential flash: the device's range checksums do not follow the model (two halves of a sector must add up to the whole): flashing every sector instead",
+        );
+        mode = FlashMode::Full;
+    }
+    match mode {
         FlashMode::Full => dirty.extend((first..=last).map(|s| (s, true))),
         FlashMode::Differential | FlashMode::VerifyOnly => {
             f.progress.begin(Phase::Comparing, (len - FLASH_START) as u64);
