@@ -299,3 +299,25 @@ fn variable_exposure_checks_each_step() {
     assert_eq!(v.status.0, B0_EXPOSURE);
     assert!(matches!(v.findings[0], Finding::ExposureTooShort { entry: 4, .. }));
 }
+
+/// TI's SDK (`lcr4500.cpp`) sets black fill on every pattern whose trigger is not internal,
+/// and on the pattern before an externally triggered one; internal ones with exposure =
+/// period get none.
+#[test]
+fn externally_triggered_patterns_get_black_fill() {
+    let p: SequencePlan = plan(&PlanRequest {
+        trigger: Trigger::ExternalPositive,
+        trigger_first_only: true,
+        period_us: Some(10_000),
+        ..req(6, 8, 10_000)
+    })
+    .unwrap();
+    let black: Vec<bool> = p.steps().iter().map(|s| s.entry.insert_black).collect();
+    assert_eq!(black, [true, false, false, false, false, false]);
+    assert_eq!(p.steps()[0].entry.trigger, TriggerType::ExternalPositive);
+    // Every pattern triggered: black fill on all, and the default period leaves room for it.
+    let p: SequencePlan =
+        plan(&PlanRequest { trigger: Trigger::ExternalPositive, ..req(3, 8, 10_000) }).unwrap();
+    assert!(p.steps().iter().all(|s| s.entry.insert_black));
+    assert_eq!(p.period_us, 10_000 + 230);
+}

@@ -7,8 +7,9 @@
 //!   consumed in the device's documented order, [`super::composite::slot_of`]);
 //! * the image LUT lists each image once in display order; the first pattern of every image
 //!   has the buffer-swap bit (the very first one too, so the sequencer loads image LUT entry 0);
-//! * black fill after a pattern when its exposure is shorter than its period, or when the
-//!   next pattern waits for an external trigger (otherwise the device warns, status bit 3);
+//! * black fill after a pattern when its exposure is shorter than its period, when it is
+//!   externally triggered itself (as TI's SDK sets it), or when the next pattern waits for an
+//!   external trigger (otherwise the device warns, status bit 3);
 //! * TRIG_OUT_2 fires once per pass (patterns to display = LUT entries).
 //!
 //! A plan holds its own capacity: `SequencePlan<128, 64>` (the fixed-exposure limits) by
@@ -98,12 +99,10 @@ impl PlanRequest {
         match self.period_us {
             Some(p) => p,
             None => {
-                let waits_again = match self.trigger {
-                    Trigger::Internal => false,
-                    Trigger::Vsync => self.repeat,
-                    _ => (!self.trigger_first_only && self.count > 1) || self.repeat,
-                };
-                if waits_again && self.insert_black.is_none_or(|b| b) {
+                // Some pattern waits for a trigger (VSYNC too): it gets black fill, which
+                // needs the gap.
+                let waits = !matches!(self.trigger, Trigger::Internal);
+                if waits && self.insert_black.is_none_or(|b| b) {
                     self.exposure_us.saturating_add(PERIOD_GAP_US)
                 } else {
                     self.exposure_us
@@ -386,8 +385,11 @@ pub fn plan<const N: usize, const I: usize>(
     for k in 0..req.count {
         let slot = slot_of(req.depth, 0, k);
         let next = (k + 1) % req.count;
+        // TI's SDK (`lcr4500.cpp`): black fill when exposure ≠ period, on every externally
+        // triggered pattern, and on the pattern before one.
         let black = req.insert_black.unwrap_or(
             req.exposure_us != period
+                || external(k)
                 || (external(next) && (next != 0 || req.repeat || req.count == 1)),
         );
         let first_of_image = k % per == 0;
