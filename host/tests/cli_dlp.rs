@@ -269,3 +269,71 @@ fn info_and_record_on_the_emulator() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("NACK"), "{}", stderr(&o));
 }
+
+/// `fringe dlp sequence … --dry-run` brings the device up in the order of TI's SDK
+/// (`lcr4500.cpp`, restated here, not taken from our code): stop (0x1A24 = 0), power normal
+/// (0x0200 = 0), pattern display mode (0x1A1B = 1), TRIG_OUT_1 (0x1A1D) and TRIG_OUT_2
+/// (0x1A1E) set explicitly, LEDs under sequencer control (0x1A07 bit 3), source flash (0x1A22 =
+/// 3), trigger mode (0x1A23), the LUTs through the mailbox (0x1A33 open/close), validate
+/// (0x1A1A write 0x00, then status reads), start (0x1A24 = 2) last.
+#[test]
+fn sequence_bring_up_follows_ti_sdk_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = dir.path().join("seq.jsonl");
+    let o = fringe(&[
+        "dlp",
+        "sequence",
+        "--count",
+        "12",
+        "--bit-depth",
+        "8",
+        "--exposure-us",
+        "50000",
+        "--trigger",
+        "internal",
+        "--source",
+        "flash",
+        "--repeat",
+        "--dry-run",
+        "--transcript",
+        t.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // (flags, command, first payload byte) of every message, from the raw reports.
+    let msgs: Vec<(u8, u16, u8)> = out_reports(&t)
+        .iter()
+        .map(|h| {
+            let b = |i: usize| u8::from_str_radix(&h[2 * i..2 * i + 2], 16).unwrap();
+            (b(0), u16::from_le_bytes([b(4), b(5)]), b(6))
+        })
+        .collect();
+    let writes: Vec<(u16, u8)> =
+        msgs.iter().filter(|m| m.0 & 0x80 == 0).map(|m| (m.1, m.2)).collect();
+    let steps: [(u16, Option<u8>, &str); 10] = [
+        (0x1A24, Some(0), "stop"),
+        (0x0200, Some(0), "power normal"),
+        (0x1A1B, Some(1), "pattern display mode"),
+        (0x1A1D, None, "TRIG_OUT_1"),
+        (0x1A1E, None, "TRIG_OUT_2"),
+        (0x1A07, Some(0x08), "LEDs under sequencer control"),
+        (0x1A22, Some(3), "source flash"),
+        (0x1A23, None, "trigger mode"),
+        (0x1A33, Some(1), "mailbox: image LUT"),
+        (0x1A1A, Some(0), "validate"),
+    ];
+    let mut at = 0;
+    for (code, value, what) in steps {
+        let i = writes[at..]
+            .iter()
+            .position(|&(c, v)| c == code && value.is_none_or(|x| x == v))
+            .unwrap_or_else(|| {
+                panic!("{what} (0x{code:04X}) missing or out of order: {writes:x?}")
+            });
+        at += i + 1;
+    }
+    // Validation status polled, then start as the last message.
+    let validate = msgs.iter().position(|m| m.0 & 0x80 == 0 && m.1 == 0x1A1A).unwrap();
+    assert!(msgs[validate..].iter().any(|m| m.0 & 0x80 != 0 && m.1 == 0x1A1A));
+    assert_eq!(msgs.last().map(|m| (m.1, m.2)), Some((0x1A24, 2)), "start last");
+    assert_eq!(writes.iter().filter(|w| w.0 == 0x0200).count(), 1);
+}

@@ -19,16 +19,21 @@
 //! [`crate::i2c::I2cDlpc350`]) after refusing plans the offline validator rejects.
 
 use fringe_protocol::command::display::DisplayMode;
+use fringe_protocol::command::led::LedEnable;
 use fringe_protocol::command::pattern::{
     ExposurePeriod, GetValidationStatus, MailboxAddress, MailboxControl, MailboxData,
-    PatternConfig, PatternDisplay, PatternSource, TrigOut1, ValidateSequence,
+    PatternConfig, PatternDisplay, PatternSource, TrigOut1, TrigOut2, ValidateSequence,
 };
+use fringe_protocol::command::system::PowerControl;
 use fringe_protocol::command::varexp::{VarExpConfig, VarExpLutData, VarExpLutOffset};
 use fringe_protocol::lut::{PatternLutEntry, ValidationStatus};
 use fringe_protocol::{Device, DeviceError, Message, Transport};
 
 use super::plan::SequencePlan;
 use super::validate::{Finding, validate};
+
+/// Trigger-output delay code of 0 µs (PROTOCOL.md §2.4: 0xBB = 0).
+const NO_DELAY: u8 = 0xBB;
 
 /// Formats an optional first finding as `": reason"`.
 struct DisplayFirst<'a>(&'a Option<Finding>);
@@ -64,6 +69,12 @@ pub struct SendOptions {
     pub max_polls: u32,
     /// Wait between status reads (ms).
     pub poll_interval_ms: u32,
+    /// Bring the device up as TI's SDK does before a sequence (`lcr4500.cpp`): after the
+    /// stop, power normal (a device left in standby would ignore the upload), then after the
+    /// display mode TRIG_OUT_1 and TRIG_OUT_2 set explicitly (0xBB = no delay unless the
+    /// plan gives TRIG_OUT_1 delays) and the LEDs handed to the sequencer (0x1A07 bit 3).
+    /// Off in [`SendOptions::ti`] (TI's API sends none of these, as its recordings show).
+    pub bring_up: bool,
 }
 
 impl SendOptions {
@@ -75,7 +86,13 @@ impl SendOptions {
             allow_warnings: false,
             max_polls: 100,
             poll_interval_ms: 10,
+            bring_up: false,
         }
+    }
+
+    /// [`SendOptions::ti`] with TI's SDK bring-up ([`SendOptions::bring_up`]).
+    pub const fn ti_sdk() -> Self {
+        Self { bring_up: true, ..Self::ti() }
     }
 }
 
@@ -158,7 +175,16 @@ pub fn setup_messages<const N: usize, const I: usize, E>(
     let image_count = if flash { images.len().max(1) as u32 } else { 1 };
 
     out(PatternDisplay::Stop.into())?;
+    if opts.bring_up {
+        out(PowerControl::Normal.into())?;
+    }
     out(DisplayMode::Pattern.into())?;
+    if opts.bring_up {
+        let (rising, falling) = plan.trig_out1.unwrap_or((NO_DELAY, NO_DELAY));
+        out(TrigOut1::new(false, rising, falling)?.into())?;
+        out(TrigOut2 { invert: false, rising: NO_DELAY }.into())?;
+        out(LedEnable::SEQUENCER.into())?;
+    }
     out(plan.source.into())?;
     if plan.is_var_exp() {
         out(VarExpConfig::new(entries, u32::from(plan.patterns), image_count, plan.repeat)?.into())?;
@@ -170,7 +196,7 @@ pub fn setup_messages<const N: usize, const I: usize, E>(
         out(plan.trigger_mode.into())?;
         out(ExposurePeriod::new(plan.exposure_us, plan.period_us)?.into())?;
     }
-    if let Some((rising, falling)) = plan.trig_out1 {
+    if let Some((rising, falling)) = plan.trig_out1.filter(|_| !opts.bring_up) {
         out(TrigOut1::new(false, rising, falling)?.into())?;
     }
     if flash && !images.is_empty() {

@@ -362,7 +362,7 @@ impl Cmd {
             },
             ti_image_swap: !self.no_ti_image_swap,
             allow_warnings: self.allow_warnings,
-            ..SendOptions::ti()
+            ..SendOptions::ti_sdk()
         }
     }
 
