@@ -321,3 +321,43 @@ fn externally_triggered_patterns_get_black_fill() {
     assert!(p.steps().iter().all(|s| s.entry.insert_black));
     assert_eq!(p.period_us, 10_000 + 230);
 }
+
+/// A link whose device reports `hw` as its hardware status and validates everything.
+struct StatusLink {
+    hw: u8,
+    sent: Vec<u16>,
+}
+
+impl fringe_firmware::sequence::send::Link for StatusLink {
+    type Error = std::convert::Infallible;
+    fn send(&mut self, msg: &fringe_protocol::Message) -> Result<(), Self::Error> {
+        self.sent.push(msg.code());
+        Ok(())
+    }
+    fn validation_status(&mut self) -> Result<fringe_protocol::lut::ValidationStatus, Self::Error> {
+        Ok(fringe_protocol::lut::ValidationStatus(0))
+    }
+    fn delay_ms(&mut self, _ms: u32) {}
+    fn hardware_status(
+        &mut self,
+    ) -> Result<Option<fringe_protocol::command::system::HardwareStatus>, Self::Error> {
+        Ok(Some(fringe_protocol::command::system::HardwareStatus(self.hw)))
+    }
+}
+
+/// With TI's SDK bring-up, a hardware status with the sequencer-abort bit (b6) after
+/// validation stops before the start, with a message naming it; a clean status (b0 only)
+/// starts the sequence.
+#[test]
+fn hardware_fault_after_validation_stops_before_start() {
+    use fringe_firmware::sequence::send::{SendOptions, execute};
+    let p: SequencePlan = plan(&req(3, 8, 10_000)).unwrap();
+    let mut link = StatusLink { hw: 0x41, sent: Vec::new() };
+    let e = execute(&mut link, &p, &SendOptions::ti_sdk()).unwrap_err();
+    assert!(e.to_string().contains("sequencer aborted") && e.to_string().contains("validation"));
+    assert_eq!(link.sent.last(), Some(&0x1A1A), "no start after the fault");
+    let mut link = StatusLink { hw: 0x01, sent: Vec::new() };
+    execute(&mut link, &p, &SendOptions::ti_sdk()).unwrap();
+    assert_eq!(link.sent.last(), Some(&0x1A24));
+    assert_eq!(link.sent[1], 0x0200, "power normal after the stop");
+}

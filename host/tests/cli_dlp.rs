@@ -275,7 +275,8 @@ fn info_and_record_on_the_emulator() {
 /// (0x0200 = 0), pattern display mode (0x1A1B = 1), TRIG_OUT_1 (0x1A1D) and TRIG_OUT_2
 /// (0x1A1E) set explicitly, LEDs under sequencer control (0x1A07 bit 3), source flash (0x1A22 =
 /// 3), trigger mode (0x1A23), the LUTs through the mailbox (0x1A33 open/close), validate
-/// (0x1A1A write 0x00, then status reads), start (0x1A24 = 2) last.
+/// (0x1A1A write 0x00, then status reads), hardware status (0x1A0A), start (0x1A24 = 2),
+/// hardware status.
 #[test]
 fn sequence_bring_up_follows_ti_sdk_order() {
     let dir = tempfile::tempdir().unwrap();
@@ -331,9 +332,11 @@ fn sequence_bring_up_follows_ti_sdk_order() {
             });
         at += i + 1;
     }
-    // Validation status polled, then start as the last message.
+    // Validation status polled, hardware status (0x1A0A) read, start, hardware status again.
     let validate = msgs.iter().position(|m| m.0 & 0x80 == 0 && m.1 == 0x1A1A).unwrap();
     assert!(msgs[validate..].iter().any(|m| m.0 & 0x80 != 0 && m.1 == 0x1A1A));
-    assert_eq!(msgs.last().map(|m| (m.1, m.2)), Some((0x1A24, 2)), "start last");
+    let tail: Vec<u16> = msgs[msgs.len() - 3..].iter().map(|m| m.1).collect();
+    assert_eq!(tail, [0x1A0A, 0x1A24, 0x1A0A], "status, start, status");
+    assert_eq!(msgs[msgs.len() - 2].2, 2, "start");
     assert_eq!(writes.iter().filter(|w| w.0 == 0x0200).count(), 1);
 }

@@ -24,7 +24,7 @@ use fringe_protocol::command::pattern::{
     ExposurePeriod, GetValidationStatus, MailboxAddress, MailboxControl, MailboxData,
     PatternConfig, PatternDisplay, PatternSource, TrigOut1, TrigOut2, ValidateSequence,
 };
-use fringe_protocol::command::system::PowerControl;
+use fringe_protocol::command::system::{GetHardwareStatus, HardwareStatus, PowerControl};
 use fringe_protocol::command::varexp::{VarExpConfig, VarExpLutData, VarExpLutOffset};
 use fringe_protocol::lut::{PatternLutEntry, ValidationStatus};
 use fringe_protocol::{Device, DeviceError, Message, Transport};
@@ -72,8 +72,9 @@ pub struct SendOptions {
     /// Bring the device up as TI's SDK does before a sequence (`lcr4500.cpp`): after the
     /// stop, power normal (a device left in standby would ignore the upload), then after the
     /// display mode TRIG_OUT_1 and TRIG_OUT_2 set explicitly (0xBB = no delay unless the
-    /// plan gives TRIG_OUT_1 delays) and the LEDs handed to the sequencer (0x1A07 bit 3).
-    /// Off in [`SendOptions::ti`] (TI's API sends none of these, as its recordings show).
+    /// plan gives TRIG_OUT_1 delays) and the LEDs handed to the sequencer (0x1A07 bit 3);
+    /// after validation and after the start the hardware status is read, and sequencer
+    /// abort/error or DMD/swap-error bits become [`SendError::DeviceFault`]. Off in [`SendOptions::ti`] (TI's API sends none of these, as its recordings show).
     pub bring_up: bool,
 }
 
@@ -117,6 +118,10 @@ pub trait Link {
         let _ = msg;
         Ok(())
     }
+    /// Reads the hardware status byte (`0x1A0A`); `None` when the link cannot (default).
+    fn hardware_status(&mut self) -> Result<Option<HardwareStatus>, Self::Error> {
+        Ok(None)
+    }
 }
 
 impl<T: Transport> Link for Device<T> {
@@ -126,6 +131,9 @@ impl<T: Transport> Link for Device<T> {
     }
     fn validation_status(&mut self) -> Result<ValidationStatus, Self::Error> {
         self.read(&GetValidationStatus)
+    }
+    fn hardware_status(&mut self) -> Result<Option<HardwareStatus>, Self::Error> {
+        self.read(&GetHardwareStatus).map(Some)
     }
     fn delay_ms(&mut self, ms: u32) {
         Device::delay_ms(self, ms)
@@ -155,6 +163,20 @@ pub enum SendError<E> {
     /// The device's validation reported errors; the sequence was not started.
     #[error("device validation failed with status 0x{:02x}", .0.0)]
     DeviceRejected(ValidationStatus),
+    /// The hardware status read after validation or start reports a fault.
+    #[error(
+        "hardware status 0x{:02x} after {after}: {}{}{}(bits: 2 DMD error, 3 swap error, 6 sequencer abort, 7 sequencer error)",
+        .status.0,
+        if .status.sequencer_abort() { "sequencer aborted; " } else { "" },
+        if .status.sequencer_error() { "sequencer error; " } else { "" },
+        if .status.dmd_error() || .status.swap_error() { "DMD or swap error; " } else { "" }
+    )]
+    DeviceFault {
+        /// The status byte.
+        status: HardwareStatus,
+        /// The step it was read after ("validation", "start").
+        after: &'static str,
+    },
     /// Validation kept running.
     #[error("device validation still running after {0} status reads")]
     ValidationTimeout(u32),
@@ -281,6 +303,25 @@ pub fn execute<L: Link, const N: usize, const I: usize>(
     if !status.is_ok() {
         return Err(SendError::DeviceRejected(status));
     }
+    if opts.bring_up {
+        check_hardware(link, "validation")?;
+    }
     link.send(&PatternDisplay::Start.into()).map_err(SendError::Link)?;
+    if opts.bring_up {
+        check_hardware(link, "start")?;
+    }
     Ok(status)
+}
+
+/// Reads the hardware status (as TI's SDK does after each step) and turns sequencer-abort,
+/// sequencer-error, DMD-error and swap-error bits into an error.
+fn check_hardware<L: Link>(link: &mut L, after: &'static str) -> Result<(), SendError<L::Error>> {
+    match link.hardware_status().map_err(SendError::Link)? {
+        Some(s)
+            if s.sequencer_abort() || s.sequencer_error() || s.dmd_error() || s.swap_error() =>
+        {
+            Err(SendError::DeviceFault { status: s, after })
+        }
+        _ => Ok(()),
+    }
 }
