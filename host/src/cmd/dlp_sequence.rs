@@ -521,8 +521,10 @@ mod tests {
         ]);
         cmd.run().unwrap();
         let text = std::fs::read_to_string(&t).unwrap();
-        // The pattern LUT data message of TI's transcript (first report, 98-byte length).
-        assert!(text.contains("400c6200341a014106074102"), "LUT message missing");
+        // The pattern LUT data message of TI's transcript (first report after flags and
+        // sequence byte: 98-byte length, 0x1A34, the entries); the bring-up messages before
+        // it shift the sequence byte.
+        assert!(text.contains("6200341a014106074102"), "LUT message missing");
         assert!(text.contains("\"0x1a24\""));
     }
 }
