@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod capture_args;
 mod cmd;
 
 /// fringe: fringe-projection 3D scanning toolchain (patterns, projector, simulator, reconstruction).
@@ -33,6 +34,14 @@ enum Command {
     Dlp(cmd::dlp::Cmd),
     /// Build, inspect and flash DLP4500 firmware images.
     Firmware(cmd::firmware::Cmd),
+    /// Hardware-triggered synchronized capture into a capture folder (resumable).
+    Capture(cmd::capture::Cmd),
+    /// Capture and reconstruct in one go (`--rig sim`: the built-in virtual rig).
+    Scan(cmd::scan::Cmd),
+    /// List connected projectors, cameras and serial ports, with their [devices] lines.
+    Devices(cmd::devices::Cmd),
+    /// Set up the machine (udev rules for the projector, cameras and turntable).
+    Setup(cmd::setup::Cmd),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -45,6 +54,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Report(c) => c.run(),
         Command::Dlp(c) => c.run(),
         Command::Firmware(c) => c.run(),
+        Command::Capture(c) => c.run(),
+        Command::Scan(c) => c.run(),
+        Command::Devices(c) => c.run(),
+        Command::Setup(c) => c.run(),
     }
 }
 

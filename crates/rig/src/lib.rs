@@ -5,9 +5,11 @@
 //! [`TransportError`]; use [`DynTransport`] for a boxed one chosen at run time.
 
 pub mod camera;
+pub mod devices;
 pub mod emulator;
 pub mod error;
 pub mod flash;
+pub mod projector;
 pub mod sequencer_clock;
 pub mod transcript;
 pub mod transport;

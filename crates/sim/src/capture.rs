@@ -155,21 +155,56 @@ impl Simulator {
         CaptureSpec { pattern: self.pattern_spec(), images: ImagesSpec { files } }
     }
 
+    /// Writes `DIR/truth/` (depth, projector coordinate, modulation, points, truth.toml) and
+    /// `DIR/rig.toml` for `truth`, each file atomically.
+    pub fn write_truth(&self, dir: &Path, truth: &Truth, info: &TruthInfo) -> Result<(), SimError> {
+        let io = |path: PathBuf| move |source| SimError::Io { path, source };
+        let staging = dir;
+        let truth_dir = staging.join(TRUTH_DIR);
+        std::fs::create_dir_all(&truth_dir).map_err(io(truth_dir.clone()))?;
+        let shape = [truth.height, truth.width];
+        let p = truth_dir.join("depth.npy");
+        npy::write(&p, &shape, &truth.depth).map_err(io(p))?;
+        let p = truth_dir.join("projector_x.npy");
+        npy::write(&p, &shape, &truth.projector_x).map_err(io(p))?;
+        let p = truth_dir.join("modulation.npy");
+        npy::write(&p, &shape, &truth.modulation).map_err(io(p))?;
+        let p = truth_dir.join("points.ply");
+        let comment = format!(
+            "fringe-sim ground truth, scene {}, camera frame, mm\nquality = true modulation B (0 = shadow)",
+            info.scene
+        );
+        ply::write(&p, &truth.points, &comment).map_err(io(p))?;
+        let p = truth_dir.join("truth.toml");
+        let text = format!(
+            "# fringe-sim ground truth (see truth/*.npy, truth/points.ply)\n{}",
+            toml::to_string(&info).expect("truth info serialises")
+        );
+        atomic_write(&p, text.as_bytes()).map_err(io(p))?;
+        let p = staging.join(RIG_FILE);
+        atomic_write(&p, self.rig().to_toml().as_bytes()).map_err(io(p))?;
+        Ok(())
+    }
+
+    /// The `[source]` table of a simulated capture's `capture.toml`.
+    pub fn source_toml(&self) -> String {
+        let o = self.options();
+        format!(
+            "[source]\nsimulator = \"fringe-sim\"\nscene = \"{}\"\nseed = {}\nnoise_sigma = {:?}\ngamma = {:?}\nsampling = \"{}\"\n",
+            self.scene().name,
+            o.seed,
+            o.noise_sigma,
+            o.gamma,
+            o.sampling.name()
+        )
+    }
+
     /// Renders every frame and writes the capture folder with its ground truth to `dir`.
     pub fn write_capture(&self, dir: &Path) -> Result<Written, SimError> {
         let spec = self.capture_spec();
         let truth = self.truth();
         let info = self.truth_info(&truth);
-        let o = self.options();
-        let mut manifest = format!(
-            "{}\n[source]\nsimulator = \"fringe-sim\"\nscene = \"{}\"\nseed = {}\nnoise_sigma = {:?}\ngamma = {:?}\nsampling = \"{}\"\n",
-            spec.to_toml(),
-            info.scene,
-            o.seed,
-            o.noise_sigma,
-            o.gamma,
-            o.sampling.name()
-        );
+        let mut manifest = format!("{}\n{}", spec.to_toml(), self.source_toml());
         let gray = self.gray().cloned();
         if let Some(g) = &gray {
             manifest.push('\n');
@@ -177,8 +212,6 @@ impl Simulator {
         }
         write_folder(dir, |staging| {
             let io = |path: PathBuf| move |source| SimError::Io { path, source };
-            let truth_dir = staging.join(TRUTH_DIR);
-            std::fs::create_dir_all(&truth_dir).map_err(io(truth_dir.clone()))?;
             spec.images.files.par_iter().enumerate().try_for_each(|(i, name)| {
                 let path = staging.join(name);
                 let png = fringe_recon::patterns::encode_png(&self.render(i))
@@ -192,27 +225,7 @@ impl Simulator {
                     .map_err(|m| SimError::Invalid(format!("{}: {m}", path.display())))?;
                 atomic_write(&path, &png).map_err(io(path.clone()))
             })?;
-            let shape = [truth.height, truth.width];
-            let p = truth_dir.join("depth.npy");
-            npy::write(&p, &shape, &truth.depth).map_err(io(p))?;
-            let p = truth_dir.join("projector_x.npy");
-            npy::write(&p, &shape, &truth.projector_x).map_err(io(p))?;
-            let p = truth_dir.join("modulation.npy");
-            npy::write(&p, &shape, &truth.modulation).map_err(io(p))?;
-            let p = truth_dir.join("points.ply");
-            let comment = format!(
-                "fringe-sim ground truth, scene {}, camera frame, mm\nquality = true modulation B (0 = shadow)",
-                info.scene
-            );
-            ply::write(&p, &truth.points, &comment).map_err(io(p))?;
-            let p = truth_dir.join("truth.toml");
-            let text = format!(
-                "# fringe-sim ground truth (see truth/*.npy, truth/points.ply)\n{}",
-                toml::to_string(&info).expect("truth info serialises")
-            );
-            atomic_write(&p, text.as_bytes()).map_err(io(p))?;
-            let p = staging.join(RIG_FILE);
-            atomic_write(&p, self.rig().to_toml().as_bytes()).map_err(io(p))?;
+            self.write_truth(staging, &truth, &info)?;
             let p = staging.join(CAPTURE_FILE);
             atomic_write(&p, manifest.as_bytes()).map_err(io(p))
         })?;

@@ -21,6 +21,7 @@ use std::path::PathBuf;
 pub mod capture;
 pub mod eval;
 pub mod render;
+pub mod rig;
 pub mod scene;
 pub mod setup;
 

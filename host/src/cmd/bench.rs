@@ -159,6 +159,19 @@ pub fn cases(size: (usize, usize)) -> Vec<Case> {
 /// Hook for cases defined in other modules (FTP, least squares, ...): append to `v`.
 fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
     super::bench_suite::extra_cases(size, v);
+    // Capture host overhead: receive, verify, write 12 Mono8 frames (BMP) per run.
+    v.push(Case {
+        name: "capture-overhead-per-frame".into(),
+        frames: 12,
+        input_bytes: 12 * size.0 * size.1,
+        setup: Box::new(|w, h| {
+            let dir = std::env::temp_dir().join(format!("fringe-bench-{}", std::process::id()));
+            let format = fringe_capture::FrameFormat::Bmp;
+            let mut b =
+                fringe_capture::bench::OverheadBench::new(w as u32, h as u32, 12, format, &dir)?;
+            Ok(Box::new(move || b.run().expect("capture overhead run")))
+        }),
+    });
 }
 
 fn median(sorted: &[f64]) -> f64 {

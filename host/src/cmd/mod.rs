@@ -2,11 +2,15 @@
 
 pub mod bench;
 pub mod bench_suite;
+pub mod capture;
 pub mod demo;
+pub mod devices;
 pub mod dlp;
 pub mod dlp_sequence;
 pub mod firmware;
 pub mod patterns;
 pub mod reconstruct;
 pub mod report;
+pub mod scan;
+pub mod setup;
 pub mod simulate;
