@@ -206,3 +206,15 @@ fn an_interrupted_capture_resumes_to_identical_frames_at_every_frame() {
     assert_eq!(done.report.written, 9);
     assert_eq!(frames(&out, "bmp"), reference);
 }
+
+/// Opt-in hardware check (`FRINGE_HW=1`, one thread): the rig's USB3 Vision camera
+/// enumerates through libusb.
+#[test]
+fn hardware_camera_enumerates() {
+    if std::env::var_os("FRINGE_HW").is_none() {
+        eprintln!("skipped: set FRINGE_HW=1 with the rig connected");
+        return;
+    }
+    let cameras = fringe_rig::devices::list_cameras().expect("USB available");
+    assert!(!cameras.is_empty(), "no USB3 Vision camera found");
+}
