@@ -44,7 +44,7 @@ impl Cmd {
         catch_interrupts();
         let mut bar = Bar::new();
         let printer = bar.0.clone();
-        let mut note = move |m: &str| printer.println(format!("  {m}"));
+        let mut note = move |m: &str| printer.suspend(|| println!("  {m}"));
         let hooks = |progress, note| Hooks {
             faults: &self.rig.sim_fault,
             pace: self.rig.pace(),

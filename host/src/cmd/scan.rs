@@ -38,7 +38,7 @@ impl Cmd {
         );
         let mut bar = Bar::new();
         let printer = bar.0.clone();
-        let mut note = move |m: &str| printer.println(format!("  {m}"));
+        let mut note = move |m: &str| printer.suspend(|| println!("  {m}"));
         let hooks = Hooks {
             faults: &self.rig.sim_fault,
             pace: self.rig.pace(),
