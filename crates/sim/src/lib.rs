@@ -23,6 +23,7 @@ pub mod calib;
 pub mod capture;
 pub mod eval;
 pub mod render;
+pub mod rig;
 pub mod scene;
 pub mod setup;
 

@@ -3,7 +3,9 @@
 pub mod bench;
 pub mod bench_suite;
 pub mod calibrate;
+pub mod capture;
 pub mod demo;
+pub mod devices;
 pub mod dlp;
 pub mod dlp_sequence;
 pub mod eval;
@@ -11,6 +13,8 @@ pub mod firmware;
 pub mod patterns;
 pub mod reconstruct;
 pub mod report;
+pub mod scan;
+pub mod setup;
 pub mod simulate;
 pub mod turntable;
 pub mod studio;
