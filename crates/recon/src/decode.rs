@@ -6,8 +6,9 @@
 //!
 //! How it is fast:
 //! * rows are streamed: rayon splits the image into bands of rows, each band walks its rows in
-//!   blocks of [`BLOCK`] pixels, and every intermediate lives in a few KiB of stack per block;
-//!   no float copy of a frame is ever made, so peak memory is the input plus the outputs;
+//!   blocks of one SIMD vector ([`BLOCK`] pixels, [`BLOCK_AVX512`] on AVX-512), so every
+//!   intermediate of a block is a register; no float copy of a frame is ever made, so peak
+//!   memory is the input plus the outputs;
 //! * steps are accumulated four frames per pass, so the `cos`/`sin` sums stay in registers;
 //! * `atan2` and rounding are branch-free polynomials ([`crate::fastmath`]) that auto-vectorise;
 //! * the same generic code is compiled twice: once with AVX2 enabled (picked at run time with
@@ -16,6 +17,24 @@
 //!
 //! Intermediates (wrapped phases, beats, orders, background) are only written when the caller
 //! passes an [`Intermediates`] to fill.
+//!
+//! # What a profile of the AVX2 build showed
+//! On a 2-core AMD EPYC (AVX2 + FMA, no AVX-512) `perf record` of `fringe bench --filter
+//! phase-shift-heterodyne` (`perf annotate -s fringe_recon::decode::band_avx2`) found the
+//! arithmetic itself (four-step sums, `atan2`, unwrapping) vectorised, but two things around it:
+//! * the per-pixel output loop (validity, phase select, `sqrt` of the modulation, mask) compiled
+//!   to scalar code with branches (`vucomiss`/`setae`/`vsqrtss`, one pixel at a time): the
+//!   short-circuit `&&` and the `bool` array `&=`-ed once per frequency kept LLVM from
+//!   vectorising it. It is now branch-free: the smallest `C² + S²` over the frequencies is kept
+//!   as a float and compared once, the tests are combined with `&`, the outputs are selects;
+//! * with 64-pixel blocks every stage's arrays (sums, wrapped phases, beats, orders) lived on
+//!   the stack, and much of the remaining time was stores and reloads between the stages
+//!   (`vmovups %ymm, 0x…(%rsp)` among the hottest instructions). A block is now one vector, so
+//!   those arrays are registers.
+//!
+//! Together these took the AVX2 kernel from about 74 to about 44 CPU-ms per 12-frame
+//! 2448×2048 decode (task-clock of the decode alone, same machine, same load), with outputs
+//! bit-identical to before: the block size and the branch-free form change no arithmetic.
 
 use std::f64::consts::TAU as TAU64;
 
@@ -27,8 +46,12 @@ use crate::fastmath::{TAU, atan2, round, wrap_positive};
 use crate::fused::{ConfidenceSummary, ConfidenceTest, FusedPlan};
 use crate::unwrap::{Scheme, UnwrapMethod};
 
-/// Pixels per block of the inner loops.
-pub const BLOCK: usize = 64;
+/// Pixels per block of the inner loops on the AVX2 and portable builds: one AVX2 vector, so
+/// every per-block array is one register and the stages never store to and reload from the
+/// stack (see the module doc). The AVX-512 build uses [`BLOCK_AVX512`].
+pub const BLOCK: usize = 8;
+/// Pixels per block on the AVX-512 build: one 16-lane vector.
+pub const BLOCK_AVX512: usize = 16;
 /// Most frequencies one capture may have.
 pub const MAX_FREQUENCIES: usize = 8;
 /// Rows per parallel work item.
@@ -682,7 +705,7 @@ unsafe fn band_avx2<T: Sample>(
     frames: &[&[T]],
     band: &mut Band<'_>,
 ) -> (usize, usize) {
-    band_generic(plan, frames, band)
+    band_generic::<T, BLOCK>(plan, frames, band)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -692,7 +715,7 @@ unsafe fn band_avx512<T: Sample>(
     frames: &[&[T]],
     band: &mut Band<'_>,
 ) -> (usize, usize) {
-    band_generic(plan, frames, band)
+    band_generic::<T, BLOCK_AVX512>(plan, frames, band)
 }
 
 fn band_portable<T: Sample>(
@@ -700,12 +723,12 @@ fn band_portable<T: Sample>(
     frames: &[&[T]],
     band: &mut Band<'_>,
 ) -> (usize, usize) {
-    band_generic(plan, frames, band)
+    band_generic::<T, BLOCK>(plan, frames, band)
 }
 
 /// Decodes one band; returns the fused confidence test's `(valid, flagged)` pixel counts.
 #[inline(always)]
-fn band_generic<T: Sample>(
+fn band_generic<T: Sample, const B: usize>(
     plan: &DecodePlan,
     frames: &[&[T]],
     band: &mut Band<'_>,
@@ -734,10 +757,10 @@ fn band_generic<T: Sample>(
         // Fixed-size variants: only as many wrapped-phase rows as frequencies (no zeroing of
         // unused ones), and no intermediate stores when none are asked for.
         match (plan.nfreq <= 3, out.inter.is_some()) {
-            (true, false) => row::<T, 3, false>(plan, &rows, &mut out),
-            (true, true) => row::<T, 3, true>(plan, &rows, &mut out),
-            (false, false) => row::<T, MAX_FREQUENCIES, false>(plan, &rows, &mut out),
-            (false, true) => row::<T, MAX_FREQUENCIES, true>(plan, &rows, &mut out),
+            (true, false) => row::<T, B, 3, false>(plan, &rows, &mut out),
+            (true, true) => row::<T, B, 3, true>(plan, &rows, &mut out),
+            (false, false) => row::<T, B, MAX_FREQUENCIES, false>(plan, &rows, &mut out),
+            (false, true) => row::<T, B, MAX_FREQUENCIES, true>(plan, &rows, &mut out),
         }
         counts.0 += out.counts.0;
         counts.1 += out.counts.1;
@@ -747,16 +770,16 @@ fn band_generic<T: Sample>(
 
 /// One row: full blocks, then the tail pixel by pixel.
 #[inline(always)]
-fn row<T: Sample, const NF: usize, const INTER: bool>(
+fn row<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
     plan: &DecodePlan,
     rows: &[&[T]],
     out: &mut RowOut<'_>,
 ) {
     let w = plan.width;
     let mut x0 = 0;
-    while x0 + BLOCK <= w {
-        block::<T, BLOCK, NF, INTER>(plan, rows, x0, out);
-        x0 += BLOCK;
+    while x0 + B <= w {
+        block::<T, B, NF, INTER>(plan, rows, x0, out);
+        x0 += B;
     }
     while x0 < w {
         block::<T, 1, NF, INTER>(plan, rows, x0, out);
@@ -860,7 +883,9 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
     // Each frequency's squared modulation B_i² (the fused decoder's weights); fused mode only.
     let mut wt = [[0.0f32; B]; NF];
     let b_scale_sq = p.b_scale * p.b_scale;
-    let mut ok = [true; B];
+    // The smallest `C² + S²` over the frequencies: compared with the threshold once at the end
+    // (a select on floats; a `bool` array `&=`-ed per frequency kept the output loop scalar).
+    let mut c2s2_least = [f32::INFINITY; B];
     let mut vmax = [0.0f32; B];
     let mut c2s2_hi = [0.0f32; B];
     let mut sum_hi = [0.0f32; B];
@@ -927,7 +952,7 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
         let mut c2s2 = [0.0f32; B];
         for j in 0..B {
             c2s2[j] = c[j] * c[j] + s[j] * s[j];
-            ok[j] &= c2s2[j] >= p.c2s2_min;
+            c2s2_least[j] = if c2s2[j] < c2s2_least[j] { c2s2[j] } else { c2s2_least[j] };
             let ph = atan2(s[j], c[j]) - p.offset;
             let ph = wrap_positive(ph);
             w[j] = if ph >= TAU { ph - TAU } else { ph };
@@ -1034,12 +1059,14 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
     let modulation: &mut [f32; B] = arr_mut(out.modulation, x0);
     let mask: &mut [u8; B] = arr_mut(out.mask, x0);
     let mut measured = [false; B];
+    // Branch-free: `&` (not `&&`) and selects on values, so this loop vectorises.
     for j in 0..B {
-        measured[j] = ok[j] && vmax[j] < p.saturation && sum_hi[j] >= p.sum_min;
-        let valid = measured[j] && confident[j];
+        measured[j] =
+            (c2s2_least[j] >= p.c2s2_min) & (vmax[j] < p.saturation) & (sum_hi[j] >= p.sum_min);
+        let valid = measured[j] & confident[j];
         phase[j] = if valid { abs[j] } else { f32::NAN };
         modulation[j] = c2s2_hi[j].sqrt() * p.b_scale;
-        mask[j] = if valid { 255 } else { 0 };
+        mask[j] = u8::from(valid).wrapping_neg();
     }
     if fused {
         let (mut v, mut f) = (0u32, 0u32);

@@ -14,6 +14,7 @@ pub mod decode;
 pub mod error;
 pub mod fastmath;
 pub mod filters;
+pub mod floor;
 pub mod frames;
 pub mod ftp;
 pub mod fused;
