@@ -2,6 +2,10 @@
 //!
 //! Cases are a list ([`cases`]); other modules add theirs by appending to it (see the
 //! `extra_cases` hook). Each case builds its own input when it runs and drops it afterwards.
+//!
+//! Every ratio is measured in the same run: the `memory-floor-read-write` case (the decoder's
+//! input bytes in, its output bytes out, all threads) always runs first, and each case's
+//! `ratio_to_floor` is its median over that floor's median scaled to the case's bytes moved.
 
 use std::time::Instant;
 
@@ -10,11 +14,15 @@ use fringe_recon::capture::PatternSpec;
 use fringe_recon::decode::{
     DecodePlan, Decoded, SimdPath, Thresholds, read_all, synthetic_frames_u8,
 };
+use fringe_recon::floor;
 use fringe_recon::unwrap::UnwrapMethod;
 
-/// Reading 60 MB (12 × 2448 × 2048 bytes) once takes 5.7 ms on this machine kind
-/// (PERFORMANCE.md): the floor for any decode of that input. Scaled by input bytes.
-const FLOOR_MS_PER_BYTE: f64 = 5.7 / (12.0 * 2448.0 * 2048.0);
+/// Name of the floor case every ratio is measured against.
+const FLOOR_CASE: &str = "memory-floor-read-write";
+/// The default decoder: the case `--fail-above-floor` checks.
+const DEFAULT_DECODER_CASE: &str = "phase-shift-heterodyne";
+/// Bytes a decode writes per pixel: phase and modulation (`f32`) and the mask (`u8`).
+const DECODE_OUT_BYTES: usize = 4 + 4 + 1;
 
 /// Arguments of `fringe bench`.
 #[derive(Debug, clap::Args)]
@@ -35,6 +43,10 @@ pub struct Cmd {
     /// vs four-step three-frequency decoding on the simulated demo object (paper Fig. 16).
     #[arg(long)]
     pub compare: bool,
+    /// Exit with an error when the default decoder (`phase-shift-heterodyne`) takes more than
+    /// this many times the read+write memory floor measured in the same run.
+    #[arg(long, value_name = "RATIO")]
+    pub fail_above_floor: Option<f64>,
 }
 
 /// A prepared case: a closure that runs the work once.
@@ -48,6 +60,8 @@ pub struct Case {
     pub frames: usize,
     /// Bytes of input read per run (for the memory-floor ratio).
     pub input_bytes: usize,
+    /// Bytes of output written per run (for the memory-floor ratio).
+    pub output_bytes: usize,
     /// Builds the input for a `width × height` camera and returns the runner.
     pub setup: Box<dyn Fn(usize, usize) -> anyhow::Result<Runner>>,
 }
@@ -76,6 +90,7 @@ fn phase_shift_case(
         name: name.into(),
         frames,
         input_bytes: frames * size.0 * size.1,
+        output_bytes: DECODE_OUT_BYTES * size.0 * size.1,
         setup: Box::new(move |w, h| {
             let p = PatternSpec::dlp4500(freqs, steps);
             let th = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
@@ -86,6 +101,9 @@ fn phase_shift_case(
             if !path.is_supported() {
                 bail!("SIMD path {path:?} is not supported by this CPU");
             }
+            let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
+            check_against_default(&plan, path, &refs, (w, h))?;
+            drop(refs);
             Ok(Box::new(move || {
                 let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
                 plan.decode_with(path, &refs, &mut out, None);
@@ -95,13 +113,39 @@ fn phase_shift_case(
     }
 }
 
-/// Reading the 12 frames once: the memory floor, measured in the same run.
+/// Decodes `frames` (`w × h`) on `path` and on the default path: an error unless every output
+/// agrees bit for bit (both builds are plain IEEE arithmetic in the same order).
+fn check_against_default(
+    plan: &DecodePlan,
+    path: SimdPath,
+    frames: &[&[u8]],
+    (w, h): (usize, usize),
+) -> anyhow::Result<()> {
+    let default = SimdPath::detect();
+    if path == default {
+        return Ok(());
+    }
+    let (mut a, mut b) = (Decoded::new(w, h), Decoded::new(w, h));
+    plan.decode_with(path, frames, &mut a, None);
+    plan.decode_with(default, frames, &mut b, None);
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    if bits(&a.phase) != bits(&b.phase)
+        || bits(&a.modulation) != bits(&b.modulation)
+        || a.mask != b.mask
+    {
+        bail!("the {path:?} build's decode differs from the {default:?} build's");
+    }
+    Ok(())
+}
+
+/// Reading the 12 frames once (no writes).
 fn floor_case(size: (usize, usize)) -> Case {
     let frames = 12;
     Case {
         name: "memory-floor-read-12-frames".into(),
         frames,
         input_bytes: frames * size.0 * size.1,
+        output_bytes: 0,
         setup: Box::new(move |w, h| {
             let data: Vec<Vec<u8>> = (0..frames).map(|i| vec![i as u8; w * h]).collect();
             Ok(Box::new(move || {
@@ -112,9 +156,30 @@ fn floor_case(size: (usize, usize)) -> Case {
     }
 }
 
-/// All cases for a `size` camera.
+/// The decoder's traffic with no decoding: 12 frames in, phase + modulation + mask out.
+fn read_write_floor_case(size: (usize, usize)) -> Case {
+    let frames = 12;
+    Case {
+        name: FLOOR_CASE.into(),
+        frames,
+        input_bytes: frames * size.0 * size.1,
+        output_bytes: DECODE_OUT_BYTES * size.0 * size.1,
+        setup: Box::new(move |w, h| {
+            let data: Vec<Vec<u8>> = (0..frames).map(|i| vec![i as u8; w * h]).collect();
+            let mut out = Decoded::new(w, h);
+            Ok(Box::new(move || {
+                let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
+                floor::read_write(&refs, &mut out);
+                std::hint::black_box(&out);
+            }))
+        }),
+    }
+}
+
+/// All cases for a `size` camera; the read+write floor first.
 pub fn cases(size: (usize, usize)) -> Vec<Case> {
     let mut v = vec![
+        read_write_floor_case(size),
         floor_case(size),
         phase_shift_case(
             "phase-shift-heterodyne",
@@ -184,50 +249,79 @@ impl Cmd {
                 SimdPath::detect()
             );
         }
-        let mut ran = 0;
-        for case in cases(self.size) {
-            if self.filter.as_deref().is_some_and(|f| !case.name.contains(f)) {
+        let mut all = cases(self.size);
+        // The floor first, always: every ratio of this run is against it.
+        let floor_case = all.remove(0);
+        debug_assert_eq!(floor_case.name, FLOOR_CASE);
+        let floor = self.time(&floor_case, (w, h))?;
+        let floor_bytes = (floor_case.input_bytes + floor_case.output_bytes) as f64;
+        let ms_per_byte = floor[1] / floor_bytes;
+        let mut worst = None;
+        let (mut ran, mut matched) = (0, 0);
+        for case in std::iter::once(floor_case).chain(all) {
+            let wanted = self.filter.as_deref().is_none_or(|f| case.name.contains(f));
+            matched += usize::from(wanted);
+            if ran > 0 && !wanted {
                 continue;
             }
+            let [min, med, max] = if ran == 0 { floor } else { self.time(&case, (w, h))? };
             ran += 1;
-            let mut run = (case.setup)(w, h).with_context(|| format!("case {}", case.name))?;
-            run(); // warm-up
-            let mut ms: Vec<f64> = (0..self.repeat)
-                .map(|_| {
-                    let t = Instant::now();
-                    run();
-                    t.elapsed().as_secs_f64() * 1e3
-                })
-                .collect();
-            drop(run);
-            ms.sort_by(f64::total_cmp);
-            let (med, min, max) = (median(&ms), ms[0], ms[ms.len() - 1]);
-            let floor = case.input_bytes as f64 * FLOOR_MS_PER_BYTE;
+            let floor_ms = (case.input_bytes + case.output_bytes) as f64 * ms_per_byte;
+            let ratio = med / floor_ms;
+            if case.name == DEFAULT_DECODER_CASE {
+                worst = Some(ratio);
+            }
             if self.json {
                 let line = serde_json::json!({
                     "name": case.name, "width": w, "height": h, "frames": case.frames,
                     "median_ms": round3(med), "min_ms": round3(min), "max_ms": round3(max),
                     "repeat": self.repeat, "threads": threads,
-                    "memory_floor_ms": round3(floor), "ratio_to_floor": round3(med / floor),
+                    "input_bytes": case.input_bytes, "output_bytes": case.output_bytes,
+                    "floor_case": FLOOR_CASE,
+                    "memory_floor_ms": round3(floor_ms), "ratio_to_floor": round3(ratio),
                 });
                 println!("{line}");
             } else {
                 println!(
                     "{:<34} {:>2} frames  median {:>8.2} ms  (min {:.2}, max {:.2})  {:.2}x memory floor ({:.1} ms)",
-                    case.name,
-                    case.frames,
-                    med,
-                    min,
-                    max,
-                    med / floor,
-                    floor
+                    case.name, case.frames, med, min, max, ratio, floor_ms
                 );
             }
         }
-        if ran == 0 {
+        if matched == 0 {
             bail!("no bench case matches --filter {:?}", self.filter.unwrap_or_default());
         }
-        Ok(())
+        self.check_floor(worst)
+    }
+
+    /// `[min, median, max]` ms of `repeat` timed runs of `case` after one warm-up run.
+    fn time(&self, case: &Case, (w, h): (usize, usize)) -> anyhow::Result<[f64; 3]> {
+        let mut run = (case.setup)(w, h).with_context(|| format!("case {}", case.name))?;
+        run(); // warm-up
+        let mut ms: Vec<f64> = (0..self.repeat)
+            .map(|_| {
+                let t = Instant::now();
+                run();
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        ms.sort_by(f64::total_cmp);
+        Ok([ms[0], median(&ms), ms[ms.len() - 1]])
+    }
+
+    /// The `--fail-above-floor` check on the default decoder's ratio (`None`: it did not run).
+    fn check_floor(&self, ratio: Option<f64>) -> anyhow::Result<()> {
+        let Some(limit) = self.fail_above_floor else { return Ok(()) };
+        match ratio {
+            None => {
+                bail!("--fail-above-floor needs the {DEFAULT_DECODER_CASE} case (check --filter)")
+            }
+            Some(r) if r > limit => bail!(
+                "{DEFAULT_DECODER_CASE} took {r:.2}x the read+write memory floor of this run \
+                 (limit {limit}x)"
+            ),
+            Some(_) => Ok(()),
+        }
     }
 }
 

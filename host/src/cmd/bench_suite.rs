@@ -81,7 +81,8 @@ pub fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
     v.push(Case {
         name: "ftp-one-frame".into(),
         frames: 1,
-        input_bytes: size.0 * size.1,
+        input_bytes: 4 * size.0 * size.1,
+        output_bytes: 8 * size.0 * size.1,
         setup: Box::new(|w, h| {
             let frame = ftp_frame(w, h);
             let ftp = Ftp::new(w, h);
@@ -96,6 +97,7 @@ pub fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
         name: "least-squares-dct-unwrap".into(),
         frames: 1,
         input_bytes: 4 * size.0 * size.1,
+        output_bytes: 4 * size.0 * size.1,
         setup: Box::new(|w, h| {
             let psi: Vec<f32> = (0..w * h)
                 .map(|i| {
@@ -124,6 +126,8 @@ fn fused_case(name: &str, size: (usize, usize), path: SimdPath) -> Case {
         name: name.into(),
         frames: 12,
         input_bytes: 12 * size.0 * size.1,
+        // Phase, modulation, mask and confidence.
+        output_bytes: 13 * size.0 * size.1,
         setup: Box::new(move |w, h| {
             let data = synthetic_frames_u8(&PatternSpec::dlp4500(&[73, 64, 56], 4), w, h);
             let mut b = FusedBench::with_path(w, h, path)?;
@@ -142,6 +146,7 @@ fn fused_kernel_case(size: (usize, usize)) -> Case {
         name: "fused-kernel-only".into(),
         frames: 3,
         input_bytes: 16 * size.0 * size.1,
+        output_bytes: 16 * size.0 * size.1,
         setup: Box::new(|w, h| {
             let data = synthetic_frames_u8(&PatternSpec::dlp4500(&[73, 64, 56], 4), w, h);
             let mut b = FusedBench::new(w, h)?;
