@@ -209,7 +209,11 @@ fn parsers_survive_random_and_mutated_input() {
         .map(|p| std::fs::read(p).unwrap())
         .collect();
     assert!(!transcripts.is_empty());
-    let base = base_image(&SyntheticOptions { app_code_len: 16, tag: b"fuzz" });
+    let base = base_image(&SyntheticOptions {
+        app_code_len: 16,
+        tag: b"fuzz",
+        ..SyntheticOptions::default()
+    });
     let splash_at = base.len() - 12;
     let reports: Vec<u8> = transcripts[0].iter().copied().take(4096).collect();
 

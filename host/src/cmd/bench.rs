@@ -229,6 +229,8 @@ fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
         name: "capture-overhead-per-frame".into(),
         frames: 12,
         input_bytes: 12 * size.0 * size.1,
+        // Every received frame is written once.
+        output_bytes: 12 * size.0 * size.1,
         setup: Box::new(|w, h| {
             let dir = std::env::temp_dir().join(format!("fringe-bench-{}", std::process::id()));
             let format = fringe_capture::FrameFormat::Bmp;

@@ -16,5 +16,5 @@ pub mod report;
 pub mod scan;
 pub mod setup;
 pub mod simulate;
-pub mod turntable;
 pub mod studio;
+pub mod turntable;

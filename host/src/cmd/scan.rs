@@ -62,8 +62,7 @@ impl Cmd {
             summary.points,
             recon.display()
         );
-        let set = req.patterns.set();
-        let e = evaluate(&capture, &recon, &set, req.rig.noise)?;
+        let e = evaluate(&capture, &recon)?;
         println!(
             "  against the truth: RMS phase error {:.4} rad, theory {:.4} rad, ratio {:.2}; wrong orders where B ≥ {STRONG_MODULATION:.0}: {} of {}",
             e.all.rms_phase_error_rad,
