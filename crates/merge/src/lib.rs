@@ -7,7 +7,8 @@
 //! ```
 //!
 //! * [`cloud`]: a view's points, normals and quality; normal estimation; PLY in and out;
-//! * [`axis`]: the turntable axis, its calibration from a sphere target;
+//! * [`axis`]: the turntable axis, its calibration from sphere centres;
+//! * [`calibrate`]: the sphere found in cluttered views, the axis stored in `rig.toml`;
 //! * [`icp`]: point-to-plane ICP;
 //! * [`fuse`]: weighted fusion of overlapping views;
 //! * [`scan`]: the multi-angle scan (rotate, settle, capture, keep each angle's folder,
@@ -19,12 +20,14 @@
 use std::path::PathBuf;
 
 pub mod axis;
+pub mod calibrate;
 pub mod cloud;
 pub mod fuse;
 pub mod icp;
 pub mod scan;
 
 pub use axis::{Axis, AxisFit, calibrate_axis, fit_sphere};
+pub use calibrate::{calibrate_from_views, find_sphere, read_scan, store_axis};
 pub use cloud::View;
 pub use fuse::{FuseOptions, fuse};
 pub use icp::{IcpOptions, icp_point_to_plane};

@@ -261,3 +261,39 @@ fn scan_loop_keeps_angle_folders_and_resumes_after_interruption() {
     assert_eq!(back.len(), summary.merged_points);
     assert!(back.len() > 1000);
 }
+
+#[test]
+fn axis_calibration_from_cluttered_scan_folders_is_stored_in_rig_toml() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = true_axis();
+    let (m0, t0) = table_to_camera(&truth, 0.0);
+    for k in 0..6 {
+        let deg = 60.0 * k as f64;
+        let mut v = View::default();
+        v.points = sphere_view(Vec3::new(40.0, 30.0, 10.0), 12.5, &truth, deg, 7 + k);
+        // The table top around it, seen in every view.
+        for i in -40..40 {
+            for j in -40..40 {
+                v.points.push(m0 * Vec3::new(i as f64 * 1.5, 0.0, j as f64 * 1.5) + t0);
+            }
+        }
+        v.normals = vec![Vec3::z(); v.points.len()];
+        v.quality = vec![1.0; v.points.len()];
+        let folder = dir.path().join(AnglePlan::folder(deg));
+        std::fs::create_dir_all(&folder).unwrap();
+        cloud::write_ply(&folder.join("view.ply"), &v).unwrap();
+    }
+    let views = fringe_merge::read_scan(dir.path()).unwrap();
+    assert_eq!(views.len(), 6);
+    let fit = fringe_merge::calibrate_from_views(&views, Some(12.5), 0.3).unwrap();
+    let (deg_err, mm_err) = truth.error_to(&fit.axis);
+    println!("cluttered sphere scan: axis error {deg_err:.4}°, {mm_err:.4} mm");
+    assert!(deg_err < 0.1 && mm_err < 0.1, "{deg_err}° {mm_err} mm");
+    let rig = dir.path().join("rig.toml");
+    std::fs::write(&rig, "[camera]\nwidth = 1280\n").unwrap();
+    fringe_merge::store_axis(&rig, &fit).unwrap();
+    let back: toml::Table = std::fs::read_to_string(&rig).unwrap().parse().unwrap();
+    assert_eq!(back["camera"]["width"].as_integer(), Some(1280));
+    let dir_z = back["turntable"]["axis_dir"][2].as_float().unwrap();
+    assert!((dir_z - fit.axis.dir.z).abs() < 1e-12);
+}
