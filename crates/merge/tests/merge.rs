@@ -269,8 +269,10 @@ fn axis_calibration_from_cluttered_scan_folders_is_stored_in_rig_toml() {
     let (m0, t0) = table_to_camera(&truth, 0.0);
     for k in 0..6 {
         let deg = 60.0 * k as f64;
-        let mut v = View::default();
-        v.points = sphere_view(Vec3::new(40.0, 30.0, 10.0), 12.5, &truth, deg, 7 + k);
+        let mut v = View {
+            points: sphere_view(Vec3::new(40.0, 30.0, 10.0), 12.5, &truth, deg, 7 + k),
+            ..View::default()
+        };
         // The table top around it, seen in every view.
         for i in -40..40 {
             for j in -40..40 {
