@@ -43,8 +43,8 @@ pub enum MergeError {
     /// Too few or degenerate data for a fit.
     #[error("{0}")]
     Degenerate(String),
-    /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    /// A file could not be read or written (the OS error is the source).
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,
