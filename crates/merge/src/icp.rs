@@ -18,11 +18,20 @@ pub struct IcpOptions {
     pub tolerance: f64,
     /// Pairs whose normals disagree more (cosine below) are ignored.
     pub min_normal_cos: f64,
+    /// Source points used per iteration at most (an even stride through the view): six
+    /// unknowns need thousands of pairs, not millions.
+    pub max_samples: usize,
 }
 
 impl Default for IcpOptions {
     fn default() -> Self {
-        Self { max_distance: 2.0, iterations: 40, tolerance: 1e-7, min_normal_cos: 0.7 }
+        Self {
+            max_distance: 2.0,
+            iterations: 40,
+            tolerance: 1e-7,
+            min_normal_cos: 0.7,
+            max_samples: 20_000,
+        }
     }
 }
 
@@ -48,7 +57,8 @@ pub fn icp_point_to_plane(
         let mut a = Matrix6::zeros();
         let mut b = Vector6::zeros();
         let (mut sum, mut count) = (0.0, 0usize);
-        for (p, n) in source.points.iter().zip(&source.normals) {
+        let stride = source.len().div_ceil(opts.max_samples.max(1));
+        for (p, n) in source.points.iter().zip(&source.normals).step_by(stride) {
             let s = r * p + t;
             let nn = kd.nearest_one::<SquaredEuclidean>(&[s.x, s.y, s.z]);
             if nn.distance > max_sq {

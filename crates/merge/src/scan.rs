@@ -151,12 +151,19 @@ pub fn merge_views(views: &[(f64, View)], axis: &Axis, opts: &MergeOptions) -> V
     fuse(&placed, &opts.fuse)
 }
 
+/// Most points of an ICP target: point-to-plane needs the surface, not every sample, and the
+/// k-d tree build over the union dominates otherwise.
+const MAX_TARGET: usize = 300_000;
+
 fn union(views: &[View], keep: impl Fn(usize) -> bool) -> View {
+    let total: usize =
+        views.iter().enumerate().filter(|(j, _)| keep(*j)).map(|(_, v)| v.len()).sum();
+    let stride = total.div_ceil(MAX_TARGET).max(1);
     let mut out = View::default();
     for (_, v) in views.iter().enumerate().filter(|(j, _)| keep(*j)) {
-        out.points.extend_from_slice(&v.points);
-        out.normals.extend_from_slice(&v.normals);
-        out.quality.extend_from_slice(&v.quality);
+        out.points.extend(v.points.iter().step_by(stride));
+        out.normals.extend(v.normals.iter().step_by(stride));
+        out.quality.extend(v.quality.iter().step_by(stride));
     }
     out
 }
