@@ -293,10 +293,11 @@ mod tests {
         assert_eq!((pu.block_aligned, pu.extra_sector, pu.sectors), (false, 1, 2));
 
         // Sector layout: the block at 0x160000, the flash table pointing there, 0xFF before it,
-        // the base unchanged otherwise.
+        // the base unchanged otherwise. `Splash_Data[0]` is address and size: both differ,
+        // since the size counts whole sectors from the block's address.
         assert_eq!(le32(&s, 0x2_0000 + 176), 0xF916_0000);
         assert!(s[0x15_F170..0x16_0000].iter().all(|&b| b == 0xFF));
-        let field = 0x2_0000 + 176..0x2_0000 + 180;
+        let field = 0x2_0000 + 176..0x2_0000 + 184;
         assert!(
             s[..field.start] == p[..field.start]
                 && s[field.end..0x15_F170] == p[field.end..0x15_F170]
