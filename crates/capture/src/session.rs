@@ -170,15 +170,9 @@ impl CaptureRequest {
     }
 }
 
-/// The calibration tables of a `rig.toml` (its `[devices]` section set aside).
+/// The calibration of a `rig.toml` (its `[devices]` section is left to [`crate`]'s reader).
 fn calibration(path: &Path) -> Result<Rig, CaptureError> {
-    let invalid = |m: String| CaptureError::Invalid(format!("{}: {m}", path.display()));
-    let text = std::fs::read_to_string(path).map_err(|e| invalid(e.to_string()))?;
-    let mut table: toml::Table =
-        text.parse().map_err(|e: toml::de::Error| invalid(e.to_string()))?;
-    table.remove("devices");
-    let text = toml::to_string(&table).map_err(|e| invalid(e.to_string()))?;
-    Rig::parse(&text, path).map_err(|e| CaptureError::Invalid(e.to_string()))
+    Rig::load(path).map_err(|e| CaptureError::Invalid(e.to_string()))
 }
 
 /// Hooks of a capture run.

@@ -94,6 +94,10 @@ pub struct RigFile {
     pub warnings: Vec<String>,
 }
 
+/// Tables of a `rig.toml` that other parts of the rig own (`[devices]`: which projector,
+/// camera and turntable to open; `[turntable]`: the rotation axis), ignored here.
+const OTHER_TABLES: &[&str] = &["devices", "turntable"];
+
 /// Smallest camera–projector baseline accepted, mm.
 const MIN_BASELINE_MM: f64 = 1.0;
 /// Largest magnitude accepted for any distortion coefficient.
@@ -119,6 +123,11 @@ impl RigFile {
             },
             None => None,
         };
+        // The device settings and the turntable axis share the file but are read by the
+        // capture and turntable code; they are not camera–projector calibration.
+        for other in OTHER_TABLES {
+            table.remove(*other);
+        }
         let response = match table.remove("response") {
             Some(v) => Some(
                 v.try_into::<Response>()
@@ -268,6 +277,19 @@ mod tests {
             pose: Pose { rotation: Pose::rotation_y(-0.3), translation: [-170.0, 0.0, 50.0] },
             reference_plane: None,
         }
+    }
+
+    #[test]
+    fn device_and_turntable_tables_are_left_to_their_readers() {
+        let text = format!(
+            "{}\n[devices.camera]\nkind = \"sim\"\n\n[turntable]\naxis_point_mm = [0.0, 0.0, 500.0]\n",
+            rig().to_toml()
+        );
+        let file = RigFile::parse(&text, Path::new("rig.toml")).unwrap();
+        assert_eq!(file.rig, rig());
+        // Any other unknown table is still refused.
+        let bad = format!("{}\n[camera_extra]\nx = 1\n", rig().to_toml());
+        assert!(RigFile::parse(&bad, Path::new("rig.toml")).is_err());
     }
 
     #[test]
