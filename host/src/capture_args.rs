@@ -6,41 +6,21 @@ use std::sync::atomic::AtomicBool;
 
 use fringe_capture::FrameFormat;
 use fringe_capture::session::{CaptureRequest, PatternRequest, SimRequest};
-use fringe_recon::Orientation;
 use fringe_recon::pipeline::Progress;
 use fringe_rig::devices::{CameraBackend, DevicesConfig, ProjectorBackend};
 use fringe_sim::rig::{Fault, Pace};
 
-/// The pattern flags (as in `fringe patterns`).
+use crate::cmd::patterns::PatternArgs;
+
+/// The pattern flags: those of `fringe patterns`, and the projector gamma to pre-compensate.
 #[derive(Debug, Clone, clap::Args)]
 pub struct PatternFlags {
-    /// Fringe periods across the pattern width (vertical) or height (horizontal), comma separated.
-    #[arg(long, value_delimiter = ',', default_value = "73,64,56")]
-    pub frequencies: Vec<u32>,
-    /// Phase steps per frequency (N).
-    #[arg(long, default_value_t = 4)]
-    pub steps: u32,
-    /// `vertical` (phase along columns) or `horizontal` (phase along rows).
-    #[arg(long, default_value = "vertical")]
-    pub orientation: Orientation,
-    /// Sign of the phase shift: 1 gives +2πk/N, -1 gives −2πk/N.
-    #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
-    pub shift: i8,
-    /// Phase origin of the patterns, rad.
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-    pub offset: f64,
-    /// Bits per displayed level, 1–8.
-    #[arg(long, default_value_t = 8)]
-    pub bit_depth: u8,
+    /// Frequencies, steps, orientation, shift, offset, bit depth, Gray code.
+    #[command(flatten)]
+    pub set: PatternArgs,
     /// Pre-compensate a projector gamma G.
     #[arg(long, allow_hyphen_values = true)]
     pub gamma: Option<f64>,
-    /// Also a Gray code numbering the fringes.
-    #[arg(long)]
-    pub gray: bool,
-    /// The frequency the Gray code numbers (default: the highest).
-    #[arg(long, requires = "gray")]
-    pub gray_frequency: Option<u32>,
 }
 
 /// `--sim-pace`.
@@ -154,15 +134,15 @@ pub fn request(p: &PatternFlags, r: &RigFlags) -> anyhow::Result<CaptureRequest>
         patterns: PatternRequest {
             width: 912,
             height: 1140,
-            orientation: p.orientation,
-            steps: p.steps,
-            frequencies: p.frequencies.clone(),
-            shift: p.shift,
-            offset: p.offset,
+            orientation: p.set.orientation,
+            steps: p.set.steps,
+            frequencies: p.set.frequencies.clone(),
+            shift: p.set.shift,
+            offset: p.set.offset,
             gamma: p.gamma,
-            bit_depth: p.bit_depth,
-            gray: p.gray,
-            gray_frequency: p.gray_frequency,
+            bit_depth: p.set.bit_depth,
+            gray: p.set.gray,
+            gray_frequency: p.set.gray_frequency,
         },
         rig: r.sim_request()?,
         format: r.format()?,
