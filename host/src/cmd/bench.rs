@@ -1,28 +1,10 @@
-//! `fringe bench`: timings of the decoders on synthetic frames made in memory.
-//!
-//! Cases are a list ([`cases`]); other modules add theirs by appending to it (see the
-//! `extra_cases` hook). Each case builds its own input when it runs and drops it afterwards.
-//!
-//! Every ratio is measured in the same run: the `memory-floor-read-write` case (the decoder's
-//! input bytes in, its output bytes out, all threads) always runs first, and each case's
-//! `ratio_to_floor` is its median over that floor's median scaled to the case's bytes moved.
+//! `fringe bench`: timings of the decoders on synthetic frames made in memory (the cases and
+//! their timing live in `fringe_bench`; this maps the flags and prints).
 
-use std::time::Instant;
-
-use anyhow::{Context, bail};
-use fringe_recon::capture::PatternSpec;
-use fringe_recon::decode::{
-    DecodePlan, Decoded, SimdPath, Thresholds, read_all, synthetic_frames_u8,
-};
-use fringe_recon::floor;
-use fringe_recon::unwrap::UnwrapMethod;
-
-/// Name of the floor case every ratio is measured against.
-const FLOOR_CASE: &str = "memory-floor-read-write";
-/// The default decoder: the case `--fail-above-floor` checks.
-const DEFAULT_DECODER_CASE: &str = "phase-shift-heterodyne";
-/// Bytes a decode writes per pixel: phase and modulation (`f32`) and the mask (`u8`).
-const DECODE_OUT_BYTES: usize = 4 + 4 + 1;
+use anyhow::bail;
+use fringe_bench::compare::{self, NoiseRow};
+use fringe_bench::{DEFAULT_DECODER_CASE, FLOOR_CASE, Options, Row};
+use fringe_recon::decode::SimdPath;
 
 /// Arguments of `fringe bench`.
 #[derive(Debug, clap::Args)]
@@ -49,23 +31,6 @@ pub struct Cmd {
     pub fail_above_floor: Option<f64>,
 }
 
-/// A prepared case: a closure that runs the work once.
-pub type Runner = Box<dyn FnMut()>;
-
-/// A benchmark case.
-pub struct Case {
-    /// Name (stable; used in JSON output).
-    pub name: String,
-    /// Number of input frames.
-    pub frames: usize,
-    /// Bytes of input read per run (for the memory-floor ratio).
-    pub input_bytes: usize,
-    /// Bytes of output written per run (for the memory-floor ratio).
-    pub output_bytes: usize,
-    /// Builds the input for a `width × height` camera and returns the runner.
-    pub setup: Box<dyn Fn(usize, usize) -> anyhow::Result<Runner>>,
-}
-
 fn parse_size(s: &str) -> Result<(usize, usize), String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or("size must be WIDTHxHEIGHT, e.g. 2448x2048")?;
     let p = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("bad size number '{v}'"));
@@ -76,176 +41,6 @@ fn parse_size(s: &str) -> Result<(usize, usize), String> {
     Ok((w, h))
 }
 
-/// A phase-shift decode case: `freqs × steps` 8-bit frames to phase + modulation + mask.
-fn phase_shift_case(
-    name: &str,
-    freqs: &'static [u32],
-    steps: u32,
-    method: UnwrapMethod,
-    path: Option<SimdPath>,
-    size: (usize, usize),
-) -> Case {
-    let frames = freqs.len() * steps as usize;
-    Case {
-        name: name.into(),
-        frames,
-        input_bytes: frames * size.0 * size.1,
-        output_bytes: DECODE_OUT_BYTES * size.0 * size.1,
-        setup: Box::new(move |w, h| {
-            let p = PatternSpec::dlp4500(freqs, steps);
-            let th = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
-            let plan = DecodePlan::new(&p, w, h, method, th)?;
-            let data = synthetic_frames_u8(&p, w, h);
-            let mut out = Decoded::new(w, h);
-            let path = path.unwrap_or_else(SimdPath::detect);
-            if !path.is_supported() {
-                bail!("SIMD path {path:?} is not supported by this CPU");
-            }
-            let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
-            check_against_default(&plan, path, &refs, (w, h))?;
-            drop(refs);
-            Ok(Box::new(move || {
-                let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
-                plan.decode_with(path, &refs, &mut out, None);
-                std::hint::black_box(&out);
-            }))
-        }),
-    }
-}
-
-/// Decodes `frames` (`w × h`) on `path` and on the default path: an error unless every output
-/// agrees bit for bit (both builds are plain IEEE arithmetic in the same order).
-fn check_against_default(
-    plan: &DecodePlan,
-    path: SimdPath,
-    frames: &[&[u8]],
-    (w, h): (usize, usize),
-) -> anyhow::Result<()> {
-    let default = SimdPath::detect();
-    if path == default {
-        return Ok(());
-    }
-    let (mut a, mut b) = (Decoded::new(w, h), Decoded::new(w, h));
-    plan.decode_with(path, frames, &mut a, None);
-    plan.decode_with(default, frames, &mut b, None);
-    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    if bits(&a.phase) != bits(&b.phase)
-        || bits(&a.modulation) != bits(&b.modulation)
-        || a.mask != b.mask
-    {
-        bail!("the {path:?} build's decode differs from the {default:?} build's");
-    }
-    Ok(())
-}
-
-/// Reading the 12 frames once (no writes).
-fn floor_case(size: (usize, usize)) -> Case {
-    let frames = 12;
-    Case {
-        name: "memory-floor-read-12-frames".into(),
-        frames,
-        input_bytes: frames * size.0 * size.1,
-        output_bytes: 0,
-        setup: Box::new(move |w, h| {
-            let data: Vec<Vec<u8>> = (0..frames).map(|i| vec![i as u8; w * h]).collect();
-            Ok(Box::new(move || {
-                let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
-                std::hint::black_box(read_all(&refs));
-            }))
-        }),
-    }
-}
-
-/// The decoder's traffic with no decoding: 12 frames in, phase + modulation + mask out.
-fn read_write_floor_case(size: (usize, usize)) -> Case {
-    let frames = 12;
-    Case {
-        name: FLOOR_CASE.into(),
-        frames,
-        input_bytes: frames * size.0 * size.1,
-        output_bytes: DECODE_OUT_BYTES * size.0 * size.1,
-        setup: Box::new(move |w, h| {
-            let data: Vec<Vec<u8>> = (0..frames).map(|i| vec![i as u8; w * h]).collect();
-            let mut out = Decoded::new(w, h);
-            Ok(Box::new(move || {
-                let refs: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
-                floor::read_write(&refs, &mut out);
-                std::hint::black_box(&out);
-            }))
-        }),
-    }
-}
-
-/// All cases for a `size` camera; the read+write floor first.
-pub fn cases(size: (usize, usize)) -> Vec<Case> {
-    let mut v = vec![
-        read_write_floor_case(size),
-        floor_case(size),
-        phase_shift_case(
-            "phase-shift-heterodyne",
-            &[73, 64, 56],
-            4,
-            UnwrapMethod::Heterodyne,
-            None,
-            size,
-        ),
-        phase_shift_case(
-            "phase-shift-hierarchical",
-            &[1, 8, 64],
-            4,
-            UnwrapMethod::Hierarchical,
-            None,
-            size,
-        ),
-        phase_shift_case(
-            "phase-shift-heterodyne-portable",
-            &[73, 64, 56],
-            4,
-            UnwrapMethod::Heterodyne,
-            Some(SimdPath::Portable),
-            size,
-        ),
-    ];
-    // The AVX2 build too when the default is a wider one, so both show in one run.
-    if SimdPath::detect() != SimdPath::Avx2 && SimdPath::Avx2.is_supported() {
-        v.push(phase_shift_case(
-            "phase-shift-heterodyne-avx2",
-            &[73, 64, 56],
-            4,
-            UnwrapMethod::Heterodyne,
-            Some(SimdPath::Avx2),
-            size,
-        ));
-    }
-    extra_cases(size, &mut v);
-    v
-}
-
-/// Hook for cases defined in other modules (FTP, least squares, ...): append to `v`.
-fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
-    super::bench_suite::extra_cases(size, v);
-    // Capture host overhead: receive, verify, write 12 Mono8 frames (BMP) per run.
-    v.push(Case {
-        name: "capture-overhead-per-frame".into(),
-        frames: 12,
-        input_bytes: 12 * size.0 * size.1,
-        // Every received frame is written once.
-        output_bytes: 12 * size.0 * size.1,
-        setup: Box::new(|w, h| {
-            let dir = std::env::temp_dir().join(format!("fringe-bench-{}", std::process::id()));
-            let format = fringe_capture::FrameFormat::Bmp;
-            let mut b =
-                fringe_capture::bench::OverheadBench::new(w as u32, h as u32, 12, format, &dir)?;
-            Ok(Box::new(move || b.run().expect("capture overhead run")))
-        }),
-    });
-}
-
-fn median(sorted: &[f64]) -> f64 {
-    let n = sorted.len();
-    if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) }
-}
-
 impl Cmd {
     /// Runs the subcommand.
     pub fn run(self) -> anyhow::Result<()> {
@@ -253,7 +48,7 @@ impl Cmd {
             bail!("--repeat must be at least 1");
         }
         if self.compare {
-            return super::bench_suite::compare(self.json, self.size, self.repeat);
+            return run_compare(self.json, self.size, self.repeat);
         }
         let (w, h) = self.size;
         let threads = rayon::current_num_threads();
@@ -264,64 +59,41 @@ impl Cmd {
                 SimdPath::detect()
             );
         }
-        let mut all = cases(self.size);
-        // The floor first, always: every ratio of this run is against it.
-        let floor_case = all.remove(0);
-        debug_assert_eq!(floor_case.name, FLOOR_CASE);
-        let floor = self.time(&floor_case, (w, h))?;
-        let floor_bytes = (floor_case.input_bytes + floor_case.output_bytes) as f64;
-        let ms_per_byte = floor[1] / floor_bytes;
-        let mut worst = None;
-        let (mut ran, mut matched) = (0, 0);
-        for case in std::iter::once(floor_case).chain(all) {
-            let wanted = self.filter.as_deref().is_none_or(|f| case.name.contains(f));
-            matched += usize::from(wanted);
-            if ran > 0 && !wanted {
-                continue;
-            }
-            let [min, med, max] = if ran == 0 { floor } else { self.time(&case, (w, h))? };
-            ran += 1;
-            let floor_ms = (case.input_bytes + case.output_bytes) as f64 * ms_per_byte;
-            let ratio = med / floor_ms;
-            if case.name == DEFAULT_DECODER_CASE {
-                worst = Some(ratio);
-            }
-            if self.json {
-                let line = serde_json::json!({
-                    "name": case.name, "width": w, "height": h, "frames": case.frames,
-                    "median_ms": round3(med), "min_ms": round3(min), "max_ms": round3(max),
-                    "repeat": self.repeat, "threads": threads,
-                    "input_bytes": case.input_bytes, "output_bytes": case.output_bytes,
-                    "floor_case": FLOOR_CASE,
-                    "memory_floor_ms": round3(floor_ms), "ratio_to_floor": round3(ratio),
-                });
-                println!("{line}");
-            } else {
-                println!(
-                    "{:<34} {:>2} frames  median {:>8.2} ms  (min {:.2}, max {:.2})  {:.2}x memory floor ({:.1} ms)",
-                    case.name, case.frames, med, min, max, ratio, floor_ms
-                );
-            }
-        }
-        if matched == 0 {
+        let opts = Options { size: self.size, repeat: self.repeat, filter: self.filter.clone() };
+        let summary = fringe_bench::run(&opts, |row| self.print(row, threads))?;
+        if summary.matched == 0 {
             bail!("no bench case matches --filter {:?}", self.filter.unwrap_or_default());
         }
-        self.check_floor(worst)
+        self.check_floor(summary.default_ratio)
     }
 
-    /// `[min, median, max]` ms of `repeat` timed runs of `case` after one warm-up run.
-    fn time(&self, case: &Case, (w, h): (usize, usize)) -> anyhow::Result<[f64; 3]> {
-        let mut run = (case.setup)(w, h).with_context(|| format!("case {}", case.name))?;
-        run(); // warm-up
-        let mut ms: Vec<f64> = (0..self.repeat)
-            .map(|_| {
-                let t = Instant::now();
-                run();
-                t.elapsed().as_secs_f64() * 1e3
-            })
-            .collect();
-        ms.sort_by(f64::total_cmp);
-        Ok([ms[0], median(&ms), ms[ms.len() - 1]])
+    /// One row, as a table line or a JSON object.
+    fn print(&self, r: &Row, threads: usize) {
+        let (w, h) = self.size;
+        if self.json {
+            let line = serde_json::json!({
+                "name": r.name, "width": w, "height": h, "frames": r.frames,
+                "median_ms": round3(r.median_ms), "min_ms": round3(r.min_ms),
+                "max_ms": round3(r.max_ms),
+                "repeat": self.repeat, "threads": threads,
+                "input_bytes": r.input_bytes, "output_bytes": r.output_bytes,
+                "floor_case": FLOOR_CASE,
+                "memory_floor_ms": round3(r.memory_floor_ms),
+                "ratio_to_floor": round3(r.ratio_to_floor),
+            });
+            println!("{line}");
+        } else {
+            println!(
+                "{:<34} {:>2} frames  median {:>8.2} ms  (min {:.2}, max {:.2})  {:.2}x memory floor ({:.1} ms)",
+                r.name,
+                r.frames,
+                r.median_ms,
+                r.min_ms,
+                r.max_ms,
+                r.ratio_to_floor,
+                r.memory_floor_ms
+            );
+        }
     }
 
     /// The `--fail-above-floor` check on the default decoder's ratio (`None`: it did not run).
@@ -337,6 +109,64 @@ impl Cmd {
             ),
             Some(_) => Ok(()),
         }
+    }
+}
+
+/// `fringe bench --compare`: the speed ratio at `size`, then one line per noise level.
+fn run_compare(json: bool, size: (usize, usize), repeat: usize) -> anyhow::Result<()> {
+    let s = compare::speed(size, repeat)?;
+    let (w, h) = (s.width, s.height);
+    let (mh, mf) = (s.heterodyne_median_ms, s.fused_median_ms);
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"name": "fused-vs-heterodyne", "width": w, "height": h, "frames": 12,
+                "heterodyne_median_ms": mh, "fused_median_ms": mf, "ratio": s.ratio()})
+        );
+    } else {
+        println!(
+            "fused vs heterodyne ({w}x{h}, 12 frames): heterodyne {mh:.2} ms, fused {mf:.2} ms, ratio {:.2}",
+            s.ratio()
+        );
+        let (cw, ch) = compare::CAMERA;
+        println!("\nFTP vs four-step three-frequency (73/64/56), demo object, {cw}x{ch} camera");
+        println!(
+            "{:>6}  {:>12} {:>9}  {:>14} {:>9}  {:>12}",
+            "sigma", "FTP rms rad", "FTP wrong", "4-step het rms", "het wrong", "fused rms"
+        );
+    }
+    for sigma in compare::NOISE_SIGMAS {
+        print_noise_row(json, &compare::noise_row(sigma)?);
+    }
+    if !json {
+        println!(
+            "\nFTP uses 1 frame, phase shifting 12: FTP is faster but its error is several times \
+             larger and grows with noise (paper Fig. 16)."
+        );
+    }
+    Ok(())
+}
+
+fn print_noise_row(json: bool, r: &NoiseRow) {
+    let (cw, ch) = compare::CAMERA;
+    let (ftp_rms, ftp_wrong) = (r.ftp.rms_phase_error_rad, r.ftp.wrong_order_fraction);
+    let (het_rms, het_wrong) =
+        (r.heterodyne.rms_phase_error_rad, r.heterodyne.wrong_order_fraction);
+    let (fused_rms, sigma) = (r.fused.rms_phase_error_rad, r.sigma);
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"name": "compare-ftp-vs-phase-shift", "sigma": sigma,
+                "width": cw, "height": ch, "ftp_rms_rad": ftp_rms, "ftp_wrong_fraction": ftp_wrong,
+                "phase_shift_rms_rad": het_rms, "phase_shift_wrong_fraction": het_wrong,
+                "fused_rms_rad": fused_rms})
+        );
+    } else {
+        println!(
+            "{sigma:>6}  {ftp_rms:>12.4} {:>8.3}%  {het_rms:>14.4} {:>8.3}%  {fused_rms:>12.4}",
+            100.0 * ftp_wrong,
+            100.0 * het_wrong
+        );
     }
 }
 
