@@ -8,6 +8,8 @@
 extern crate alloc;
 
 pub mod controller;
+#[cfg(feature = "folder")]
+pub mod folder;
 pub mod i2c;
 pub mod image;
 pub mod sequence;

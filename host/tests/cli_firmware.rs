@@ -635,3 +635,55 @@ fn ti_image_build_flash_extract_and_differential_reflash() {
     let (success, _, err) = fringe(&["firmware", "info", p(&bad_path)]);
     assert!(!success && err.contains("unknown application-config layout"), "{err}");
 }
+
+/// One quantisation for every path from a pattern folder to flash: `fringe dlp sequence
+/// --capture` (composites written as files) and `fringe firmware build --capture` give the same
+/// flash image for the same 2-bit patterns (12 of them fill one composite, so the default
+/// sequence is the same either way), and the 2-bit levels keep the patterns' mean grey, which a
+/// plain shift (truncation: about half a level, 42 grey levels, too dark) would not.
+#[test]
+fn same_patterns_give_the_same_flash_image_through_both_commands() {
+    let dir = tempfile::tempdir().unwrap();
+    let pats = dir.path().join("pats");
+    ok(&["patterns", "--out", p(&pats), "--frequencies", "73,64,56", "--steps", "4"]);
+    let comp = dir.path().join("comp");
+    let seq = [
+        "dlp",
+        "sequence",
+        "--capture",
+        p(&pats),
+        "--bit-depth",
+        "2",
+        "--exposure-us",
+        "50000",
+        "--trigger",
+        "internal",
+        "--source",
+        "flash",
+        "--plan-only",
+        "--composites",
+        p(&comp),
+    ];
+    let out = ok(&seq);
+    assert!(out.contains("image_000.bmp and .png (12 patterns)"), "{out}");
+    let base = dir.path().join("base.bin");
+    ok(&["firmware", "new", p(&base)]);
+    let build = |input: &[&str], out: &Path| {
+        let args = ["firmware", "build", "--base", p(&base), "--bit-depth", "2"];
+        let tail = ["--exposure-us", "50000", "--out", p(out)];
+        ok(&[&args[..], input, &tail[..]].concat())
+    };
+    let (a, b) = (dir.path().join("a.bin"), dir.path().join("b.bin"));
+    build(&["--capture", p(&pats)], &a);
+    let bmp = comp.join("image_000.bmp");
+    build(&["--images", p(&bmp)], &b);
+    assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(), "flash images differ");
+
+    // Pattern 0 sits in G0–G1; its levels 0..=3 stand for 0, 85, 170, 255.
+    let rgb = image::open(comp.join("image_000.png")).unwrap().to_rgb8();
+    let grey = image::open(pats.join("f73_s0.png")).unwrap().to_luma8();
+    let n = grey.len() as f64;
+    let mean_level = rgb.pixels().map(|px| f64::from(px.0[1] & 3) * 85.0).sum::<f64>() / n;
+    let mean_grey = grey.pixels().map(|px| f64::from(px.0[0])).sum::<f64>() / n;
+    assert!((mean_level - mean_grey).abs() < 3.0, "2-bit mean {mean_level}, 8-bit {mean_grey}");
+}

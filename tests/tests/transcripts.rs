@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use fringe_protocol::{Message, MessageAssembler, ReplyAssembler};
+use fringe_rig::analyse::analyse;
 use fringe_rig::transcript::{self, Record};
 
 fn transcript_files() -> Vec<PathBuf> {
@@ -33,61 +33,77 @@ fn fixtures_match_shared_originals() {
     }
 }
 
+/// Every transcript passes the protocol analyser of `fringe dlp decode` without a problem
+/// (each message typed and re-encoded byte-exact, each reply parsed), and its OUT records hold
+/// the shared format's `canonical_hex`: the wire bytes with everything after the message end
+/// zeroed.
 #[test]
 fn every_message_decodes_and_reencodes_byte_exact() {
     let mut total_messages = 0;
     for path in transcript_files() {
         let records = transcript::read_file(&path).unwrap();
         let name = path.file_name().unwrap().to_string_lossy().to_string();
-        let mut asm = MessageAssembler::new();
-        let mut canon: Vec<[u8; 64]> = Vec::new();
-        let mut last: Option<Message> = None;
-        let mut replies = ReplyAssembler::new();
         for rec in &records {
-            match rec {
-                Record::Out(o) => {
-                    let hex = transcript::report_from_hex(&o.hex).unwrap();
-                    let c = transcript::report_from_hex(&o.canonical_hex).unwrap();
-                    // canonical = hex with bytes after the message end zeroed
-                    assert_eq!(hex[..o.valid_bytes], c[..o.valid_bytes], "{name}");
-                    assert!(c[o.valid_bytes..].iter().all(|&b| b == 0), "{name}");
-                    canon.push(c);
-                    if let Some(frame) = asm.push(&hex).unwrap() {
-                        total_messages += 1;
-                        let msg = Message::from_frame(&frame)
-                            .unwrap_or_else(|e| panic!("{name}: {e} in {frame:?}"));
-                        // Re-encode from the typed value with the same flags and sequence.
-                        let again = msg.to_frame(frame.flags(), frame.seq()).unwrap();
-                        let reports: Vec<[u8; 64]> = again.reports().collect();
-                        assert_eq!(reports, canon, "{name}: {msg:?}");
-                        for (i, _) in reports.iter().enumerate() {
-                            assert!(again.valid_bytes(i) > 0);
-                        }
-                        canon.clear();
-                        last = Some(msg);
-                    }
-                }
-                Record::In(i) => {
-                    let report = transcript::report_from_hex(&i.hex).unwrap();
-                    if let Some(reply) = replies.push(&report).unwrap() {
-                        let msg = last.as_ref().expect("reply after a message");
-                        let data = reply
-                            .check(msg.direction() == fringe_protocol::Direction::Read)
-                            .unwrap();
-                        match msg.parse_reply(data) {
-                            Ok(Some(_)) => {}
-                            Ok(None) => assert!(data.is_empty(), "{name}: write ACK with data"),
-                            Err(e) => panic!("{name}: reply to {msg:?}: {e}"),
-                        }
-                    }
-                }
-                _ => {}
+            if let Record::Out(o) = rec {
+                let hex = transcript::report_from_hex(&o.hex).unwrap();
+                let c = transcript::report_from_hex(&o.canonical_hex).unwrap();
+                assert_eq!(hex[..o.valid_bytes], c[..o.valid_bytes], "{name}");
+                assert!(c[o.valid_bytes..].iter().all(|&b| b == 0), "{name}");
             }
         }
-        assert!(asm.is_idle(), "{name}: unfinished message");
-        assert!(replies.is_idle(), "{name}: unfinished reply");
+        let mut lines = Vec::new();
+        let a = analyse(&records, true, &mut lines).unwrap();
+        let text = String::from_utf8_lossy(&lines);
+        assert_eq!(a.problems, 0, "{name}:\n{text}");
+        assert!(!a.reply_open, "{name}: unfinished reply");
+        let outs = records.iter().filter(|r| matches!(r, Record::Out(_))).count();
+        assert!(a.messages > 0 && a.messages <= outs, "{name}: {a:?}");
+        total_messages += a.messages;
     }
     assert!(total_messages > 100, "{total_messages}");
+}
+
+/// The analyser reports what it must: a recorded `canonical_hex` the encoder does not produce
+/// (a non-zero byte after the message end), and a transcript that ends inside a message (cut
+/// after the first report of a message that spans several).
+#[test]
+fn analyser_reports_a_changed_report_and_a_cut_message() {
+    let (mut changed, mut cut) = (false, false);
+    for path in transcript_files() {
+        let records = transcript::read_file(&path).unwrap();
+        let outs: Vec<usize> =
+            (0..records.len()).filter(|&i| matches!(records[i], Record::Out(_))).collect();
+        let valid = |i: usize| match &records[i] {
+            Record::Out(o) => o.valid_bytes,
+            _ => 0,
+        };
+        if let Some(&i) = outs.iter().find(|&&i| (1..64).contains(&valid(i))) {
+            let mut r = records.clone();
+            if let Record::Out(o) = &mut r[i] {
+                let mut c = transcript::report_from_hex(&o.canonical_hex).unwrap();
+                c[63] = 0xAA;
+                o.canonical_hex = transcript::to_hex(&c);
+            }
+            let mut lines = Vec::new();
+            let a = analyse(&r, true, &mut lines).unwrap();
+            let text = String::from_utf8_lossy(&lines);
+            assert_eq!(a.problems, 1, "{}: {text}", path.display());
+            assert!(text.contains("re-encoding differs in report"), "{text}");
+            changed = true;
+        }
+        // A message of several reports: a full report followed by another OUT report.
+        if let Some(w) = outs.windows(2).find(|w| valid(w[0]) == 64 && w[1] == w[0] + 1) {
+            let r: Vec<Record> = records[..=w[0]].to_vec();
+            let mut lines = Vec::new();
+            let a = analyse(&r, true, &mut lines).unwrap();
+            let text = String::from_utf8_lossy(&lines);
+            if text.contains("transcript ends inside a message") {
+                assert!(a.problems >= 1, "{a:?}");
+                cut = true;
+            }
+        }
+    }
+    assert!(changed && cut, "changed {changed}, cut {cut}");
 }
 
 // ---------------------------------------------------------------------------------------

@@ -21,6 +21,8 @@
 
 use std::path::PathBuf;
 
+#[cfg(feature = "clap")]
+pub mod args;
 pub mod bench;
 pub mod plan;
 pub mod run;

@@ -4,11 +4,13 @@
 //! DLPC350 transports all implement [`fringe_protocol::Transport`] with
 //! [`TransportError`]; use [`DynTransport`] for a boxed one chosen at run time.
 
+pub mod analyse;
 pub mod camera;
 pub mod devices;
 pub mod emulator;
 pub mod error;
 pub mod flash;
+pub mod open;
 pub mod projector;
 pub mod sequencer_clock;
 pub mod transcript;

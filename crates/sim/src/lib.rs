@@ -19,9 +19,13 @@
 
 use std::path::PathBuf;
 
+#[cfg(feature = "clap")]
+pub mod args;
 pub mod calib;
 pub mod capture;
 pub mod eval;
+#[cfg(feature = "clap")]
+pub mod pattern_args;
 pub mod render;
 pub mod rig;
 pub mod scene;

@@ -66,6 +66,8 @@ pub mod splash;
 #[cfg(feature = "alloc")]
 mod build;
 #[cfg(feature = "alloc")]
+pub mod info;
+#[cfg(feature = "alloc")]
 pub mod synthetic;
 
 #[cfg(feature = "alloc")]

@@ -11,9 +11,9 @@ use anyhow::Context;
 use fringe_capture::CaptureOptions;
 use fringe_capture::session::{self, Hooks};
 
-use crate::capture_args::{
-    Bar, INTERRUPTED, PatternFlags, RigFlags, catch_interrupts, print_capture, request,
-};
+use fringe_capture::args::{PatternFlags, RigFlags, request};
+
+use crate::{Bar, INTERRUPTED, catch_interrupts, print_capture};
 
 /// Arguments of `fringe capture`.
 #[derive(Debug, clap::Args)]

@@ -18,13 +18,14 @@ use std::time::Duration;
 
 use anyhow::Context;
 use fringe_recon::patterns::PatternSet;
-use fringe_recon::pipeline::Progress;
 use fringe_recon::plan::{Request, reconstruct};
 use fringe_sim::eval::{ErrorStats, evaluate};
 use fringe_sim::{SceneKind, SimOptions};
 use serde_json::json;
 
-use super::simulate::{SimArgs, simulate};
+use fringe_sim::args::SimArgs;
+
+use crate::{Bar, simulate};
 
 /// Modulation above which the issue requires zero wrong fringe orders (at σ = 2).
 const STRONG_MODULATION: f64 = 60.0;
@@ -37,23 +38,6 @@ pub struct Cmd {
     pub out: PathBuf,
     #[command(flatten)]
     pub sim: SimArgs,
-}
-
-/// A terminal progress bar for the reconstruction stages.
-struct Bar(indicatif::ProgressBar);
-
-impl Progress for Bar {
-    fn stage(&mut self, name: &str, total: u64) {
-        self.0.set_length(total.max(1));
-        self.0.set_position(0);
-        self.0.set_message(name.to_owned());
-    }
-    fn set(&mut self, done: u64) {
-        self.0.set_position(done);
-    }
-    fn finish(&mut self) {
-        self.0.finish_and_clear();
-    }
 }
 
 impl Cmd {
@@ -92,13 +76,8 @@ impl Cmd {
             &capture,
         )?;
 
-        let bar = indicatif::ProgressBar::new(1);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("  {msg:24} [{bar:30}] {pos}/{len}")
-                .expect("valid template"),
-        );
         let t = std::time::Instant::now();
-        let summary = reconstruct(&capture, &recon, Request::default(), &mut Bar(bar))
+        let summary = reconstruct(&capture, &recon, Request::default(), &mut Bar::new())
             .with_context(|| format!("reconstructing {}", capture.display()))?;
         let t_recon = t.elapsed();
 

@@ -1,25 +1,18 @@
 //! `fringe dlp`: talk to the DLPC350 (real projector over USB HID, or the emulator), and
 //! `fringe dlp decode`, a protocol analyser for transcripts.
 //!
-//! **For other subcommands (`dlp sequence`, `firmware flash`):** reuse the device flags with
-//! `#[command(flatten)] device: super::dlp::DeviceArgs` and get a transport with
-//! `super::dlp::open_transport(&device)?` (a boxed [`fringe_rig::DynTransport`]; wrap it in
-//! `fringe_protocol::Device::new(..)`). That gives every command `--device hid|emulator`,
-//! `--dry-run --transcript FILE` (encode and record, send nothing; replies come from the
-//! emulator model and are marked synthetic), `--record FILE` (send and record), the emulator
-//! options and `--timeout-ms`. Check user input *before* calling `open_transport`, so that a
-//! bad value fails before any byte is sent. Recordings are published on drop (temp + rename).
+//! Device flags and opening: [`fringe_rig::open`]; the analyser: [`fringe_rig::analyse`].
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::{Subcommand, ValueEnum};
+use fringe_protocol::Message;
 use fringe_protocol::prelude::*;
-use fringe_protocol::{Device, Message, MessageAssembler, ReplyAssembler, ReplyData};
+use fringe_rig::analyse::analyse;
+use fringe_rig::open::{DeviceArgs, open_device};
 use fringe_rig::transcript::{self, Record};
-use fringe_rig::transport::Recorder;
-use fringe_rig::{DynTransport, Emulator};
 
 /// Arguments of `fringe dlp`.
 #[derive(Debug, clap::Args)]
@@ -57,132 +50,6 @@ enum DlpCommand {
     Decode(DecodeArgs),
     /// Plan, validate and send a pattern sequence.
     Sequence(super::dlp_sequence::Cmd),
-}
-
-/// Which device to talk to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum DeviceKind {
-    /// The real LightCrafter 4500 over USB HID (0451:6401, interface 0).
-    Hid,
-    /// The DLPC350 emulator (state lives for this one command).
-    Emulator,
-}
-
-/// Images the command-line emulator reports in flash when no firmware image is preloaded.
-pub const DEFAULT_EMULATOR_IMAGES: u32 = 16;
-/// Most images `--emulator-images` may ask for: the image count is one byte on the wire.
-pub const MAX_EMULATOR_IMAGES: u32 = 255;
-
-/// Device flags shared by every device-touching subcommand (`#[command(flatten)]`).
-#[derive(Debug, Clone, clap::Args)]
-pub struct DeviceArgs {
-    /// Device: the real projector (`hid`) or the emulator.
-    #[arg(long, value_enum, default_value = "hid")]
-    pub device: DeviceKind,
-    /// Encode and record the messages without sending anything (needs --transcript);
-    /// replies are synthesised by the emulator model.
-    #[arg(long, requires = "transcript")]
-    pub dry_run: bool,
-    /// Transcript written by --dry-run (JSON Lines, the shared transcript format).
-    #[arg(long, value_name = "FILE", requires = "dry_run")]
-    pub transcript: Option<PathBuf>,
-    /// Send the messages and record all traffic to FILE (shared transcript format).
-    #[arg(long, value_name = "FILE", conflicts_with = "dry_run")]
-    pub record: Option<PathBuf>,
-    /// Emulator: preload this flat firmware image (.bin, file offset = flash offset).
-    #[arg(long, value_name = "FILE")]
-    pub emulator_flash: Option<PathBuf>,
-    /// Emulator: number of images in flash when no --emulator-flash is given.
-    #[arg(long, value_name = "N", default_value_t = DEFAULT_EMULATOR_IMAGES)]
-    pub emulator_images: u32,
-    /// Read timeout for replies (ms).
-    #[arg(long, value_name = "MS", default_value_t = 2000)]
-    pub timeout_ms: u32,
-}
-
-impl DeviceArgs {
-    /// The emulator these flags describe.
-    pub fn emulator(&self) -> anyhow::Result<Emulator> {
-        if self.emulator_images > MAX_EMULATOR_IMAGES {
-            anyhow::bail!(
-                "--emulator-images {}: the flash holds at most {MAX_EMULATOR_IMAGES} splash images",
-                self.emulator_images
-            );
-        }
-        Ok(match &self.emulator_flash {
-            Some(path) => {
-                let image = fringe_firmware::image::read_image(path)
-                    .with_context(|| format!("reading firmware image {}", path.display()))?;
-                fringe_firmware::image::FlashImage::parse(&image)
-                    .and_then(|p| p.check_table())
-                    .map_err(|e| anyhow::anyhow!("--emulator-flash {}: {e}", path.display()))?;
-                Emulator::new().with_flash_image(&image)
-            }
-            None => Emulator::new().with_images(self.emulator_images),
-        })
-    }
-
-    /// Refuses a `--transcript`/`--record` file that is one of the command's `inputs` (or the
-    /// `--emulator-flash` image): writing it would replace the input.
-    pub fn check_outputs(&self, inputs: &[&Path]) -> anyhow::Result<()> {
-        use fringe_recon::io::out_dir::resolve_lenient;
-        let outputs = [("--transcript", &self.transcript), ("--record", &self.record)];
-        let flash = self.emulator_flash.as_deref();
-        for (flag, out) in outputs {
-            let Some(out) = out else { continue };
-            for input in inputs.iter().copied().chain(flash) {
-                if resolve_lenient(out) == resolve_lenient(input) {
-                    anyhow::bail!(
-                        "{flag} {} is an input of this command; writing the transcript would replace it",
-                        out.display()
-                    );
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Opens the transport the flags select: hidapi, emulator, dry run (emulator replies, nothing
-/// sent), each optionally wrapped in a recorder.
-pub fn open_transport(args: &DeviceArgs) -> anyhow::Result<DynTransport> {
-    args.check_outputs(&[])?;
-    if args.dry_run {
-        let path = args.transcript.as_deref().context("--dry-run needs --transcript FILE")?;
-        let rec = Recorder::create(
-            args.emulator()?,
-            path,
-            "fringe dlp (dry run)",
-            "synthetic: dry run, nothing was sent; replies from the fringe DLPC350 emulator",
-            true,
-        )
-        .with_context(|| format!("creating {}", path.display()))?;
-        return Ok(Box::new(rec));
-    }
-    let (inner, replies, synthetic): (DynTransport, &str, bool) = match args.device {
-        DeviceKind::Emulator => {
-            (Box::new(args.emulator()?), "synthetic: fringe DLPC350 emulator", true)
-        }
-        DeviceKind::Hid => (Box::new(open_hid()?), "device (USB HID)", false),
-    };
-    match &args.record {
-        Some(path) => {
-            let rec = Recorder::create(inner, path, "fringe dlp", replies, synthetic)
-                .with_context(|| format!("creating {}", path.display()))?;
-            Ok(Box::new(rec))
-        }
-        None => Ok(inner),
-    }
-}
-
-fn open_hid() -> anyhow::Result<fringe_rig::transport::HidTransport> {
-    Ok(fringe_rig::transport::HidTransport::open()?)
-}
-
-fn open_device(args: &DeviceArgs) -> anyhow::Result<Device<DynTransport>> {
-    let mut d = Device::new(open_transport(args)?);
-    d.set_timeout_ms(args.timeout_ms);
-    Ok(d)
 }
 
 /// Subcommands with only device flags.
@@ -497,23 +364,7 @@ fn trigger(a: TriggerArgs) -> anyhow::Result<()> {
 }
 
 // ---------------------------------------------------------------------------------------
-// Protocol analyser.
-
-#[derive(Default)]
-struct DecodeStats {
-    messages: usize,
-    replies: usize,
-    problems: usize,
-}
-
-/// Mailbox state tracked while decoding, to interpret mailbox data.
-#[derive(Clone, Copy, PartialEq)]
-enum Open {
-    Closed,
-    Images,
-    Patterns,
-    VarExp,
-}
+// Protocol analyser: `fringe_rig::analyse`.
 
 fn decode(path: &Path, quiet: bool) -> anyhow::Result<()> {
     let records = transcript::read_file(path)?;
@@ -525,165 +376,7 @@ fn decode(path: &Path, quiet: bool) -> anyhow::Result<()> {
         );
     }
     let mut o = std::io::BufWriter::new(std::io::stdout().lock());
-    let mut st = DecodeStats::default();
-    let mut asm = MessageAssembler::new();
-    let mut replies = ReplyAssembler::new();
-    let mut canon: Vec<([u8; 64], Option<[u8; 64]>)> = Vec::new();
-    let mut first_line = 0usize;
-    let mut last: Option<Message> = None;
-    let mut open = Open::Closed;
-    for (line, rec) in records.iter().enumerate() {
-        let line = line + 1;
-        match rec {
-            Record::Meta { source, scenario, .. } if !quiet => {
-                writeln!(o, "# {source} {scenario}")?;
-            }
-            Record::Out(out) => {
-                let hex = match transcript::report_from_hex(&out.hex) {
-                    Ok(h) => h,
-                    Err(e) => {
-                        problem(&mut o, &mut st, line, &format!("OUT report: {e}"))?;
-                        continue;
-                    }
-                };
-                // canonical_hex when the recorder wrote one (foreign captures may lack it).
-                let c = if out.canonical_hex.is_empty() {
-                    None
-                } else {
-                    match transcript::report_from_hex(&out.canonical_hex) {
-                        Ok(c) => Some(c),
-                        Err(e) => {
-                            problem(&mut o, &mut st, line, &format!("canonical_hex: {e}"))?;
-                            None
-                        }
-                    }
-                };
-                if asm.is_idle() {
-                    first_line = line;
-                    canon.clear();
-                }
-                canon.push((hex, c));
-                let frame = match asm.push(&hex) {
-                    Ok(Some(f)) => f,
-                    Ok(None) => continue,
-                    Err(e) => {
-                        problem(&mut o, &mut st, line, &format!("malformed message: {e}"))?;
-                        canon.clear();
-                        continue;
-                    }
-                };
-                st.messages += 1;
-                let h = frame.header();
-                let head = format!(
-                    "line {first_line:>4}  {} seq {:>3} flags 0x{:02x}  0x{:04x}",
-                    if h.flags.is_read() { "R" } else { "W" },
-                    h.seq,
-                    h.flags.0,
-                    frame.code()
-                );
-                let msg = match Message::from_frame(&frame) {
-                    Ok(m) => m,
-                    Err(e) => {
-                        problem(&mut o, &mut st, first_line, &format!("{head}  {e}"))?;
-                        last = None;
-                        continue;
-                    }
-                };
-                if !quiet {
-                    writeln!(o, "{head}  {}: {}", msg.name(), describe(&msg, open))?;
-                }
-                match msg.to_frame(frame.flags(), frame.seq()) {
-                    Ok(again) => {
-                        let ours: Vec<[u8; 64]> = again.reports().collect();
-                        // Valid bytes must equal the wire bytes; with canonical_hex, all 64.
-                        let differs = |i: usize| -> bool {
-                            let n = again.valid_bytes(i);
-                            match (ours.get(i), canon.get(i)) {
-                                (Some(a), Some((raw, c))) => {
-                                    a[..n] != raw[..n] || c.is_some_and(|c| c != *a)
-                                }
-                                _ => true,
-                            }
-                        };
-                        let n = ours.len().max(canon.len());
-                        if let Some(i) = (0..n).find(|&i| differs(i)) {
-                            let rec = canon
-                                .get(i)
-                                .map(|(raw, c)| transcript::to_hex(c.as_ref().unwrap_or(raw)))
-                                .unwrap_or_default();
-                            let enc =
-                                ours.get(i).map(|r| transcript::to_hex(r)).unwrap_or_default();
-                            problem(
-                                &mut o,
-                                &mut st,
-                                first_line,
-                                &format!(
-                                    "re-encoding differs in report {i}:\n      recorded {rec}\n      encoded  {enc}"
-                                ),
-                            )?;
-                        }
-                    }
-                    Err(e) => problem(&mut o, &mut st, first_line, &format!("re-encoding: {e}"))?,
-                }
-                if let Message::MailboxControl(m) = &msg {
-                    open = match m {
-                        MailboxControl::Close => Open::Closed,
-                        MailboxControl::ImageLut => Open::Images,
-                        MailboxControl::PatternLut => Open::Patterns,
-                        MailboxControl::VarExpLut => Open::VarExp,
-                    };
-                }
-                last = Some(msg);
-            }
-            Record::In(inr) => {
-                let report = match transcript::report_from_hex(&inr.hex) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        problem(&mut o, &mut st, line, &format!("IN report: {e}"))?;
-                        continue;
-                    }
-                };
-                let reply = match replies.push(&report) {
-                    Ok(Some(r)) => r,
-                    Ok(None) => continue,
-                    Err(e) => {
-                        problem(&mut o, &mut st, line, &format!("malformed reply: {e}"))?;
-                        continue;
-                    }
-                };
-                st.replies += 1;
-                let read = last.as_ref().is_some_and(|m| m.direction() == Direction::Read);
-                let text = match (reply.check(read), &last) {
-                    (Err(e), _) => format!("{e}"),
-                    (Ok(data), Some(m)) if read => match m.parse_reply(data) {
-                        Ok(Some(d)) => describe_reply(&d, open),
-                        Ok(None) => "ACK".into(),
-                        Err(e) => {
-                            problem(&mut o, &mut st, line, &format!("reply to {}: {e}", m.name()))?;
-                            continue;
-                        }
-                    },
-                    (Ok([]), _) => "ACK".into(),
-                    (Ok(data), _) => format!("ACK with data {}", transcript::to_hex(data)),
-                };
-                if !quiet {
-                    writeln!(
-                        o,
-                        "line {line:>4}    <- flags 0x{:02x} seq {:>3}  {text}",
-                        reply.flags().0,
-                        reply.seq()
-                    )?;
-                }
-            }
-            Record::Call { api, args } if !quiet => writeln!(o, "# call {api} {args}")?,
-            Record::Note { text } if !quiet => writeln!(o, "# note {text}")?,
-            Record::Event { name } if !quiet => writeln!(o, "# event {name}")?,
-            _ => {}
-        }
-    }
-    if !asm.is_idle() {
-        problem(&mut o, &mut st, first_line, "transcript ends inside a message")?;
-    }
+    let st = analyse(&records, quiet, &mut o)?;
     writeln!(
         o,
         "{}: {} messages, {} replies, {} problems",
@@ -701,76 +394,4 @@ fn decode(path: &Path, quiet: bool) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-fn problem(
-    o: &mut impl Write,
-    st: &mut DecodeStats,
-    line: usize,
-    text: &str,
-) -> std::io::Result<()> {
-    st.problems += 1;
-    writeln!(o, "line {line:>4}  PROBLEM: {text}")
-}
-
-fn entries_text(bytes: &[u8]) -> String {
-    let mut s = String::new();
-    for (i, c) in bytes.chunks(3).enumerate() {
-        let part = match (c.len() == 3).then(|| PatternLutEntry::from_bytes([c[0], c[1], c[2]])) {
-            Some(Ok(e)) => format!(
-                "[{i}] pat {} {}-bit {:?} led {}{}{}{}{}",
-                e.pattern(),
-                e.depth().get(),
-                e.trigger,
-                e.led.bits(),
-                if e.invert { " invert" } else { "" },
-                if e.insert_black { " black" } else { "" },
-                if e.buffer_swap { " swap" } else { "" },
-                if e.trig_out_prev { " trig-out-prev" } else { "" }
-            ),
-            Some(Err(err)) => format!("[{i}] invalid entry: {err}"),
-            None => format!("[{i}] partial entry {}", transcript::to_hex(c)),
-        };
-        if !s.is_empty() {
-            s.push_str("; ");
-        }
-        s.push_str(&part);
-    }
-    s
-}
-
-fn mailbox_text(bytes: &[u8], open: Open) -> String {
-    match open {
-        Open::Images => format!("image LUT {:?}", bytes),
-        Open::Patterns => format!("pattern LUT {}", entries_text(bytes)),
-        _ => format!("{} bytes {}", bytes.len(), transcript::to_hex(bytes)),
-    }
-}
-
-fn describe(msg: &Message, open: Open) -> String {
-    match msg {
-        Message::MailboxData(d) => mailbox_text(d.as_bytes(), open),
-        Message::DownloadData(d) => format!("{} bytes", d.as_bytes().len()),
-        Message::LedCurrent(c) => {
-            let [r, g, b] = c.brightness();
-            format!("{c:?} (EVM brightness {r},{g},{b})")
-        }
-        m => format!("{m:?}"),
-    }
-}
-
-fn describe_reply(d: &ReplyData, open: Open) -> String {
-    match d {
-        ReplyData::GetMailboxData(m) => mailbox_text(m.as_bytes(), open),
-        ReplyData::GetValidationStatus(v) => {
-            let reasons: Vec<&str> = v.reasons().collect();
-            if reasons.is_empty() {
-                format!("validation 0x{:02x}: ok", v.0)
-            } else {
-                format!("validation 0x{:02x}: {}", v.0, reasons.join(", "))
-            }
-        }
-        ReplyData::GetFirmwareTag(t) => format!("tag {:?}", t.as_str()),
-        d => format!("{d:?}"),
-    }
 }

@@ -9,9 +9,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::ValueEnum;
+use fringe_firmware::folder::{PatternFolder, composite_rgb};
 use fringe_firmware::sequence::BitDepth;
 use fringe_firmware::sequence::composite::{self, DMD_HEIGHT, DMD_WIDTH, images_needed};
-use fringe_firmware::sequence::dither::{self, Dither};
+use fringe_firmware::sequence::dither::Dither;
 use fringe_firmware::sequence::plan::{self, PlanRequest, SequencePlan, Trigger};
 use fringe_firmware::sequence::send::{LutStyle, SendError, SendOptions, execute};
 use fringe_firmware::sequence::timing::{CameraTiming, WORST_CASE_IMAGE_LOAD_US, plan_camera};
@@ -99,7 +100,7 @@ pub struct Cmd {
     #[arg(long, conflicts_with = "dry_run")]
     plan_only: bool,
     #[command(flatten)]
-    device: super::dlp::DeviceArgs,
+    device: fringe_rig::open::DeviceArgs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -160,8 +161,8 @@ impl LedArg {
 struct Resolved {
     plan: SequencePlan,
     validation: Validation,
-    /// Pattern files (with --capture).
-    patterns: Vec<PathBuf>,
+    /// The pattern folder (with --capture).
+    folder: Option<PatternFolder>,
 }
 
 impl Cmd {
@@ -236,16 +237,10 @@ impl Cmd {
         self.check_combinations()?;
         let depth = BitDepth::new(self.bit_depth)
             .with_context(|| format!("--bit-depth {} is outside 1…8", self.bit_depth))?;
-        let patterns = match &self.capture {
-            Some(dir) => {
-                let spec = fringe_recon::capture::CaptureSpec::load(dir)?;
-                spec.images.files.iter().map(|f| dir.join(f)).collect()
-            }
-            None => Vec::new(),
-        };
-        let count = match (self.count, self.capture.is_some()) {
-            (Some(n), false) => n,
-            (None, true) => patterns.len(),
+        let folder = self.capture.as_deref().map(PatternFolder::open).transpose()?;
+        let count = match (self.count, &folder) {
+            (Some(n), None) => n,
+            (None, Some(f)) => f.files().len(),
             _ => bail!("give exactly one of --capture DIR and --count N"),
         };
         if self.capture.is_some() && self.source == SourceArg::Video {
@@ -270,7 +265,7 @@ impl Cmd {
         let mut plan: SequencePlan = plan::plan(&req)?;
         plan.trig_out1 = trig_out1;
         let validation = validate(&plan);
-        Ok(Resolved { plan, validation, patterns })
+        Ok(Resolved { plan, validation, folder })
     }
 
     fn print(&self, r: &Resolved, out: &mut String) -> anyhow::Result<()> {
@@ -324,31 +319,13 @@ impl Cmd {
             DitherArg::FloydSteinberg => Dither::FloydSteinberg,
         };
         let per = usize::from(depth.patterns_per_image());
-        let mut levels = Vec::with_capacity(r.patterns.len());
-        let mut scratch = vec![0i16; dither::scratch_len(method, DMD_WIDTH)];
-        for path in &r.patterns {
-            let img = image::open(path)
-                .with_context(|| format!("{}: cannot read pattern", path.display()))?;
-            if img.width() as usize != DMD_WIDTH || img.height() as usize != DMD_HEIGHT {
-                bail!(
-                    "{}: pattern is {}×{}, flash images must be {DMD_WIDTH}×{DMD_HEIGHT}",
-                    path.display(),
-                    img.width(),
-                    img.height()
-                );
-            }
-            let grey = img.to_luma8().into_raw();
-            let mut q = vec![0u8; grey.len()];
-            dither::quantize(&grey, DMD_WIDTH, depth, method, &mut q, &mut scratch)?;
-            levels.push(q);
-        }
+        let Some(folder) = &r.folder else { return Ok(()) };
+        let composites = folder.composites(depth, method)?;
         std::fs::create_dir_all(dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
-        let refs: Vec<&[u8]> = levels.iter().map(|v| v.as_slice()).collect();
-        for (j, chunk) in refs.chunks(per).enumerate() {
-            let mut words = vec![0u32; DMD_WIDTH * DMD_HEIGHT];
-            composite::pack(depth, chunk, &mut words)?;
-            let rgb: Vec<u8> = words.iter().flat_map(|&w| composite::word_to_rgb(w)).collect();
+        for (j, words) in composites.iter().enumerate() {
+            let chunk = (folder.files().len() - j * per).min(per);
+            let rgb = composite_rgb(words);
             let img = image::RgbImage::from_raw(DMD_WIDTH as u32, DMD_HEIGHT as u32, rgb)
                 .context("composite buffer size")?;
             let index = usize::from(self.image_start) + j;
@@ -362,11 +339,7 @@ impl Cmd {
                 std::fs::rename(&tmp, &path)
                     .with_context(|| format!("{}: cannot rename", path.display()))?;
             }
-            println!(
-                "wrote {}/image_{index:03}.bmp and .png ({} patterns)",
-                dir.display(),
-                chunk.len()
-            );
+            println!("wrote {}/image_{index:03}.bmp and .png ({chunk} patterns)", dir.display());
         }
         Ok(())
     }
@@ -385,7 +358,8 @@ impl Cmd {
 
     fn send(&self, plan: &SequencePlan) -> anyhow::Result<()> {
         let opts = self.options();
-        let mut device = fringe_protocol::Device::new(super::dlp::open_transport(&self.device)?);
+        let mut device =
+            fringe_protocol::Device::new(fringe_rig::open::open_transport(&self.device)?);
         device.set_timeout_ms(self.device.timeout_ms);
         match execute(&mut device, plan, &opts) {
             Ok(status) => {

@@ -9,9 +9,9 @@ use fringe_capture::CaptureOptions;
 use fringe_capture::scan::{STRONG_MODULATION, evaluate, reconstruct};
 use fringe_capture::session::{self, Hooks};
 
-use crate::capture_args::{
-    Bar, INTERRUPTED, PatternFlags, RigFlags, catch_interrupts, print_capture, request,
-};
+use fringe_capture::args::{PatternFlags, RigFlags, request};
+
+use crate::{Bar, INTERRUPTED, catch_interrupts, print_capture};
 
 /// Arguments of `fringe scan`.
 #[derive(Debug, clap::Args)]

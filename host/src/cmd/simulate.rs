@@ -6,58 +6,14 @@
 //! rendered through the same rig, and their `[gray]` table.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use fringe_recon::rig::Rig;
-use fringe_sim::{Sampling, SceneKind, SimOptions, Simulator, Written};
+use fringe_sim::args::SimArgs;
+use fringe_sim::{Sampling, SceneKind, SimOptions, Simulator};
 
-use super::patterns::{PatternArgs, gray_summary, orientation_name};
+use crate::simulate;
 
-/// A camera size `WIDTHxHEIGHT`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct CameraSize {
-    /// Columns.
-    pub width: u32,
-    /// Rows.
-    pub height: u32,
-}
-
-impl std::str::FromStr for CameraSize {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let bad = || format!("camera size must be WIDTHxHEIGHT, e.g. 1280x1024 (got '{s}')");
-        let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
-        let (width, height): (u32, u32) =
-            (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
-        if !(8..=16384).contains(&width) || !(8..=16384).contains(&height) {
-            return Err(format!(
-                "camera size {width}x{height} is out of range: 8..=16384 per side"
-            ));
-        }
-        Ok(Self { width, height })
-    }
-}
-
-impl std::fmt::Display for CameraSize {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}x{}", self.width, self.height)
-    }
-}
-
-/// Radiometry and noise flags shared by `fringe simulate` and `fringe demo`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct SimArgs {
-    /// Gaussian camera noise σ, grey levels.
-    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
-    pub noise: f64,
-    /// Noise seed (the same seed gives identical output).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Camera size WIDTHxHEIGHT (the default camera's focal length scales with the width).
-    #[arg(long, default_value = "1280x1024")]
-    pub camera: CameraSize,
-}
+use fringe_sim::pattern_args::{PatternArgs, gray_summary, orientation_name};
 
 /// Arguments of `fringe simulate`.
 #[derive(Debug, clap::Args)]
@@ -167,37 +123,4 @@ impl Cmd {
         println!("capture folder: {} (ground truth in truth/)", self.out.display());
         Ok(())
     }
-}
-
-/// Runs `f` with a spinner showing `message` on a terminal; returns its result and duration.
-pub fn with_spinner<T>(message: String, f: impl FnOnce() -> T) -> (T, Duration) {
-    let spinner = indicatif::ProgressBar::new_spinner();
-    spinner.set_message(message);
-    spinner.enable_steady_tick(Duration::from_millis(120));
-    let t = Instant::now();
-    let out = f();
-    let elapsed = t.elapsed();
-    spinner.finish_and_clear();
-    (out, elapsed)
-}
-
-/// Traces the scene (`make`), then renders and writes the capture to `out`, with spinners.
-/// Returns what was written and the tracing and writing durations.
-pub fn simulate(
-    make: impl FnOnce() -> anyhow::Result<Simulator>,
-    out: &std::path::Path,
-) -> anyhow::Result<(Written, [Duration; 2])> {
-    let (sim, trace) = with_spinner("tracing the scene".into(), make);
-    let sim = sim?;
-    let (written, write) = with_spinner(
-        format!(
-            "rendering {} frames and writing {}",
-            sim.frame_count() + sim.gray_frame_count(),
-            out.display()
-        ),
-        || sim.write_capture(out),
-    );
-    let written =
-        written.with_context(|| format!("writing the simulated capture to {}", out.display()))?;
-    Ok((written, [trace, write]))
 }

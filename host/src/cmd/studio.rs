@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use fringe_studio::source::SimParams;
 use fringe_studio::{Config, DEFAULT_PORT, RigChoice};
 
-use super::simulate::CameraSize;
+use fringe_sim::args::CameraSize;
 
 /// Arguments of `fringe studio`.
 #[derive(Debug, clap::Args)]

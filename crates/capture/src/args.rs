@@ -1,16 +1,56 @@
-//! Flags shared by `fringe capture` and `fringe scan`, resolved into a library
-//! [`CaptureRequest`] before any device opens.
+//! Flags shared by `fringe capture` and `fringe scan` (clap flag groups, feature `clap`),
+//! resolved into a [`CaptureRequest`] before any device opens. Errors name the flags because
+//! these groups define them.
 
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 
-use fringe_capture::FrameFormat;
-use fringe_capture::session::{CaptureRequest, PatternRequest, SimRequest};
-use fringe_recon::pipeline::Progress;
-use fringe_rig::devices::{CameraBackend, DevicesConfig, ProjectorBackend};
+use fringe_rig::devices::{CameraBackend, DevicesConfig, DevicesError, ProjectorBackend};
+use fringe_sim::pattern_args::PatternArgs;
 use fringe_sim::rig::{Fault, Pace};
 
-use crate::cmd::patterns::PatternArgs;
+use crate::FrameFormat;
+use crate::session::{CaptureRequest, PatternRequest, SimRequest};
+
+/// What is wrong with the capture flags.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ArgsError {
+    /// `--camera` is not `WIDTHxHEIGHT`.
+    #[error("--camera must be WIDTHxHEIGHT, e.g. 1280x1024 (got '{0}')")]
+    CameraSyntax(String),
+    /// `--camera` is outside the simulator's range.
+    #[error("--camera {width}x{height} is out of range: 8..=16384 per side")]
+    CameraRange {
+        /// Width asked for.
+        width: u32,
+        /// Height asked for.
+        height: u32,
+    },
+    /// The rig file could not be read.
+    #[error(transparent)]
+    Devices(#[from] DevicesError),
+    /// The rig file names hardware this build does not drive.
+    #[error(
+        "{}: [devices] projector = \"{projector}\" with camera backend \"{camera}\": this \
+         build drives the virtual rig only (projector = \"emulator\", camera.backend = \"sim\"); \
+         see docs/hardware.md for the hardware backends",
+        path.display()
+    )]
+    Hardware {
+        /// The rig file.
+        path: PathBuf,
+        /// Its projector backend.
+        projector: String,
+        /// Its camera backend.
+        camera: String,
+    },
+    /// Faults are injected into the virtual rig only.
+    #[error("--sim-fault needs the virtual rig")]
+    FaultNeedsSim,
+    /// `--frame-format` is neither png nor bmp.
+    #[error("--frame-format must be png or bmp (got '{0}')")]
+    FrameFormat(String),
+}
 
 /// The pattern flags: those of `fringe patterns`, and the projector gamma to pre-compensate.
 #[derive(Debug, Clone, clap::Args)]
@@ -66,20 +106,20 @@ pub struct RigFlags {
     pub frame_format: String,
 }
 
-fn camera_size(s: &str) -> anyhow::Result<[u32; 2]> {
-    let bad = || anyhow::anyhow!("--camera must be WIDTHxHEIGHT, e.g. 1280x1024 (got '{s}')");
+fn camera_size(s: &str) -> Result<[u32; 2], ArgsError> {
+    let bad = || ArgsError::CameraSyntax(s.to_owned());
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
     let (w, h): (u32, u32) =
         (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
     if !(8..=16384).contains(&w) || !(8..=16384).contains(&h) {
-        anyhow::bail!("--camera {w}x{h} is out of range: 8..=16384 per side");
+        return Err(ArgsError::CameraRange { width: w, height: h });
     }
     Ok([w, h])
 }
 
 impl RigFlags {
     /// The rig part of a request.
-    fn sim_request(&self) -> anyhow::Result<SimRequest> {
+    fn sim_request(&self) -> Result<SimRequest, ArgsError> {
         let mut req = SimRequest {
             scene: self.scene.clone(),
             seed: self.seed,
@@ -94,18 +134,17 @@ impl RigFlags {
                 (ProjectorBackend::Emulator, CameraBackend::Sim) => {
                     req.rig_file = Some(path);
                 }
-                (p, c) => anyhow::bail!(
-                    "{}: [devices] projector = \"{}\" with camera backend \"{}\": this build \
-                     drives the virtual rig only (projector = \"emulator\", camera.backend = \
-                     \"sim\"); see docs/hardware.md for the hardware backends",
-                    path.display(),
-                    p.name(),
-                    c.name()
-                ),
+                (p, c) => {
+                    return Err(ArgsError::Hardware {
+                        path,
+                        projector: p.name().to_owned(),
+                        camera: c.name().to_owned(),
+                    });
+                }
             }
         }
         if !self.sim_fault.is_empty() && req.rig_file.is_none() && self.rig != "sim" {
-            anyhow::bail!("--sim-fault needs the virtual rig");
+            return Err(ArgsError::FaultNeedsSim);
         }
         Ok(req)
     }
@@ -119,17 +158,17 @@ impl RigFlags {
     }
 
     /// Frame format.
-    fn format(&self) -> anyhow::Result<FrameFormat> {
+    fn format(&self) -> Result<FrameFormat, ArgsError> {
         match self.frame_format.as_str() {
             "png" => Ok(FrameFormat::Png),
             "bmp" => Ok(FrameFormat::Bmp),
-            other => anyhow::bail!("--frame-format must be png or bmp (got '{other}')"),
+            other => Err(ArgsError::FrameFormat(other.to_owned())),
         }
     }
 }
 
 /// The capture request these flags describe.
-pub fn request(p: &PatternFlags, r: &RigFlags) -> anyhow::Result<CaptureRequest> {
+pub fn request(p: &PatternFlags, r: &RigFlags) -> Result<CaptureRequest, ArgsError> {
     let req = CaptureRequest {
         patterns: PatternRequest {
             width: 912,
@@ -148,74 +187,4 @@ pub fn request(p: &PatternFlags, r: &RigFlags) -> anyhow::Result<CaptureRequest>
         format: r.format()?,
     };
     Ok(req)
-}
-
-/// A terminal progress bar, one per stage.
-pub struct Bar(pub indicatif::ProgressBar);
-
-impl Bar {
-    /// A new bar.
-    pub fn new() -> Self {
-        let bar = indicatif::ProgressBar::new(1);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("  {msg:24} [{bar:30}] {pos}/{len}")
-                .expect("valid template"),
-        );
-        Self(bar)
-    }
-}
-
-impl Progress for Bar {
-    fn stage(&mut self, name: &str, total: u64) {
-        self.0.set_length(total.max(1));
-        self.0.set_position(0);
-        self.0.set_message(name.to_owned());
-    }
-    fn set(&mut self, done: u64) {
-        self.0.set_position(done);
-    }
-    fn finish(&mut self) {
-        self.0.finish_and_clear();
-    }
-}
-
-/// Prints what a finished capture did.
-pub fn print_capture(done: &fringe_capture::session::Finished) {
-    let s = &done.plan.sync;
-    let t = done.plan.scan_time(0);
-    println!(
-        "  captured {} frames in {} attempt(s) ({} written, {} kept) into {}",
-        done.plan.frames(),
-        done.report.attempts,
-        done.report.written,
-        done.report.kept,
-        done.dir.display()
-    );
-    println!(
-        "  sync: pattern exposure {} µs, period {} µs ({:.1} fps), camera exposure {} µs from {:+.3} µs; one pass {:.1} ms",
-        s.exposure_us,
-        s.period_us,
-        1e6 / f64::from(s.period_us),
-        s.camera_exposure_us,
-        s.camera_start_ns as f64 / 1000.0,
-        t.total_us() as f64 / 1000.0
-    );
-}
-
-/// Set by SIGINT/SIGTERM: the capture stops after the current frame, leaving OUT.partial/.
-pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-#[cfg(unix)]
-extern "C" fn on_signal(_: libc::c_int) {
-    INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
-}
-
-/// Routes Ctrl-C and SIGTERM to [`INTERRUPTED`].
-pub fn catch_interrupts() {
-    #[cfg(unix)]
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
 }
