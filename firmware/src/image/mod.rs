@@ -68,6 +68,8 @@ mod build;
 #[cfg(feature = "alloc")]
 pub mod info;
 #[cfg(feature = "alloc")]
+pub mod recipe;
+#[cfg(feature = "alloc")]
 pub mod synthetic;
 
 #[cfg(feature = "alloc")]

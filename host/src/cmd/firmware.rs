@@ -8,13 +8,12 @@ use clap::{Subcommand, ValueEnum};
 use fringe_firmware::folder::{PatternFolder, QUANTISATION};
 use fringe_firmware::image::info::{describe, sector_summary};
 use fringe_firmware::image::layout::SECTOR_SIZE;
-use fringe_firmware::image::plan::startup_from_plan;
+use fringe_firmware::image::recipe::{self, NewSplash, Recipe};
 use fringe_firmware::image::sanity::{Finding, check_plausible as check_plausible_image};
 use fringe_firmware::image::splash::{PATTERN_HEIGHT, PATTERN_WIDTH, brg_to_rgb_in_place};
 use fringe_firmware::image::synthetic::{SyntheticOptions, minimal_image};
 use fringe_firmware::image::{
-    self, Composite, Compression, CompressionChoice, FlashImage, ImageBuilder, SeqEntry,
-    SplashLayout,
+    self, Composite, Compression, CompressionChoice, FlashImage, SplashLayout,
 };
 use fringe_firmware::sequence::BitDepth;
 use fringe_firmware::sequence::plan::{PlanRequest, SequencePlan, Trigger, plan};
@@ -354,77 +353,83 @@ impl BuildArgs {
         Ok(())
     }
 
+    /// The default sequence of `count` patterns of `depth`, planned and validated.
+    fn default_sequence(
+        &self,
+        count: usize,
+        depth: BitDepth,
+        exposure: u32,
+    ) -> anyhow::Result<SequencePlan> {
+        let mut req = PlanRequest::new(count, depth, exposure);
+        req.image_start = self.first_image;
+        req.period_us = self.period_us;
+        req.repeat = !self.once;
+        req.trigger = match self.trigger {
+            TriggerArg::Internal => Trigger::Internal,
+            TriggerArg::ExternalPositive => Trigger::ExternalPositive,
+            TriggerArg::ExternalNegative => Trigger::ExternalNegative,
+            TriggerArg::Vsync => Trigger::Vsync,
+        };
+        let p: SequencePlan = plan(&req).context("planning the default sequence")?;
+        check_default_sequence(&p)?;
+        Ok(p)
+    }
+
     fn run(self) -> anyhow::Result<()> {
         let base = load(&self.base)?;
         let img = parse(&self.base, &base)?;
-        let mut b = ImageBuilder::from_image(&img);
-        b.set_layout(match self.layout {
-            LayoutArg::Sectors => SplashLayout::LIGHTCRAFTER,
-            LayoutArg::Packed => SplashLayout::Packed,
-        });
         let depth = BitDepth::new(self.bit_depth)
             .with_context(|| format!("--bit-depth {} is outside 1..=8", self.bit_depth))?;
         self.check_splash_count(depth)?;
-        let mut new: Vec<(Vec<u8>, Option<Vec<u32>>)> = Vec::new(); // (brg, planes)
+        let mut splash = Vec::new();
         let mut pattern_count = 0;
         if let Some(dir) = &self.capture {
             let folder = PatternFolder::open(dir)?;
             pattern_count = folder.files().len();
-            for c in folder.composites(depth, QUANTISATION)? {
-                new.push((Vec::new(), Some(c)));
-            }
+            splash
+                .extend(folder.composites(depth, QUANTISATION)?.into_iter().map(NewSplash::Planes));
         }
         for p in &self.images {
-            new.push((read_rgb_image(p)?.2, None));
+            splash.push(NewSplash::Brg(read_rgb_image(p)?.2));
         }
-        if new.is_empty() && self.exposure_us.is_none() {
+        if splash.is_empty() && self.exposure_us.is_none() {
             bail!("nothing to build: give --capture DIR or --images FILE…");
         }
         let first = self.first_image as usize;
-        if first > b.splash_count() {
-            bail!(
-                "--first-image {first}: the base image has only {} splash images",
-                b.splash_count()
-            );
+        let have = img.splash_block().count as usize;
+        if first > have {
+            bail!("--first-image {first}: the base image has only {have} splash images");
         }
-        let choice = self.compression.choice();
-        for (i, (brg, planes)) in new.iter().enumerate() {
-            let c = match planes {
-                Some(w) => Composite::from_planes(PATTERN_WIDTH, PATTERN_HEIGHT, w)?,
-                None => Composite::from_brg(PATTERN_WIDTH, PATTERN_HEIGHT, brg)?,
-            };
-            let idx = first + i;
-            let comp = if idx < b.splash_count() {
-                b.replace_splash(idx, &c, choice)?
-            } else {
-                b.append_splash(&c, choice)?.1
-            };
-            println!("splash image {idx}: {}", comp.name());
+        if self.capture.is_some() && self.exposure_us.is_none() {
+            bail!("--capture needs --exposure-us for the default sequence");
         }
-        if self.drop_others {
-            b.truncate_splash(first + new.len());
+        let count = if pattern_count > 0 {
+            pattern_count
+        } else {
+            splash.len() * depth.patterns_per_image() as usize
+        };
+        let startup = match self.exposure_us {
+            Some(exposure) => {
+                Some((self.default_sequence(count, depth, exposure)?, !self.no_autostart))
+            }
+            None => None,
+        };
+        let recipe = Recipe {
+            layout: match self.layout {
+                LayoutArg::Sectors => SplashLayout::LIGHTCRAFTER,
+                LayoutArg::Packed => SplashLayout::Packed,
+            },
+            first_image: first,
+            splash,
+            compression: self.compression.choice(),
+            drop_others: self.drop_others,
+            startup,
+        };
+        let built = recipe::build(&img, &recipe)?;
+        for (i, comp) in built.compressions.iter().enumerate() {
+            println!("splash image {}: {}", first + i, comp.name());
         }
-        if let Some(exposure) = self.exposure_us {
-            let count = if pattern_count > 0 {
-                pattern_count
-            } else {
-                new.len() * depth.patterns_per_image() as usize
-            };
-            let mut req = PlanRequest::new(count, depth, exposure);
-            req.image_start = self.first_image;
-            req.period_us = self.period_us;
-            req.repeat = !self.once;
-            req.trigger = match self.trigger {
-                TriggerArg::Internal => Trigger::Internal,
-                TriggerArg::ExternalPositive => Trigger::ExternalPositive,
-                TriggerArg::ExternalNegative => Trigger::ExternalNegative,
-                TriggerArg::Vsync => Trigger::Vsync,
-            };
-            let p: SequencePlan = plan(&req).context("planning the default sequence")?;
-            check_default_sequence(&p)?;
-            let mut entries = vec![SeqEntry::default(); p.steps().len()];
-            let seq = startup_from_plan(&p, &mut entries, !self.no_autostart)?;
-            b.set_startup(&seq)?;
+        if let Some((p, _)) = &recipe.startup {
             println!(
                 "default sequence: {} patterns of {} bit from images {}…, exposure {} µs, period {} µs",
                 count,
@@ -433,10 +438,8 @@ impl BuildArgs {
                 p.exposure_us,
                 p.period_us
             );
-        } else if self.capture.is_some() {
-            bail!("--capture needs --exposure-us for the default sequence");
         }
-        let out = b.build()?;
+        let out = built.bytes;
         // Check what we wrote parses back.
         let built = FlashImage::parse(&out).context("internal: the built image does not parse")?;
         image::write_atomic(&self.out, &out)
