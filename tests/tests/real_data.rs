@@ -412,7 +412,7 @@ fn opencv_matrix(xml: &str, name: &str) -> Vec<f64> {
 
 /// SLStudio skull, 2 × 3-step, triangulated with SLStudio's own calibration (`calibration.xml`,
 /// projector addressed as 1824 columns; its small projector distortion left out, as SLStudio's
-/// cloud does) against SLStudio's Gray-code point cloud of the same skull in the same pose.
+/// cloud does), read through a `rig.toml`, against SLStudio's Gray-code point cloud of the same skull in the same pose.
 /// Each reference point is projected into the camera and compared with our surface
 /// interpolated at that exact position (so the distance is along its ray, not to the nearest
 /// pixel's point): a real, ground-truth-free check of decode + triangulation together.
@@ -449,8 +449,25 @@ fn slstudio_skull_triangulates_onto_the_gray_code_cloud() {
         },
         reference_plane: None,
     };
-    let (_dir, capture, opts) =
+    let (dir, _, opts) =
         open_capture(&scene, &l, 912, 1140, l["phase_offset"].as_f64().unwrap(), false);
+    // SLStudio's calibration written as a rig.toml (1824-column addressing stated) and read
+    // back the way `fringe reconstruct --rig` reads it.
+    let file = fringe_recon::rig::RigFile {
+        rig,
+        addressing: Some(fringe_recon::rig::Addressing::Doubled),
+        response: None,
+        warnings: Vec::new(),
+    };
+    let rig_path = dir.path().join("slstudio-rig.toml");
+    std::fs::write(&rig_path, file.to_toml()).unwrap();
+    let read = fringe_recon::rig::RigFile::load(&rig_path).unwrap();
+    assert_eq!(read.addressing(), fringe_recon::rig::Addressing::Doubled);
+    read.check_pattern(912, 1140).unwrap();
+    let capture =
+        pipeline::load_capture_with(dir.path(), Some(&rig_path), true, &mut NoProgress).unwrap();
+    let rig = capture.rig.clone().expect("the rig.toml was read");
+    assert_eq!(rig, file.rig);
     let r = pipeline::decode_phase_shift(&capture, &opts, &mut NoProgress).unwrap();
     let d = &r.decoded;
     let (w, h) = (d.width, d.height);

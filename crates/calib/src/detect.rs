@@ -8,10 +8,16 @@
 //!    exactly four times (two dark and two bright sectors); the crossings give the directions of
 //!    the two edges. Vignetting and uneven light leave this test unchanged.
 //! 3. **Sub-pixel refinement** by gradient orthogonality (the principle of OpenCV's
-//!    `cornerSubPix`): at every pixel `p` near the corner `q` the image gradient `g` is
-//!    perpendicular to `p − q`, so `q` solves `Σ w g gᵀ (q − p) = 0`, iterated with a Gaussian
-//!    window re-centred on `q`. The window grows with the square size (more pixels average more
-//!    noise) but stays inside the neighbouring squares.
+//!    `cornerSubPix`): at every point `p` near the corner `q` the image gradient `g` is
+//!    perpendicular to `p − q`, so `q` solves `Σ w |g| n nᵀ (q − p) = 0` (`n = g / |g|`),
+//!    iterated with a Gaussian window re-centred on `q`. The window grows with the square size
+//!    (more pixels average more noise) but stays inside the neighbouring squares. Two choices
+//!    keep it unbiased on pixel-integrated images: the gradient is evaluated on offsets that
+//!    are whole pixels from `q` with a kernel support symmetric about each point, so the samples
+//!    are point-symmetric about a true junction; and the weight is `|g|`, not `|g|²`: across a
+//!    sampled edge the gradient is a mixture of two kernels whose weights are linear in the
+//!    edge's sub-pixel position, which a first moment follows exactly and a second moment
+//!    does not (`|g|²` moves corners by up to 0.03 px towards the pixel grid).
 //! 4. **Ordering.** Neighbours are found along each corner's edge directions and indexed by a
 //!    breadth-first walk; the grid must be complete (a partial view cannot be indexed without
 //!    markers and is reported as such). The board frame is made right-handed (its z axis points
@@ -46,23 +52,28 @@ impl Image {
     /// `sigma` pixels, evaluated exactly (derivative-of-Gaussian weights over the pixels
     /// around it, no interpolation), so it is the same function wherever it is sampled.
     fn gradient(&self, x: f64, y: f64, sigma: f64) -> [f64; 2] {
-        let r = (3.0 * sigma).ceil() as isize;
-        let (x0, y0) = (x.round() as isize, y.round() as isize);
+        // The support is every pixel within 4σ of `(x, y)` on each axis, symmetric about the
+        // point itself: a window centred on the nearest pixel would cut the kernel unevenly
+        // and pull the gradient towards the pixel grid (a bias of a few hundredths of a pixel
+        // on the refined corners).
+        let reach = 4.0 * sigma;
         let s2 = 2.0 * sigma * sigma;
-        let weights = |c: f64, c0: isize| -> Vec<(f64, f64)> {
-            (-r..=r)
-                .map(|k| {
-                    let d = (c0 + k) as f64 - c;
+        let weights = |c: f64| -> (isize, Vec<(f64, f64)>) {
+            let (lo, hi) = ((c - reach).ceil() as isize, (c + reach).floor() as isize);
+            let w = (lo..=hi)
+                .map(|p| {
+                    let d = p as f64 - c;
                     let g = (-d * d / s2).exp();
                     (g, d * g)
                 })
-                .collect()
+                .collect();
+            (lo, w)
         };
-        let (wx, wy) = (weights(x, x0), weights(y, y0));
+        let ((x0, wx), (y0, wy)) = (weights(x), weights(y));
         let (mut sx, mut sy, mut norm) = (0.0, 0.0, 0.0);
         for (j, &(gy, dgy)) in wy.iter().enumerate() {
             for (i, &(gx, dgx)) in wx.iter().enumerate() {
-                let v = f64::from(self.at(x0 - r + i as isize, y0 - r + j as isize));
+                let v = f64::from(self.at(x0 + i as isize, y0 + j as isize));
                 sx += dgx * gy * v;
                 sy += gx * dgy * v;
                 norm += gx * gy;
@@ -131,8 +142,11 @@ const RESPONSE_SIGMA: f64 = 1.5;
 const CIRCLE_RADIUS: f64 = 5.0;
 /// Angular tolerance for a neighbour along an edge direction, radians.
 const NEIGHBOUR_TOLERANCE: f64 = 0.3;
-/// Smoothing of the gradients used by the sub-pixel refinement, pixels.
-const GRADIENT_SIGMA: f64 = 1.0;
+/// Smoothing of the gradients used by the sub-pixel refinement, pixels (at most; less on
+/// boards whose squares are under 16 pixels). A sharp edge sampled by pixels has a gradient
+/// profile that is the mixture of two kernels one pixel apart, weighted by the edge's
+/// sub-pixel position; the wider the kernel the closer its first moment stays to the edge.
+const GRADIENT_SIGMA: f64 = 2.0;
 
 /// Detects the `cols × rows` inner corners of a checkerboard; returns them row-major
 /// (`j · cols + i` is corner `(i, j)`), in pixel-centre coordinates.
@@ -367,6 +381,38 @@ fn order(junctions: &[Junction], cols: usize, rows: usize) -> Result<Vec<[f64; 2
     orient(&at, si, sj, cols, rows, junctions)
 }
 
+/// Orders the points of a `cols × rows` grid that carry no edge directions of their own (the
+/// centres of a circle grid): each point's two grid directions are those of its nearest
+/// neighbour and of the most perpendicular of the next three, then the walk of step 4.
+pub(crate) fn order_grid(
+    points: &[[f64; 2]],
+    cols: usize,
+    rows: usize,
+) -> Result<Vec<[f64; 2]>, DetectError> {
+    let junctions: Vec<Junction> = points
+        .iter()
+        .map(|&p| {
+            let mut near: Vec<(f64, [f64; 2])> = points
+                .iter()
+                .map(|&q| sub(q, p))
+                .filter(|v| norm(*v) > 0.0)
+                .map(|v| (norm(v), unit(v)))
+                .collect();
+            near.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let e1 = near.first().map_or([1.0, 0.0], |n| n.1);
+            let across = |e: &[f64; 2]| (e[0] * e1[0] + e[1] * e1[1]).abs();
+            let e2 = near
+                .iter()
+                .skip(1)
+                .take(3)
+                .min_by(|a, b| across(&a.1).total_cmp(&across(&b.1)))
+                .map_or([-e1[1], e1[0]], |n| n.1);
+            Junction { p, edges: [e1, e2] }
+        })
+        .collect();
+    order(&junctions, cols, rows)
+}
+
 /// Picks the index map of step 4 and returns the corners row-major in board order.
 fn orient(
     at: &dyn Fn(usize, usize) -> [f64; 2],
@@ -433,6 +479,7 @@ pub fn refine(img: &Image, p: [f64; 2], spacing: f64) -> [f64; 2] {
     let half = (0.3 * spacing).clamp(3.0, 12.0);
     let r = half.ceil() as isize;
     let sigma = 0.6 * half;
+    let gradient_sigma = (spacing / 8.0).clamp(1.0, GRADIENT_SIGMA);
     let mut q = p;
     for _ in 0..30 {
         // The window is resampled on offsets that are whole pixels from `q` itself, so the
@@ -446,8 +493,12 @@ pub fn refine(img: &Image, p: [f64; 2], spacing: f64) -> [f64; 2] {
                 if d2 > half * half {
                     continue;
                 }
-                let [gx, gy] = img.gradient(q[0] + ox, q[1] + oy, GRADIENT_SIGMA);
-                let w = (-d2 / (2.0 * sigma * sigma)).exp();
+                let [gx, gy] = img.gradient(q[0] + ox, q[1] + oy, gradient_sigma);
+                let mag = gx.hypot(gy);
+                if mag <= 0.0 {
+                    continue;
+                }
+                let w = (-d2 / (2.0 * sigma * sigma)).exp() / mag;
                 let (a, b, c) = (w * gx * gx, w * gx * gy, w * gy * gy);
                 g11 += a;
                 g12 += b;
@@ -502,28 +553,53 @@ fn aligned(edges: &[[f64; 2]; 2], to: [f64; 2]) -> [f64; 2] {
 mod tests {
     use super::*;
 
-    /// An anti-aliased X-junction at a known sub-pixel position is refined onto it.
-    #[test]
-    fn refine_finds_a_subpixel_junction() {
-        let (w, h) = (41, 41);
-        let (x0, y0) = (20.37, 19.81);
+    /// A 61 × 61 image of an X-junction at `(x0, y0)`, its edges rotated by `angle`, each pixel
+    /// the mean over its area (exact for axis-aligned edges, else 128 × 128 sub-samples).
+    fn junction(x0: f64, y0: f64, angle: f64) -> Image {
+        let (w, h) = (61, 61);
+        let (bright, dark) = (200.0, 30.0);
+        let (c, s) = (angle.cos(), angle.sin());
         let mut data = vec![0f32; w * h];
         for y in 0..h {
             for x in 0..w {
-                let mut s = 0.0;
-                for a in 0..8 {
-                    for b in 0..8 {
-                        let px = x as f64 - 0.5 + (b as f64 + 0.5) / 8.0 - x0;
-                        let py = y as f64 - 0.5 + (a as f64 + 0.5) / 8.0 - y0;
-                        s += if (px > 0.0) == (py > 0.0) { 200.0 } else { 30.0 };
+                let v = if angle == 0.0 {
+                    // Shares of the pixel right of and below the edges.
+                    let fx = (x as f64 + 0.5 - x0).clamp(0.0, 1.0);
+                    let fy = (y as f64 + 0.5 - y0).clamp(0.0, 1.0);
+                    let lit = fx * fy + (1.0 - fx) * (1.0 - fy);
+                    dark + (bright - dark) * lit
+                } else {
+                    let n = 128;
+                    let mut sum = 0.0;
+                    for a in 0..n {
+                        for b in 0..n {
+                            let px = x as f64 - 0.5 + (b as f64 + 0.5) / n as f64 - x0;
+                            let py = y as f64 - 0.5 + (a as f64 + 0.5) / n as f64 - y0;
+                            let (u, v) = (c * px + s * py, -s * px + c * py);
+                            sum += if (u > 0.0) == (v > 0.0) { bright } else { dark };
+                        }
                     }
-                }
-                data[y * w + x] = (s / 64.0) as f32;
+                    sum / (n * n) as f64
+                };
+                data[y * w + x] = v as f32;
             }
         }
-        let img = Image { width: w, height: h, data };
-        let q = refine(&img, [20.0, 20.0], 30.0);
-        // Known residual bias of about 0.1 px on this synthetic junction (under investigation).
-        assert!((q[0] - x0).abs() < 0.15 && (q[1] - y0).abs() < 0.15, "{q:?}");
+        Image { width: w, height: h, data }
+    }
+
+    /// Anti-aliased X-junctions at sub-pixel positions are refined onto them within 0.01 px,
+    /// whatever their position in the pixel and their rotation.
+    #[test]
+    fn refine_finds_a_subpixel_junction() {
+        for angle in [0.0, 0.3, 0.7] {
+            for (x0, y0) in [(30.37, 29.81), (30.25, 30.1), (29.9, 30.45), (30.5, 30.0)] {
+                let img = junction(x0, y0, angle);
+                for spacing in [30.0, 60.0] {
+                    let q = refine(&img, [30.0, 30.0], spacing);
+                    let e = (q[0] - x0).hypot(q[1] - y0);
+                    assert!(e < 0.01, "angle {angle}, ({x0}, {y0}), spacing {spacing}: {q:?}");
+                }
+            }
+        }
     }
 }

@@ -186,13 +186,13 @@ type Observation = Result<(Observed, (usize, usize)), CalibError>;
 /// Detects the board and decodes the fringes of `pose`.
 fn observe(pose: &PoseInput, board: &Board, decode: &DecodeOptions) -> Observation {
     let img = read_image(&pose.board)?;
-    if board.kind == BoardKind::Circles {
-        return Err(CalibError::Unsupported("circle-grid detection".into()));
-    }
     let (cols, rows) = (board.cols as usize, board.rows as usize);
-    let camera = detect::detect_checkerboard(&img, cols, rows)
-        .map_err(|e| CalibError::Pose { pose: pose.name.clone(), message: e.to_string() })?;
-    let (maps, projector) = match &pose.fringes {
+    let camera = match board.kind {
+        BoardKind::Checkerboard => detect::detect_checkerboard(&img, cols, rows),
+        BoardKind::Circles => crate::circles::detect_circles(&img, cols, rows),
+    }
+    .map_err(|e| CalibError::Pose { pose: pose.name.clone(), message: e.to_string() })?;
+    let maps = match &pose.fringes {
         Some((v, h)) => {
             let maps = projector::decode_pose(v, h, decode)?;
             if (maps.width, maps.height) != (img.width, img.height) {
@@ -204,13 +204,25 @@ fn observe(pose: &PoseInput, board: &Board, decode: &DecodeOptions) -> Observati
                     ),
                 });
             }
-            let spacing = spacing(&camera, cols, rows);
-            let pc = projector::projector_corners(&maps, &camera, spacing);
-            (Some(maps), Some(pc))
+            Some(maps)
         }
-        None => (None, None),
+        None => None,
     };
-    Ok((Observed { camera, maps, projector }, (img.width, img.height)))
+    Ok((Observed { camera, maps, projector: None }, (img.width, img.height)))
+}
+
+/// The projector corners of every observed pose with fringes, the local homographies fitted
+/// in camera pixels undistorted by `camera` (an intrinsics vector).
+fn projector_corners(used: &mut [(&PoseInput, Observed)], board: &Board, camera: &[f64]) {
+    let (cols, rows) = (board.cols as usize, board.rows as usize);
+    let undistort = |p: [f64; 2]| model::undistort_pixel(camera, p);
+    used.par_iter_mut().for_each(|(_, o)| {
+        if let Some(maps) = &o.maps {
+            let spacing = spacing(&o.camera, cols, rows);
+            o.projector =
+                Some(projector::projector_corners(maps, &o.camera, spacing, Some(&undistort)));
+        }
+    });
 }
 
 /// Median neighbour spacing of a corner grid, pixels.
@@ -275,6 +287,12 @@ pub fn calibrate(folder: &CalibFolder, opts: &CalibOptions) -> Result<Calibratio
         warnings.push(format!("{name}: not a pose (no board.png), ignored"));
     }
     let points = board.points();
+    // The camera alone first: its distortion straightens the local homographies of the
+    // projector corners.
+    let cam_views: Vec<Vec<[f64; 2]>> = used.iter().map(|(_, o)| o.camera.clone()).collect();
+    let (cam_fit, _) = solve::calibrate_camera(&points, &cam_views, opts.camera_model)
+        .map_err(|e| CalibError::Degenerate(e.to_string()))?;
+    projector_corners(&mut used, board, &cam_fit.params[..model::INTRINSICS]);
     let views: Vec<ViewCorners> = used
         .iter()
         .map(|(_, o)| ViewCorners { camera: o.camera.clone(), projector: o.projector.clone() })
@@ -356,33 +374,47 @@ fn pose_result(
 }
 
 /// RMS distance to their best plane of the board points triangulated (camera ray against the
-/// plane of the decoded projector column) inside the corner grid.
+/// plane of the decoded projector column) inside the corner grid, mm.
+///
+/// Pixels on black squares have a few times less modulation than white ones and are noisier;
+/// pixels whose fringe order was decoded wrongly lie a whole fringe pitch (millimetres) off the
+/// board. Both would make the figure about the decoder, not the calibration, so the plane is fitted
+/// robustly ([`robust_plane_rms`]) to the pixels whose modulation is at least half the window's
+/// brightest.
 fn flatness(rig: &Rig, maps: &ProjectorMaps, corners: &[[f64; 2]], board: &Board) -> Option<f64> {
     let (cols, rows) = (board.cols as usize, board.rows as usize);
     let quad =
         [corners[0], corners[cols - 1], corners[cols * rows - 1], corners[cols * (rows - 1)]];
     let (x0, x1) = quad.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p[0]), a.1.max(p[0])));
     let (y0, y1) = quad.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p[1]), a.1.max(p[1])));
-    let mut pts = Vec::new();
-    for y in (y0.ceil() as usize..=(y1.floor() as usize).min(maps.height - 1)).step_by(2) {
-        for x in (x0.ceil() as usize..=(x1.floor() as usize).min(maps.width - 1)).step_by(2) {
-            if !inside(&quad, [x as f64, y as f64]) {
-                continue;
-            }
-            let c = maps.column[y * maps.width + x];
-            if !c.is_finite() {
-                continue;
-            }
-            if let Some(p) = intersect(rig, true, x as f64, y as f64, f64::from(c)) {
-                pts.push(Vector3::from(p));
-            }
-        }
-    }
-    plane_rms(&pts)
+    let xs = x0.ceil().max(0.0) as usize..=(x1.floor().max(0.0) as usize).min(maps.width - 1);
+    let ys = y0.ceil().max(0.0) as usize..=(y1.floor().max(0.0) as usize).min(maps.height - 1);
+    let pixels: Vec<usize> = ys
+        .flat_map(|y| xs.clone().map(move |x| y * maps.width + x))
+        .filter(|&i| inside(&quad, [(i % maps.width) as f64, (i / maps.width) as f64]))
+        .filter(|&i| maps.column[i].is_finite())
+        .collect();
+    let mut b: Vec<f32> = pixels.iter().map(|&i| maps.modulation[i]).collect();
+    b.sort_by(f32::total_cmp);
+    let bright = *b.get(b.len() * 95 / 100)?;
+    let pts: Vec<Vector3<f64>> = pixels
+        .par_iter()
+        .filter(|&&i| maps.modulation[i] >= 0.5 * bright)
+        .filter_map(|&i| {
+            let (x, y) = ((i % maps.width) as f64, (i / maps.width) as f64);
+            intersect(rig, true, x, y, f64::from(maps.column[i])).map(Vector3::from)
+        })
+        .collect();
+    robust_plane_rms(&pts)
 }
 
 /// RMS distance of `pts` to their least-squares plane.
 pub fn plane_rms(pts: &[Vector3<f64>]) -> Option<f64> {
+    fit_plane(pts).map(|(_, _, rms)| rms)
+}
+
+/// The least-squares plane of `pts` (centroid, unit normal) and the RMS distance to it.
+fn fit_plane(pts: &[Vector3<f64>]) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
     if pts.len() < 10 {
         return None;
     }
@@ -390,8 +422,31 @@ pub fn plane_rms(pts: &[Vector3<f64>]) -> Option<f64> {
     let c = pts.iter().sum::<Vector3<f64>>() / n;
     let cov: Matrix3<f64> = pts.iter().map(|p| (p - c) * (p - c).transpose()).sum();
     let eig = cov.symmetric_eigen();
-    let min = eig.eigenvalues.iter().copied().fold(f64::INFINITY, f64::min);
-    Some((min.max(0.0) / n).sqrt())
+    let (k, min) =
+        eig.eigenvalues.iter().copied().enumerate().min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let normal = eig.eigenvectors.column(k).into_owned();
+    Some((c, normal, (min.max(0.0) / n).sqrt()))
+}
+
+/// RMS distance of `pts` to their plane after dropping gross outliers: points farther than 5
+/// robust standard deviations (1.4826 × the median absolute distance) from the plane, refitted
+/// until none is dropped.
+pub fn robust_plane_rms(pts: &[Vector3<f64>]) -> Option<f64> {
+    let mut kept: Vec<Vector3<f64>> = pts.to_vec();
+    for _ in 0..10 {
+        let (c, normal, rms) = fit_plane(&kept)?;
+        let d: Vec<f64> = kept.iter().map(|p| (p - c).dot(&normal).abs()).collect();
+        let mut sorted = d.clone();
+        sorted.sort_by(f64::total_cmp);
+        let limit = 5.0 * 1.4826 * sorted[sorted.len() / 2];
+        let inliers: Vec<Vector3<f64>> =
+            kept.iter().zip(&d).filter(|(_, d)| **d <= limit).map(|(p, _)| *p).collect();
+        if inliers.len() == kept.len() {
+            return Some(rms);
+        }
+        kept = inliers;
+    }
+    fit_plane(&kept).map(|(_, _, rms)| rms)
 }
 
 fn inside(quad: &[[f64; 2]; 4], p: [f64; 2]) -> bool {

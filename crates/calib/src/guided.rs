@@ -7,7 +7,10 @@
 
 use std::path::Path;
 
+use crate::CalibError;
+use crate::board::Board;
 use crate::detect::{self, Image};
+use crate::folder::MIN_POSES;
 
 /// What the guided loop needs from the rig.
 pub trait PoseSource {
@@ -62,6 +65,11 @@ impl Coverage {
         }
     }
 
+    /// Share of the 10 × 8 image cells covered by the kept poses.
+    pub fn share(&self) -> f64 {
+        self.cells.iter().filter(|&&c| c).count() as f64 / 80.0
+    }
+
     /// Keeps the corners of an accepted pose.
     pub fn keep(&mut self, img: &Image, corners: &[[f64; 2]]) {
         if self.cells.is_empty() {
@@ -69,4 +77,113 @@ impl Coverage {
         }
         Self::mark(&mut self.cells, img, corners);
     }
+}
+
+/// How many poses the guided capture keeps, and how many live frames it looks at at most.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GuidedOptions {
+    /// Poses to keep.
+    pub poses: usize,
+    /// Live frames to look at before giving up.
+    pub max_frames: usize,
+}
+
+impl Default for GuidedOptions {
+    fn default() -> Self {
+        Self { poses: 15, max_frames: 60 }
+    }
+}
+
+/// The regions of a 3 × 3 division of the image that no kept corner covers, named for the
+/// user ("top left", "centre", ...).
+pub fn uncovered_regions(coverage: &Coverage) -> Vec<&'static str> {
+    const NAMES: [&str; 9] = [
+        "top left",
+        "top",
+        "top right",
+        "left",
+        "centre",
+        "right",
+        "bottom left",
+        "bottom",
+        "bottom right",
+    ];
+    if coverage.cells.is_empty() {
+        return NAMES.to_vec();
+    }
+    let mut seen = [false; 9];
+    for j in 0..8 {
+        for i in 0..10 {
+            if coverage.cells[j * 10 + i] {
+                seen[(j * 3 / 8) * 3 + i * 3 / 10] = true;
+            }
+        }
+    }
+    NAMES.iter().zip(seen).filter(|(_, s)| !s).map(|(n, _)| *n).collect()
+}
+
+/// The guided capture: looks at live frames one by one, says for each whether the board was
+/// found and what coverage it would add, captures every pose whose board was found into
+/// `dir/pose_NN/` (board under flat light and both fringe folders) and writes `dir/calib.toml`.
+/// Returns the number of poses kept.
+///
+/// Fails with [`CalibError::TooFewPoses`] when fewer than 3 poses were kept within
+/// `opts.max_frames` frames.
+pub fn run(
+    source: &mut dyn PoseSource,
+    dir: &Path,
+    board: &Board,
+    opts: &GuidedOptions,
+    say: &mut dyn FnMut(&str),
+) -> Result<usize, CalibError> {
+    let (cols, rows) = (board.cols as usize, board.rows as usize);
+    std::fs::create_dir_all(dir)
+        .map_err(|source| CalibError::Io { path: dir.to_owned(), source })?;
+    let mut coverage = Coverage::default();
+    let mut kept = 0;
+    for frame in 0..opts.max_frames {
+        if kept == opts.poses {
+            break;
+        }
+        let img = source
+            .grab()
+            .map_err(|message| CalibError::Pose { pose: format!("live frame {frame}"), message })?;
+        let before = coverage.share();
+        let fb = coverage.look(&img, cols, rows);
+        let Some(corners) = fb.corners else {
+            say(&format!(
+                "frame {frame}: {}: move the board fully into view, facing the camera and projector",
+                fb.problem.unwrap_or_default()
+            ));
+            continue;
+        };
+        let name = format!("pose_{kept:02}");
+        source
+            .capture_pose(&dir.join(&name))
+            .map_err(|message| CalibError::Pose { pose: name.clone(), message })?;
+        coverage.keep(&img, &corners);
+        kept += 1;
+        let missing = uncovered_regions(&coverage);
+        let hint = if missing.is_empty() {
+            "every part of the image has corners; keep varying the tilt".to_owned()
+        } else {
+            format!("no corners yet at the {}", missing.join(", "))
+        };
+        say(&format!(
+            "frame {frame}: board found, kept as {name} ({kept}/{}): coverage {:.0}% (+{:.0}%); {hint}",
+            opts.poses,
+            100.0 * fb.coverage,
+            100.0 * (fb.coverage - before)
+        ));
+    }
+    if kept < MIN_POSES {
+        return Err(CalibError::TooFewPoses {
+            dir: dir.to_owned(),
+            usable: kept,
+            detail: format!("poses with the board found in {} live frames", opts.max_frames),
+        });
+    }
+    let p = dir.join("calib.toml");
+    std::fs::write(&p, board.to_toml()).map_err(|source| CalibError::Io { path: p, source })?;
+    Ok(kept)
 }

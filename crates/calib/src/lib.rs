@@ -12,7 +12,7 @@
 //! ```
 //!
 //! * [`board`]: the target (`calib.toml`, `--board 9x7 --square 20`);
-//! * [`detect`]: checkerboard corners;
+//! * [`detect`]: checkerboard corners; [`circles`]: circle-grid centres;
 //! * [`zhang`]: homographies and the closed form;
 //! * [`model`], [`lm`], [`solve`]: the camera model, the optimiser and the fits;
 //! * [`projector`]: decoding fringes into projector corners (diamond-DMD addressing);
@@ -24,6 +24,7 @@
 use std::path::PathBuf;
 
 pub mod board;
+pub mod circles;
 pub mod detect;
 pub mod folder;
 pub mod guided;

@@ -129,3 +129,43 @@ pub fn from_rig_pose(p: &Pose) -> [f64; POSE] {
     let r = Rotation3::from_matrix(&m);
     pose_vector(&r, &Vector3::from(p.translation))
 }
+
+/// The pixel an ideal pinhole with the same `fx, fy, cx, cy` as intrinsics vector `k` would
+/// see for the distorted pixel `p` (the distortion inverted by fixed-point iteration).
+pub fn undistort_pixel(k: &[f64], p: [f64; 2]) -> [f64; 2] {
+    let (xd, yd) = ((p[0] - k[2]) / k[0], (p[1] - k[3]) / k[1]);
+    let (k1, k2, p1, p2, k3) = (k[4], k[5], k[6], k[7], k[8]);
+    let (mut a, mut b) = (xd, yd);
+    for _ in 0..30 {
+        let r2 = a * a + b * b;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let dx = 2.0 * p1 * a * b + p2 * (r2 + 2.0 * a * a);
+        let dy = p1 * (r2 + 2.0 * b * b) + 2.0 * p2 * a * b;
+        let (na, nb) = ((xd - dx) / radial, (yd - dy) / radial);
+        let done = (na - a).abs() + (nb - b).abs() < 1e-14;
+        (a, b) = (na, nb);
+        if done {
+            break;
+        }
+    }
+    [k[0] * a + k[2], k[1] * b + k[3]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Undistorting a projected pixel gives the pinhole projection of the same point.
+    #[test]
+    fn undistort_inverts_the_distortion() {
+        let k = [2700.0, 2690.0, 643.0, 509.0, -0.2, 0.1, 0.001, -0.002, 0.05];
+        let mut pinhole = k;
+        pinhole[4..].fill(0.0);
+        for x in [Vector3::new(-120.0, 90.0, 500.0), Vector3::new(30.0, -140.0, 450.0)] {
+            let d = project(&k, &x).unwrap();
+            let u = undistort_pixel(&k, d);
+            let want = project(&pinhole, &x).unwrap();
+            assert!((u[0] - want[0]).hypot(u[1] - want[1]) < 1e-8, "{u:?} {want:?}");
+        }
+    }
+}

@@ -39,8 +39,10 @@ pub struct ProjectorMaps {
     pub row: Vec<f32>,
     /// Pattern size in native pixels `(columns, rows)`.
     pub pattern: (u32, u32),
-    /// Modulation of the vertical fringes (the flatness check weighs by it).
+    /// Modulation `B` of the vertical fringes, grey levels (the column's noise is ∝ 1/B).
     pub modulation: Vec<f32>,
+    /// Modulation `B` of the horizontal fringes (the row's noise is ∝ 1/B).
+    pub row_modulation: Vec<f32>,
 }
 
 /// What a pose's fringe folders need.
@@ -90,7 +92,7 @@ pub fn decode_pose(
     opts: &DecodeOptions,
 ) -> Result<ProjectorMaps, CalibError> {
     let (col, pat_v, ov, modulation, w, h) = decode_one(vertical, opts)?;
-    let (row, pat_h, oh, _, w2, h2) = decode_one(horizontal, opts)?;
+    let (row, pat_h, oh, row_modulation, w2, h2) = decode_one(horizontal, opts)?;
     let wrong = |dir: &Path, want: &str| CalibError::Decode {
         path: dir.to_owned(),
         message: format!("its capture.toml says the fringes are not {want}"),
@@ -112,89 +114,139 @@ pub fn decode_pose(
     }
     let k = opts.addressing.column_scale() as f32;
     let column = col.into_iter().map(|c| c * k).collect();
-    Ok(ProjectorMaps { width: w, height: h, column, row, pattern: pat_v, modulation })
+    Ok(ProjectorMaps {
+        width: w,
+        height: h,
+        column,
+        row,
+        pattern: pat_v,
+        modulation,
+        row_modulation,
+    })
 }
 
 /// Smallest share of decoded pixels in a corner's window for its projector coordinates.
 const MIN_COVERAGE: f64 = 0.3;
 
+/// Maps a distorted camera pixel to the pixel an ideal pinhole with the same `fx, fy, cx, cy`
+/// would see (lens distortion removed), or leaves it as it is.
+pub type Undistort<'a> = &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync);
+
 /// The projector coordinates of every camera corner (NaN where too few pixels around it were
 /// decoded): local homographies over a window of radius `0.45 · spacing` camera pixels.
+///
+/// With `undistort` (the camera's current model), the fit runs in undistorted camera pixels,
+/// where the board plane maps to the projector by an exact homography; without it, in raw
+/// pixels, where the homography is a local approximation.
 pub fn projector_corners(
     maps: &ProjectorMaps,
     corners: &[[f64; 2]],
     spacing: f64,
+    undistort: Option<Undistort<'_>>,
 ) -> Vec<[f64; 2]> {
     let radius = (0.45 * spacing).clamp(5.0, 60.0);
-    corners.iter().map(|&c| local_homography(maps, c, radius).unwrap_or([f64::NAN; 2])).collect()
+    corners
+        .iter()
+        .map(|&c| local_homography(maps, c, radius, undistort).unwrap_or([f64::NAN; 2]))
+        .collect()
 }
 
-/// Fits the camera → projector homography to the decoded pixels within `radius` of `c` and
-/// maps `c` through it.
-fn local_homography(maps: &ProjectorMaps, c: [f64; 2], radius: f64) -> Option<[f64; 2]> {
-    let r = radius.ceil() as isize;
-    let (cx, cy) = (c[0].round() as isize, c[1].round() as isize);
-    let mut cam = Vec::new();
-    let mut proj = Vec::new();
-    let mut total = 0usize;
-    for dy in -r..=r {
-        for dx in -r..=r {
-            let (x, y) = (cx + dx, cy + dy);
-            if (dx * dx + dy * dy) as f64 > radius * radius {
-                continue;
-            }
-            total += 1;
-            if x < 0 || y < 0 || x as usize >= maps.width || y as usize >= maps.height {
-                continue;
-            }
-            let i = y as usize * maps.width + x as usize;
-            let (u, v) = (maps.column[i], maps.row[i]);
-            if u.is_finite() && v.is_finite() {
-                cam.push([x as f64 - c[0], y as f64 - c[1]]);
-                proj.push([f64::from(u), f64::from(v)]);
+/// The decoded pixels of one corner's window: camera positions relative to the corner and
+/// projector coordinates. (All pixels weigh alike: weighting each coordinate by `B²`, the
+/// inverse of its phase variance, made the fits of steep poses diverge on the simulated
+/// folders, pulled by a few strongly modulated pixels.)
+struct Window {
+    cam: Vec<[f64; 2]>,
+    proj: Vec<[f64; 2]>,
+}
+
+impl Window {
+    fn gather(
+        maps: &ProjectorMaps,
+        c: [f64; 2],
+        radius: f64,
+        undistort: Option<Undistort<'_>>,
+    ) -> Option<Self> {
+        let r = radius.ceil() as isize;
+        let (cx, cy) = (c[0].round() as isize, c[1].round() as isize);
+        let centre = undistort.map_or(c, |u| u(c));
+        let mut w = Window { cam: Vec::new(), proj: Vec::new() };
+        let mut total = 0usize;
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let (x, y) = (cx + dx, cy + dy);
+                let (ox, oy) = (x as f64 - c[0], y as f64 - c[1]);
+                if ox * ox + oy * oy > radius * radius {
+                    continue;
+                }
+                total += 1;
+                if x < 0 || y < 0 || x as usize >= maps.width || y as usize >= maps.height {
+                    continue;
+                }
+                let i = y as usize * maps.width + x as usize;
+                let (u, v) = (maps.column[i], maps.row[i]);
+                if !(u.is_finite() && v.is_finite()) {
+                    continue;
+                }
+                let p = [x as f64, y as f64];
+                let p = undistort.map_or(p, |f| f(p));
+                w.cam.push([p[0] - centre[0], p[1] - centre[1]]);
+                w.proj.push([f64::from(u), f64::from(v)]);
             }
         }
+        ((w.cam.len() as f64) >= MIN_COVERAGE * total as f64 && w.cam.len() >= 20).then_some(w)
     }
-    if (cam.len() as f64) < MIN_COVERAGE * total as f64 || cam.len() < 20 {
-        return None;
+
+    /// Keeps the pixels whose error under `h` is within `limit` robust standard deviations.
+    fn trim(&mut self, h: &Matrix3<f64>, limit: f64) {
+        let err: Vec<f64> = (0..self.cam.len())
+            .map(|k| {
+                let q = zhang::apply(h, self.cam[k]);
+                (q[0] - self.proj[k][0]).powi(2) + (q[1] - self.proj[k][1]).powi(2)
+            })
+            .collect();
+        let mut sorted = err.clone();
+        sorted.sort_by(f64::total_cmp);
+        // The median of a χ² with 2 degrees of freedom is 1.386 σ².
+        // Floor: an error of 0.001 projector pixels (exact synthetic data).
+        let sigma2 = (sorted[sorted.len() / 2] / 1.386).max(1e-6);
+        let keep = |k: &usize| err[*k] <= limit * limit * sigma2;
+        let kept: Vec<usize> = (0..err.len()).filter(keep).collect();
+        self.cam = kept.iter().map(|&k| self.cam[k]).collect();
+        self.proj = kept.iter().map(|&k| self.proj[k]).collect();
     }
-    let h = zhang::homography(&cam, &proj)?;
-    let h = refine(h, &cam, &proj);
-    // Drop pixels with a wrong fringe order or a gross phase error (more than 1 projector
-    // pixel and 4 median deviations off the fit), then fit again.
-    let err: Vec<f64> = cam
-        .iter()
-        .zip(&proj)
-        .map(|(a, b)| {
-            let q = zhang::apply(&h, *a);
-            (q[0] - b[0]).hypot(q[1] - b[1])
-        })
-        .collect();
-    let mut sorted = err.clone();
-    sorted.sort_by(f64::total_cmp);
-    let limit = (4.0 * sorted[sorted.len() / 2]).max(1.0);
-    let (cam, proj): (Vec<[f64; 2]>, Vec<[f64; 2]>) = cam
-        .iter()
-        .zip(&proj)
-        .zip(&err)
-        .filter(|(_, e)| **e <= limit)
-        .map(|((a, b), _)| (*a, *b))
-        .unzip();
-    if cam.len() < 20 {
-        return None;
+}
+
+/// Fits the camera → projector homography to the decoded pixels within `radius` of `c`
+/// (fringe-order errors and gross phase errors dropped) and maps `c` through it.
+fn local_homography(
+    maps: &ProjectorMaps,
+    c: [f64; 2],
+    radius: f64,
+    undistort: Option<Undistort<'_>>,
+) -> Option<[f64; 2]> {
+    let mut w = Window::gather(maps, c, radius, undistort)?;
+    // The linear (DLT) start is pulled far off by a few pixels with a wrong fringe order, so
+    // each round re-seeds it on the pixels the previous round kept.
+    for limit in [6.0, 4.0, 3.5] {
+        let h = refine(zhang::homography(&w.cam, &w.proj)?, &w);
+        w.trim(&h, limit);
+        if w.cam.len() < 20 {
+            return None;
+        }
     }
-    let h = refine(zhang::homography(&cam, &proj)?, &cam, &proj);
+    let h = refine(zhang::homography(&w.cam, &w.proj)?, &w);
     let q = zhang::apply(&h, [0.0, 0.0]);
     (q[0].is_finite() && q[1].is_finite()).then_some(q)
 }
 
-/// Gauss–Newton on the projector-space error of homography `h` (its 8 free entries): the
-/// decoded coordinates carry the noise, the camera pixel positions are exact.
-fn refine(mut h: Matrix3<f64>, cam: &[[f64; 2]], proj: &[[f64; 2]]) -> Matrix3<f64> {
-    for _ in 0..3 {
+/// Gauss–Newton on the projector-space error of homography `h` (its 8 free entries):
+/// the decoded coordinates carry the noise, the camera pixel positions are exact.
+fn refine(mut h: Matrix3<f64>, win: &Window) -> Matrix3<f64> {
+    for _ in 0..4 {
         let mut jtj = SMatrix::<f64, 8, 8>::zeros();
         let mut jtr = SVector::<f64, 8>::zeros();
-        for (a, b) in cam.iter().zip(proj) {
+        for (a, b) in win.cam.iter().zip(&win.proj) {
             let (x, y) = (a[0], a[1]);
             let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
             let u = (h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w;

@@ -193,13 +193,45 @@ pub fn calibrate_stereo(
         fixed[INTRINSICS + 4 + i] = !free;
     }
     let m = residual_count(views);
-    let f = |p: &[f64], out: &mut [f64]| joint_residuals(board, views, p, out);
+    let f = |p: &[f64], out: &mut [f64]| joint_residuals(board, views, p, [1.0, 1.0], out);
     // First the projector and the stereo pose alone (camera and boards held), then all.
     let mut held = vec![true; start.len()];
     held[INTRINSICS..VIEWS].copy_from_slice(&fixed[INTRINSICS..VIEWS]);
     let first = lm::fit(start, &held, m, &f);
     let fit = lm::fit(first.params, &fixed, m, &f);
+    // Maximum likelihood weighs each device's residuals by the inverse of its noise: the
+    // corners of the camera and those decoded from the fringes are not equally precise.
+    // Their RMS at the first optimum estimates both; the fit is repeated with those weights.
+    let weights = device_weights(views, &fit.residuals);
+    let g = |p: &[f64], out: &mut [f64]| joint_residuals(board, views, p, weights, out);
+    let mut fit = lm::fit(fit.params, &fixed, m, &g);
+    f(&fit.params, &mut fit.residuals);
     Ok(unpack(&fit, board, views))
+}
+
+/// Weights `[camera, projector]` of the residuals: the inverse of each device's RMS, scaled
+/// so the camera's is 1.
+fn device_weights(views: &[ViewCorners], residuals: &[f64]) -> [f64; 2] {
+    let (mut sums, mut counts) = ([0.0; 2], [0usize; 2]);
+    let mut o = 0;
+    for view in views {
+        let nc = 2 * view.camera.len();
+        let np = 2 * view
+            .projector
+            .as_ref()
+            .map_or(0, |p| p.iter().filter(|q| q[0].is_finite()).count());
+        for (d, n) in [(0, nc), (1, np)] {
+            sums[d] += residuals[o..o + n].iter().map(|r| r * r).sum::<f64>();
+            counts[d] += n;
+            o += n;
+        }
+    }
+    let rms = |d: usize| (sums[d] / counts[d].max(1) as f64).sqrt();
+    let (c, p) = (rms(0), rms(1));
+    if !(c > 0.0 && p > 0.0 && c.is_finite() && p.is_finite()) {
+        return [1.0, 1.0];
+    }
+    [1.0, c / p]
 }
 
 /// Number of residuals of the joint problem.
@@ -217,8 +249,15 @@ fn residual_count(views: &[ViewCorners]) -> usize {
 const STEREO: usize = 2 * INTRINSICS;
 const VIEWS: usize = STEREO + POSE;
 
-/// Residuals of the joint problem, camera corners first per view, then its projector corners.
-fn joint_residuals(board: &[[f64; 2]], views: &[ViewCorners], p: &[f64], out: &mut [f64]) {
+/// Residuals of the joint problem, camera corners first per view, then its projector corners,
+/// each device's scaled by its weight.
+fn joint_residuals(
+    board: &[[f64; 2]],
+    views: &[ViewCorners],
+    p: &[f64],
+    weights: [f64; 2],
+    out: &mut [f64],
+) {
     let cam = &p[..INTRINSICS];
     let proj = &p[INTRINSICS..STEREO];
     let stereo = &p[STEREO..VIEWS];
@@ -230,8 +269,8 @@ fn joint_residuals(board: &[[f64; 2]], views: &[ViewCorners], p: &[f64], out: &m
         for (k, obs) in view.camera.iter().enumerate() {
             let x = r * board_point(board, k) + t;
             let q = model::project(cam, &x).unwrap_or([f64::NAN; 2]);
-            out[o] = q[0] - obs[0];
-            out[o + 1] = q[1] - obs[1];
+            out[o] = weights[0] * (q[0] - obs[0]);
+            out[o + 1] = weights[0] * (q[1] - obs[1]);
             o += 2;
         }
         if let Some(pp) = &view.projector {
@@ -241,8 +280,8 @@ fn joint_residuals(board: &[[f64; 2]], views: &[ViewCorners], p: &[f64], out: &m
                 }
                 let x = model::transform(stereo, &(r * board_point(board, k) + t));
                 let q = model::project(proj, &x).unwrap_or([f64::NAN; 2]);
-                out[o] = q[0] - obs[0];
-                out[o + 1] = q[1] - obs[1];
+                out[o] = weights[1] * (q[0] - obs[0]);
+                out[o + 1] = weights[1] * (q[1] - obs[1]);
                 o += 2;
             }
         }

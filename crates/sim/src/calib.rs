@@ -172,8 +172,6 @@ const BACKGROUND: f64 = 0.3;
 const FLAT_GAIN: f64 = 235.0;
 /// Relative light loss in the image corners (cos⁴-like vignetting).
 const VIGNETTING: f64 = 0.3;
-/// Sub-samples per side of a pixel that a board edge crosses.
-const SUPERSAMPLE: usize = 16;
 
 impl CalibSim {
     /// Checks the values; the message names the parameter and its limit.
@@ -317,6 +315,51 @@ impl CalibSim {
         Simulator::new(scene, rig.clone(), patterns, options)
     }
 
+    /// The noise seed of board pose `k`'s flat image (its fringe folders use the next two).
+    pub fn pose_seed(&self, k: usize) -> u64 {
+        self.seed.wrapping_mul(1000).wrapping_add(3 * k as u64)
+    }
+
+    /// Writes one pose folder `pose_dir`: `board.png` of the board in `pose` and, unless
+    /// [`CalibSim::steps`] is 0, its `vertical/` and `horizontal/` capture folders; `k` is the
+    /// pose's index, which seeds its noise.
+    pub fn write_pose(
+        &self,
+        rig: &Rig,
+        pose: &Pose,
+        k: usize,
+        pose_dir: &Path,
+    ) -> Result<(), SimError> {
+        let io = |path: &Path| {
+            let path = path.to_owned();
+            move |source| SimError::Io { path, source }
+        };
+        std::fs::create_dir_all(pose_dir).map_err(io(pose_dir))?;
+        let seed = self.pose_seed(k);
+        let img = self.render_board(rig, pose, seed);
+        write_png(&pose_dir.join("board.png"), &img)?;
+        if self.steps == 0 {
+            return Ok(());
+        }
+        for (o, name) in
+            [(Orientation::Vertical, "vertical"), (Orientation::Horizontal, "horizontal")]
+        {
+            let sub = pose_dir.join(name);
+            std::fs::create_dir_all(&sub).map_err(io(&sub))?;
+            let s = seed + 1 + u64::from(o == Orientation::Horizontal);
+            let sim = self.fringe_simulator(rig, pose, o, s)?;
+            let spec = sim.capture_spec();
+            spec.images
+                .files
+                .par_iter()
+                .enumerate()
+                .try_for_each(|(i, f)| write_png(&sub.join(f), &sim.render(i)))?;
+            let p = sub.join(CAPTURE_FILE_NAME);
+            atomic_write(&p, spec.to_toml().as_bytes()).map_err(io(&p))?;
+        }
+        Ok(())
+    }
+
     /// Writes the calibration folder `dir` for `rig` (atomically: built under a temporary
     /// name, `calib.toml` written last) and returns its truth.
     pub fn write(&self, rig: &Rig, dir: &Path) -> Result<CalibTruth, SimError> {
@@ -328,30 +371,7 @@ impl CalibSim {
         };
         write_folder(dir, |staging| {
             for (k, pose) in boards.iter().enumerate() {
-                let pose_dir = staging.join(format!("pose_{k:02}"));
-                std::fs::create_dir_all(&pose_dir).map_err(io(&pose_dir))?;
-                let seed = self.seed.wrapping_mul(1000).wrapping_add(3 * k as u64);
-                let img = self.render_board(rig, pose, seed);
-                write_png(&pose_dir.join("board.png"), &img)?;
-                if self.steps == 0 {
-                    continue;
-                }
-                for (o, name) in
-                    [(Orientation::Vertical, "vertical"), (Orientation::Horizontal, "horizontal")]
-                {
-                    let sub = pose_dir.join(name);
-                    std::fs::create_dir_all(&sub).map_err(io(&sub))?;
-                    let s = seed + 1 + u64::from(o == Orientation::Horizontal);
-                    let sim = self.fringe_simulator(rig, pose, o, s)?;
-                    let spec = sim.capture_spec();
-                    spec.images
-                        .files
-                        .par_iter()
-                        .enumerate()
-                        .try_for_each(|(i, f)| write_png(&sub.join(f), &sim.render(i)))?;
-                    let p = sub.join(CAPTURE_FILE_NAME);
-                    atomic_write(&p, spec.to_toml().as_bytes()).map_err(io(&p))?;
-                }
+                self.write_pose(rig, pose, k, &staging.join(format!("pose_{k:02}")))?;
             }
             let truth = CalibTruth { rig: rig.clone(), boards: boards.clone() };
             let truth_dir = staging.join(crate::capture::TRUTH_DIR);
@@ -374,32 +394,86 @@ impl CalibSim {
 }
 
 /// Mean albedo over a pixel whose corners have board coordinates `c` (top-left, top-right,
-/// bottom-left, bottom-right): one sample when no square edge crosses it, else a
-/// `SUPERSAMPLE²` bilinear grid.
+/// bottom-left, bottom-right), integrated exactly: the board's albedo is constant on the cells
+/// of its square grid (squares, margin and background all end on multiples of the square), so
+/// the pixel's footprint (the quadrilateral of its corners) is clipped to every cell it
+/// touches and the cells' albedos are weighted by the clipped areas. (A footprint is the image
+/// of the pixel square under a homography, so its sides are straight; the area ratios on the
+/// board equal those on the pixel to the first order of the perspective across one pixel.)
+/// Point supersampling instead would put every edge on a grid of sub-sample positions and
+/// move the corners by up to half a sub-sample.
 fn pixel_albedo(board: &BoardAlbedo, c: &[[f64; 2]; 4]) -> f64 {
     if c.iter().any(|p| p[0].is_nan()) {
         return 0.0;
     }
-    let cell = |p: &[f64; 2]| ((p[0] / board.square).floor(), (p[1] / board.square).floor());
+    let sq = board.square;
+    let cell = |p: &[f64; 2]| ((p[0] / sq).floor(), (p[1] / sq).floor());
     let first = cell(&c[0]);
     if c.iter().all(|p| cell(p) == first) {
-        let mx = (c[0][0] + c[1][0] + c[2][0] + c[3][0]) / 4.0;
-        let my = (c[0][1] + c[1][1] + c[2][1] + c[3][1]) / 4.0;
-        return board.at_board(mx, my);
+        return board.at_board((first.0 + 0.5) * sq, (first.1 + 0.5) * sq);
     }
-    let n = SUPERSAMPLE;
+    let quad = vec![c[0], c[1], c[3], c[2]];
+    let total = polygon_area(&quad);
+    if total <= 0.0 {
+        return board.at_board(c[0][0], c[0][1]);
+    }
+    let (lo, hi) = c.iter().fold(((f64::MAX, f64::MAX), (f64::MIN, f64::MIN)), |(l, h), p| {
+        ((l.0.min(p[0]), l.1.min(p[1])), (h.0.max(p[0]), h.1.max(p[1])))
+    });
+    let (i0, i1) = ((lo.0 / sq).floor() as i64, (hi.0 / sq).floor() as i64);
+    let (j0, j1) = ((lo.1 / sq).floor() as i64, (hi.1 / sq).floor() as i64);
     let mut sum = 0.0;
-    for a in 0..n {
-        let t = (a as f64 + 0.5) / n as f64;
-        let left = [c[0][0] + (c[2][0] - c[0][0]) * t, c[0][1] + (c[2][1] - c[0][1]) * t];
-        let right = [c[1][0] + (c[3][0] - c[1][0]) * t, c[1][1] + (c[3][1] - c[1][1]) * t];
-        for b in 0..n {
-            let s = (b as f64 + 0.5) / n as f64;
-            sum += board
-                .at_board(left[0] + (right[0] - left[0]) * s, left[1] + (right[1] - left[1]) * s);
+    for j in j0..=j1 {
+        for i in i0..=i1 {
+            let (x0, y0) = (i as f64 * sq, j as f64 * sq);
+            let part = clip_to_box(&quad, [x0, y0], [x0 + sq, y0 + sq]);
+            let a = polygon_area(&part);
+            if a > 0.0 {
+                sum += a * board.at_board(x0 + 0.5 * sq, y0 + 0.5 * sq);
+            }
         }
     }
-    sum / (n * n) as f64
+    sum / total
+}
+
+/// Absolute area of a simple polygon (shoelace).
+fn polygon_area(p: &[[f64; 2]]) -> f64 {
+    let n = p.len();
+    let twice: f64 = (0..n)
+        .map(|k| {
+            let (a, b) = (p[k], p[(k + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum();
+    0.5 * twice.abs()
+}
+
+/// The part of convex polygon `p` inside the axis-aligned box `lo..hi` (Sutherland–Hodgman).
+fn clip_to_box(p: &[[f64; 2]], lo: [f64; 2], hi: [f64; 2]) -> Vec<[f64; 2]> {
+    let mut poly = p.to_vec();
+    // Each half-plane as (axis, bound, keep below).
+    for (axis, bound, below) in
+        [(0, lo[0], false), (0, hi[0], true), (1, lo[1], false), (1, hi[1], true)]
+    {
+        if poly.is_empty() {
+            break;
+        }
+        let inside = |q: &[f64; 2]| if below { q[axis] <= bound } else { q[axis] >= bound };
+        let mut out = Vec::with_capacity(poly.len() + 2);
+        for k in 0..poly.len() {
+            let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+            let (ia, ib) = (inside(&a), inside(&b));
+            if ia {
+                out.push(a);
+            }
+            if ia != ib {
+                let t = (bound - a[axis]) / (b[axis] - a[axis]);
+                out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+            }
+        }
+        poly = out;
+    }
+    poly
 }
 
 /// Adds Gaussian noise `sigma` (seeded per row) and rounds to 8 bits.
@@ -437,8 +511,8 @@ fn rot_z(a: f64) -> nalgebra::Matrix3<f64> {
 mod tests {
     use super::*;
 
-    /// A pixel wholly inside a square reads that square's albedo; one split by an edge through
-    /// its centre reads the mean of both sides.
+    /// A pixel wholly inside a square reads that square's albedo; one split by an edge reads
+    /// the area-weighted mean of both sides, exactly, wherever the edge crosses it.
     #[test]
     fn pixel_albedo_integrates_the_footprint() {
         let sim = CalibSim::default();
@@ -449,7 +523,16 @@ mod tests {
         };
         assert_eq!(at(5.0, 5.0), BLACK);
         assert_eq!(at(25.0, 5.0), WHITE);
-        let split = at(19.95, 5.0);
-        assert!((split - (BLACK + WHITE) / 2.0).abs() < 1e-9, "{split}");
+        for f in [0.5, 0.3, 0.137, 0.9] {
+            // The edge x = 20 mm leaves `f` of the pixel on the black side.
+            let split = at(20.0 - 0.1 * f, 5.0);
+            let want = f * BLACK + (1.0 - f) * WHITE;
+            assert!((split - want).abs() < 1e-12, "{f}: {split} against {want}");
+        }
+        // A pixel over a corner, rotated by 45°: a diamond with its centre on the junction
+        // (20, 20) is half black, half white.
+        let d = [[20.0, 19.9], [20.1, 20.0], [19.9, 20.0], [20.0, 20.1]];
+        let v = pixel_albedo(&board, &d);
+        assert!((v - (BLACK + WHITE) / 2.0).abs() < 1e-12, "{v}");
     }
 }

@@ -4,7 +4,11 @@
 //! * `fringe calibrate --rig sim --out rig.toml [--poses 15 --noise 1]` simulates a folder first
 //!   (next to `--out`, or in `CALIB` when given), with its truth, then calibrates it and prints
 //!   the errors against the truth;
-//! * `fringe calibrate --rig RIG.toml --out rig.toml` is the guided capture on a real rig.
+//! * `fringe calibrate --rig RIG.toml --out rig.toml` is the guided capture: pose by pose, a
+//!   live frame, the corners found in it (or why not) and the image coverage so far, each
+//!   found pose captured into `CALIB` (or a folder next to `--out`), then the calibration. This
+//!   build runs it with the simulated camera (`[devices.camera] backend = "sim"`), the board
+//!   moved through `--poses` poses by a simulated user, on the rig of `RIG.toml`.
 //!
 //! The report goes next to the output: `calibration.txt` and `calibration.html`. Nothing is
 //! written when the calibration fails.
@@ -13,8 +17,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use fringe_calib::board::Board;
+use fringe_calib::detect::Image;
 use fringe_calib::model::DistortionModel;
-use fringe_calib::{CalibFolder, CalibOptions, calibrate, report};
+use fringe_calib::{CalibFolder, CalibOptions, calibrate, guided, report};
 use fringe_recon::io::atomic_write;
 use fringe_recon::rig::Addressing;
 
@@ -91,16 +96,7 @@ impl Cmd {
                 truth = Some(sim.write(&rig, &dir)?);
                 dir
             }
-            Some(rig) => {
-                let rig = fringe_recon::rig::RigFile::load(Path::new(rig))?;
-                bail!(
-                    "guided capture needs a live camera and projector: this build has no camera backend for the {}x{} camera of {}; capture the poses with `fringe capture` and run `fringe calibrate CALIB --out {}`",
-                    rig.rig.camera.width,
-                    rig.rig.camera.height,
-                    self.rig.as_deref().unwrap_or_default(),
-                    self.out.display()
-                );
-            }
+            Some(rig) => self.guided(Path::new(rig), board.as_ref())?,
             None => {
                 self.calib.clone().context("give the calibration folder CALIB, or --rig sim")?
             }
@@ -114,13 +110,17 @@ impl Cmd {
         };
         opts.decode.addressing = self.addressing;
         let cal = calibrate(&folder, &opts)?;
-        let summary = report::summary(&cal);
-        print!("{summary}");
+        let mut summary = report::summary(&cal);
         if let Some(t) = &truth {
             let corners: Vec<Vec<[f64; 2]>> = cal.poses.iter().map(|p| p.camera.clone()).collect();
             let scale = cal.rig.addressing().column_scale();
-            println!("{}", t.compare(&cal.rig.rig, scale, &corners, &folder.board.points()));
+            let e = t.compare(&cal.rig.rig, scale, &corners, &folder.board.points());
+            summary.push_str(&format!(
+                "{e}, camera reprojection RMS {:.4} px\n",
+                report::total_rms(&cal, true)
+            ));
         }
+        print!("{summary}");
         let out_dir = match self.out.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_owned(),
             _ => PathBuf::from("."),
@@ -138,6 +138,92 @@ impl Cmd {
             .with_context(|| self.out.display().to_string())?;
         eprintln!("wrote {}", self.out.display());
         Ok(())
+    }
+}
+
+impl Cmd {
+    /// The guided capture with the rig of `rig_path`: pose by pose, live corner detection and
+    /// coverage feedback, into `CALIB` (or a folder next to `--out`). Returns the folder.
+    fn guided(&self, rig_path: &Path, board: Option<&Board>) -> anyhow::Result<PathBuf> {
+        use fringe_rig::devices::{CameraBackend, DevicesConfig};
+        let file = fringe_recon::rig::RigFile::load(rig_path)?;
+        let devices = DevicesConfig::load(rig_path)?;
+        if devices.camera.backend != CameraBackend::Sim {
+            bail!(
+                "guided capture needs a live camera: this build drives the guided loop with the simulated camera only ([devices.camera] backend = \"sim\"), not the {} camera of {}; capture the poses with `fringe capture` and run `fringe calibrate CALIB --out {}`",
+                devices.camera.backend.name(),
+                rig_path.display(),
+                self.out.display()
+            );
+        }
+        let board = match board {
+            Some(b) => b.clone(),
+            None => Board::checkerboard(9, 7, self.square).map_err(anyhow::Error::msg)?,
+        };
+        if board.kind != fringe_calib::BoardKind::Checkerboard {
+            bail!("the simulated camera shows a checkerboard: give --board COLSxROWS --square MM");
+        }
+        let dir = self.calib.clone().unwrap_or_else(|| sibling(&self.out, "_calib"));
+        if dir.exists() {
+            bail!("{} exists: the guided capture writes a new folder", dir.display());
+        }
+        let sim = fringe_sim::calib::CalibSim {
+            poses: self.poses,
+            noise_sigma: self.noise,
+            seed: self.seed,
+            cols: board.cols,
+            rows: board.rows,
+            square_mm: board.pitch(),
+            ..Default::default()
+        };
+        sim.check()?;
+        let mut poses = sim.board_poses();
+        // The simulated user also holds the board out of view once.
+        let mut away = poses[0].clone();
+        away.translation[0] += 600.0;
+        poses.insert(poses.len().min(2), away);
+        let mut source = SimPoses { sim, rig: file.rig, poses, current: None, next: 0 };
+        eprintln!(
+            "guided capture on the simulated camera of {}: {} poses of a {}x{} board into {}",
+            rig_path.display(),
+            self.poses,
+            board.cols,
+            board.rows,
+            dir.display()
+        );
+        let opts = guided::GuidedOptions { poses: self.poses, max_frames: self.poses + 10 };
+        guided::run(&mut source, &dir, &board, &opts, &mut |m| eprintln!("  {m}"))?;
+        Ok(dir)
+    }
+}
+
+/// The simulated camera of the guided capture: a user who moves the board through `poses`,
+/// one live frame each.
+struct SimPoses {
+    sim: fringe_sim::calib::CalibSim,
+    rig: fringe_recon::rig::Rig,
+    poses: Vec<fringe_recon::rig::Pose>,
+    current: Option<usize>,
+    next: usize,
+}
+
+impl guided::PoseSource for SimPoses {
+    fn grab(&mut self) -> Result<Image, String> {
+        let k = self.next;
+        let pose = self.poses.get(k).ok_or("the simulated user has no more poses")?;
+        self.next += 1;
+        self.current = Some(k);
+        let g = self.sim.render_board(&self.rig, pose, self.sim.pose_seed(k));
+        Ok(Image {
+            width: g.width,
+            height: g.height,
+            data: g.data.iter().map(|&v| f32::from(v)).collect(),
+        })
+    }
+
+    fn capture_pose(&mut self, dir: &Path) -> Result<(), String> {
+        let k = self.current.ok_or("no live frame yet")?;
+        self.sim.write_pose(&self.rig, &self.poses[k], k, dir).map_err(|e| e.to_string())
     }
 }
 
