@@ -94,8 +94,8 @@ impl Default for GuidedOptions {
     }
 }
 
-/// The regions of a 3 × 3 division of the image that no kept corner covers, named for the
-/// user ("top left", "centre", ...).
+/// The regions of a 3 × 3 division of the image less than half covered by the kept poses'
+/// corners (counted on the 10 × 8 coverage cells), named for the user ("top left", ...).
 pub fn uncovered_regions(coverage: &Coverage) -> Vec<&'static str> {
     const NAMES: [&str; 9] = [
         "top left",
@@ -108,18 +108,17 @@ pub fn uncovered_regions(coverage: &Coverage) -> Vec<&'static str> {
         "bottom",
         "bottom right",
     ];
-    if coverage.cells.is_empty() {
-        return NAMES.to_vec();
-    }
-    let mut seen = [false; 9];
+    let (mut covered, mut total) = ([0usize; 9], [0usize; 9]);
     for j in 0..8 {
         for i in 0..10 {
-            if coverage.cells[j * 10 + i] {
-                seen[(j * 3 / 8) * 3 + i * 3 / 10] = true;
+            let region = (j * 3 / 8) * 3 + i * 3 / 10;
+            total[region] += 1;
+            if coverage.cells.get(j * 10 + i).copied().unwrap_or(false) {
+                covered[region] += 1;
             }
         }
     }
-    NAMES.iter().zip(seen).filter(|(_, s)| !s).map(|(n, _)| *n).collect()
+    (0..9).filter(|&r| 2 * covered[r] < total[r]).map(|r| NAMES[r]).collect()
 }
 
 /// The guided capture: looks at live frames one by one, says for each whether the board was
@@ -167,7 +166,7 @@ pub fn run(
         let hint = if missing.is_empty() {
             "every part of the image has corners; keep varying the tilt".to_owned()
         } else {
-            format!("no corners yet at the {}", missing.join(", "))
+            format!("few corners yet at the {}", missing.join(", "))
         };
         say(&format!(
             "frame {frame}: board found, kept as {name} ({kept}/{}): coverage {:.0}% (+{:.0}%); {hint}",
