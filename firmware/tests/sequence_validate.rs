@@ -156,21 +156,30 @@ fn limits() {
 #[test]
 fn buffer_load_model() {
     const LOAD: u32 = 200_000;
-    // Two images are preloaded: no cost however fast.
+    // Two images stay in the two buffers: no cost however fast, repeating or not.
     let p: SequencePlan = plan(&req(6, 8, 8333)).unwrap();
     assert_eq!(p.scan_time(LOAD).stall_us, 0);
     assert_eq!(p.scan_time(LOAD).total_us(), 6 * 8333);
-    // Four images at 3 × 50 ms = 150 ms each: images 1 and 2 are shown while the next loads,
-    // 50 ms short each.
+    let p: SequencePlan = plan(&PlanRequest { repeat: true, ..req(6, 8, 8333) }).unwrap();
+    assert_eq!(p.scan_time(LOAD).stall_us, 0);
+    // Four images at 3 × 50 ms = 150 ms each: only image 0 is preloaded, so images 1, 2 and
+    // 3 each load while the one before is shown, 50 ms short each.
     let p: SequencePlan = plan(&req(12, 8, 50_000)).unwrap();
     let t = p.scan_time(LOAD);
-    assert_eq!(t.stall_us, 2 * 50_000);
-    assert_eq!(t.total_us(), 12 * 50_000 + 100_000);
+    assert_eq!(t.stall_us, 3 * 50_000);
+    assert_eq!(t.total_us(), 12 * 50_000 + 150_000);
+    // Repeating: the wrap back to image 0 loads it again while image 3 is shown.
+    let p: SequencePlan = plan(&PlanRequest { repeat: true, ..req(12, 8, 50_000) }).unwrap();
+    assert_eq!(p.scan_time(LOAD).stall_us, 4 * 50_000);
     // 3 × 66 667 µs = 200 001 µs ≥ 200 000: no stall; 3 × 66 666 = 199 998: 2 µs each.
     let p: SequencePlan = plan(&req(12, 8, 66_667)).unwrap();
     assert_eq!(p.scan_time(LOAD).stall_us, 0);
     let p: SequencePlan = plan(&req(12, 8, 66_666)).unwrap();
-    assert_eq!(p.scan_time(LOAD).stall_us, 4);
+    assert_eq!(p.scan_time(LOAD).stall_us, 3 * 2);
+    // Per-image load times: only a slow image 2 (shown after image 1) stalls.
+    let p: SequencePlan = plan(&req(12, 8, 50_000)).unwrap();
+    let t = p.scan_time_with(|image| if image == 2 { 170_000 } else { 100_000 });
+    assert_eq!((t.stall_us, t.worst_stall), (20_000, Some((2, 20_000))));
 }
 
 #[test]
@@ -322,7 +331,8 @@ fn externally_triggered_patterns_get_black_fill() {
     assert_eq!(p.period_us, 10_000 + 230);
 }
 
-/// A link whose device reports `hw` as its hardware status and validates everything.
+/// A link whose device validates everything and reports `hw` as its hardware status once
+/// the validate command was sent (init-OK only before).
 struct StatusLink {
     hw: u8,
     sent: Vec<u16>,
@@ -341,7 +351,12 @@ impl fringe_firmware::sequence::send::Link for StatusLink {
     fn hardware_status(
         &mut self,
     ) -> Result<Option<fringe_protocol::command::system::HardwareStatus>, Self::Error> {
-        Ok(Some(fringe_protocol::command::system::HardwareStatus(self.hw)))
+        let validated = self.sent.contains(&0x1A1A);
+        Ok(Some(fringe_protocol::command::system::HardwareStatus(if validated {
+            self.hw
+        } else {
+            0x01
+        })))
     }
 }
 
@@ -359,5 +374,5 @@ fn hardware_fault_after_validation_stops_before_start() {
     let mut link = StatusLink { hw: 0x01, sent: Vec::new() };
     execute(&mut link, &p, &SendOptions::ti_sdk()).unwrap();
     assert_eq!(link.sent.last(), Some(&0x1A24));
-    assert_eq!(link.sent[1], 0x0200, "power normal after the stop");
+    assert_eq!(link.sent[..2], [0x0200, 0x1A24], "power normal, then stop");
 }

@@ -271,12 +271,13 @@ fn info_and_record_on_the_emulator() {
 }
 
 /// `fringe dlp sequence … --dry-run` brings the device up in the order of TI's SDK
-/// (`lcr4500.cpp`, restated here, not taken from our code): stop (0x1A24 = 0), power normal
-/// (0x0200 = 0), pattern display mode (0x1A1B = 1), TRIG_OUT_1 (0x1A1D) and TRIG_OUT_2
-/// (0x1A1E) set explicitly, LEDs under sequencer control (0x1A07 bit 3), source flash (0x1A22 =
-/// 3), trigger mode (0x1A23), the LUTs through the mailbox (0x1A33 open/close), validate
-/// (0x1A1A write 0x00, then status reads), hardware status (0x1A0A), start (0x1A24 = 2),
-/// hardware status.
+/// (`lcr4500.cpp`, restated here, not taken from our code): power normal (0x0200 = 0), stop
+/// (0x1A24 = 0), pattern display mode (0x1A1B = 1), source flash (0x1A22 = 3), TRIG_OUT_1
+/// (0x1A1D) and TRIG_OUT_2 (0x1A1E) set explicitly, LEDs under sequencer control (0x1A07 bit
+/// 3), LUT configuration (0x1A31 pattern config, 0x1A23 trigger mode, 0x1A29 exposure), the
+/// LUTs through the mailbox (0x1A33 open), validate (0x1A1A write 0x00, then status reads),
+/// hardware/system/main status (0x1A0A–0x1A0C), start (0x1A24 = 2), status again. Status is
+/// also read after the mode switch and the trigger configuration.
 #[test]
 fn sequence_bring_up_follows_ti_sdk_order() {
     let dir = tempfile::tempdir().unwrap();
@@ -310,18 +311,22 @@ fn sequence_bring_up_follows_ti_sdk_order() {
         .collect();
     let writes: Vec<(u16, u8)> =
         msgs.iter().filter(|m| m.0 & 0x80 == 0).map(|m| (m.1, m.2)).collect();
-    let steps: [(u16, Option<u8>, &str); 10] = [
-        (0x1A24, Some(0), "stop"),
+    let steps: [(u16, Option<u8>, &str); 13] = [
         (0x0200, Some(0), "power normal"),
+        (0x1A24, Some(0), "stop"),
         (0x1A1B, Some(1), "pattern display mode"),
+        (0x1A22, Some(3), "source flash"),
         (0x1A1D, None, "TRIG_OUT_1"),
         (0x1A1E, None, "TRIG_OUT_2"),
         (0x1A07, Some(0x08), "LEDs under sequencer control"),
-        (0x1A22, Some(3), "source flash"),
+        (0x1A31, None, "LUT configuration"),
         (0x1A23, None, "trigger mode"),
+        (0x1A29, None, "exposure and period"),
         (0x1A33, Some(1), "mailbox: image LUT"),
+        (0x1A33, Some(2), "mailbox: pattern LUT"),
         (0x1A1A, Some(0), "validate"),
     ];
+    assert_eq!(writes[0], (0x0200, 0), "power normal comes first");
     let mut at = 0;
     for (code, value, what) in steps {
         let i = writes[at..]
@@ -332,11 +337,27 @@ fn sequence_bring_up_follows_ti_sdk_order() {
             });
         at += i + 1;
     }
-    // Validation status polled, hardware status (0x1A0A) read, start, hardware status again.
+    // Validation status polled, status read, start, status again.
     let validate = msgs.iter().position(|m| m.0 & 0x80 == 0 && m.1 == 0x1A1A).unwrap();
     assert!(msgs[validate..].iter().any(|m| m.0 & 0x80 != 0 && m.1 == 0x1A1A));
-    let tail: Vec<u16> = msgs[msgs.len() - 3..].iter().map(|m| m.1).collect();
-    assert_eq!(tail, [0x1A0A, 0x1A24, 0x1A0A], "status, start, status");
-    assert_eq!(msgs[msgs.len() - 2].2, 2, "start");
+    let tail: Vec<u16> = msgs[msgs.len() - 7..].iter().map(|m| m.1).collect();
+    let status = [0x1A0A, 0x1A0B, 0x1A0C];
+    assert_eq!(tail[..3], status, "status after validation");
+    assert_eq!(tail[3], 0x1A24, "start");
+    assert_eq!(msgs[msgs.len() - 4].2, 2, "start");
+    assert_eq!(tail[4..], status, "status after start");
+    // Status read after the mode switch and after the trigger outputs too.
+    let after = |code: u16| {
+        let i = msgs.iter().position(|m| m.0 & 0x80 == 0 && m.1 == code).unwrap();
+        msgs[i + 1..i + 4].iter().map(|m| (m.0 & 0x80 != 0, m.1)).collect::<Vec<_>>()
+    };
+    let reads: Vec<(bool, u16)> = status.iter().map(|&c| (true, c)).collect();
+    assert_eq!(after(0x1A1B), reads, "status after the display mode");
+    assert_eq!(after(0x1A1E), reads, "status after the trigger outputs");
+    // The four images' load times were measured (0x1A3A write, then read) before the
+    // display mode was set.
+    let mode = msgs.iter().position(|m| m.0 & 0x80 == 0 && m.1 == 0x1A1B).unwrap();
+    let measured = msgs[..mode].iter().filter(|m| m.1 == 0x1A3A && m.0 & 0x80 == 0).count();
+    assert_eq!(measured, 4, "one measurement per image");
     assert_eq!(writes.iter().filter(|w| w.0 == 0x0200).count(), 1);
 }

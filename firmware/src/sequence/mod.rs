@@ -4,7 +4,8 @@
 //! * [`depth`]: bit depths and the bit-plane map;
 //! * [`composite`]: packing patterns into 24-bit images (and why four 8-bit ones do not fit);
 //! * [`dither`]: 8-bit → lower-depth quantisation;
-//! * [`timing`]: exposure/period rules, buffer-load model, camera trigger sync;
+//! * [`timing`]: exposure/period rules, camera trigger sync;
+//! * [`loads`]: image-load timing (which buffer swaps need a load, and whether it fits);
 //! * [`plan`]: pattern LUT, image LUT, pattern config for a request ([`plan::plan`]);
 //! * [`validate`]: offline validation mirroring the device's status bits;
 //! * [`send`]: the messages in the device's order, validation poll and start.
@@ -31,6 +32,7 @@
 pub mod composite;
 pub mod depth;
 pub mod dither;
+pub mod loads;
 pub mod plan;
 pub mod send;
 pub mod timing;

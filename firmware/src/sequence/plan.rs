@@ -24,7 +24,7 @@ use super::composite::slot_of;
 use super::depth::{BitDepth, write_planes};
 use super::timing::{
     MAX_EXPOSURE_US, MAX_IMAGE_ENTRIES, MAX_LUT_ENTRIES, MAX_PATTERNS, MAX_VAR_EXP_IMAGE_ENTRIES,
-    MAX_VAR_EXP_LUT_ENTRIES, PERIOD_GAP_US, PRELOADED_IMAGES, load_stall_us,
+    MAX_VAR_EXP_LUT_ENTRIES, PERIOD_GAP_US,
 };
 
 /// How the sequence advances.
@@ -252,38 +252,28 @@ impl<const N: usize, const I: usize> SequencePlan<N, I> {
         swaps.checked_sub(1)
     }
 
-    /// Time of one pass through the sequence, including modelled image-load stalls
-    /// (`load_us` per image, see [`super::timing`]).
+    /// Time of one pass through the sequence, including modelled image-load stalls with
+    /// every image taking `load_us` to load (see [`super::loads`]).
     pub fn scan_time(&self, load_us: u32) -> ScanTime {
-        let mut total: u64 = 0;
-        let mut per_image = [0u64; MAX_VAR_EXP_IMAGE_ENTRIES];
-        for i in 0..self.steps.len() {
-            let (_, p) = self.timing(i);
-            total += u64::from(p);
-            if let Some(slot) = self.image_slot(i)
-                && slot < per_image.len()
-            {
-                per_image[slot] += u64::from(p);
-            }
-        }
+        self.scan_time_with(|_| load_us)
+    }
+
+    /// [`Self::scan_time`] with a load time per flash image (e.g. measured with `0x1A3A`).
+    /// A repeating sequence's pass includes the wrap back to its first image.
+    pub fn scan_time_with(&self, load_us: impl Fn(u8) -> u32) -> ScanTime {
+        let display: u64 = (0..self.steps.len()).map(|i| u64::from(self.timing(i).1)).sum();
         let mut stall: u64 = 0;
         let mut worst: Option<(usize, u64)> = None;
-        let used = self.images.len().min(per_image.len());
-        if self.source == PatternSource::Flash && used > PRELOADED_IMAGES {
-            // While image j is shown, image j + 1 is already in the other buffer and the
-            // buffer just freed loads image j + 1 … the display time of each image from the
-            // second on must cover one load.
-            for (j, &shown) in per_image.iter().enumerate().take(used - 1).skip(1) {
-                let s = load_stall_us(shown, load_us);
-                if s > 0 {
-                    stall += s;
-                    if worst.is_none_or(|(_, w)| s > w) {
-                        worst = Some((j, s));
-                    }
+        super::loads::for_each_swap(self, load_us, |s| {
+            let w = s.stall_us();
+            if w > 0 {
+                stall += w;
+                if worst.is_none_or(|(_, x)| w > x) {
+                    worst = Some((s.slot, w));
                 }
             }
-        }
-        ScanTime { display_us: total, stall_us: stall, worst_stall: worst }
+        });
+        ScanTime { display_us: display, stall_us: stall, worst_stall: worst }
     }
 }
 

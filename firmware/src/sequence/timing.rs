@@ -9,15 +9,12 @@
 //!   ≤ 1824 entries and ≤ 256 image entries with variable exposure.
 //!
 //! # Buffer-load model
-//! The DLPC350 holds two 24-plane buffers. Both are filled from flash before the sequence
-//! starts, so a sequence of at most [`PRELOADED_IMAGES`] images has no load cost. With more
-//! images, the buffer just left is reloaded with the image after next while the other one is
-//! displayed: the display time of each image (the sum of its patterns' periods) must cover
-//! one image load, worst case [`WORST_CASE_IMAGE_LOAD_US`] = 200 ms per the LightCrafter 4500
-//! user's guide (the real time depends on compression; the device measures it with
-//! command 0x1A3A). When it does not, we model the sequencer as waiting for the load (a stall
-//! of load − display), report it as a warning and add it to the scan time. The device's
-//! validate command does not check this rule.
+//! Which buffer swaps need an image load and whether each fits is in [`super::loads`]: with
+//! more images than the two buffers hold only one is preloaded, and every later swap
+//! (including the wrap of a repeating sequence) needs the display time of the image before it
+//! to cover the load. Load times are measured on the device (`0x1A3A`); without a device,
+//! [`WORST_CASE_IMAGE_LOAD_US`] (LightCrafter 4500 user's guide) is the figure to assume.
+//! The device's validate command does not check this rule.
 //!
 //! # Camera sync model (times relative to the start of a pattern's frame period)
 //! * The pattern is lit during `[0, E)` and dark during `[E, P)` (E = exposure, P = period).
@@ -48,9 +45,11 @@ pub const MAX_PATTERNS: usize = 256;
 pub const MAX_IMAGE_ENTRIES: usize = 64;
 /// Image LUT entries with variable exposure.
 pub const MAX_VAR_EXP_IMAGE_ENTRIES: usize = 256;
-/// Images the DLPC350 preloads before the sequence starts (two 24-plane buffers).
-pub const PRELOADED_IMAGES: usize = 2;
-/// Worst-case time to load one 24-bit image from flash (µs).
+/// Images the two 24-plane buffers hold: a sequence of at most this many loads nothing
+/// while it plays (with more, only one is preloaded: [`super::loads`]).
+pub const PRELOADED_IMAGES: usize = super::loads::BUFFER_IMAGES;
+/// Worst-case time to load one 24-bit image from flash (µs), the LightCrafter 4500 user's
+/// guide figure; the real one depends on the image and is measured with `0x1A3A`.
 pub const WORST_CASE_IMAGE_LOAD_US: u32 = 200_000;
 
 /// TRIG_OUT_1 delay register value for zero delay.

@@ -12,8 +12,9 @@ use clap::ValueEnum;
 use fringe_firmware::sequence::BitDepth;
 use fringe_firmware::sequence::composite::{self, DMD_HEIGHT, DMD_WIDTH, images_needed};
 use fringe_firmware::sequence::dither::{self, Dither};
+use fringe_firmware::sequence::loads::{check_loads, needs_loads};
 use fringe_firmware::sequence::plan::{self, PlanRequest, SequencePlan, Trigger};
-use fringe_firmware::sequence::send::{LutStyle, SendError, SendOptions, execute};
+use fringe_firmware::sequence::send::{LutStyle, SendError, SendOptions, run};
 use fringe_firmware::sequence::timing::{CameraTiming, WORST_CASE_IMAGE_LOAD_US, plan_camera};
 use fringe_firmware::sequence::validate::{Validation, validate};
 use fringe_protocol::command::pattern::PatternSource;
@@ -76,8 +77,10 @@ pub struct Cmd {
     /// Invert every pattern.
     #[arg(long)]
     invert: bool,
-    /// Time to load one image from flash (µs) for the scan-time estimate (worst case 200 ms;
-    /// the device measures the real one).
+    /// Time to load one image from flash (µs) assumed by the plan printed before sending and
+    /// by --plan-only, which warn when it cannot keep up (default: the 200 ms worst case).
+    /// When sending, each image's load time is measured on the device (0x1A3A) and a plan
+    /// whose loads cannot keep up is refused before it is configured.
     #[arg(long, value_name = "US", default_value_t = WORST_CASE_IMAGE_LOAD_US)]
     image_load_us: u32,
     /// How 8-bit patterns are reduced to lower depths (with --capture).
@@ -295,15 +298,22 @@ impl Cmd {
             )?;
         }
         plan::describe(&r.plan, self.image_load_us, out)?;
-        let t = r.plan.scan_time(self.image_load_us);
-        if let Some((slot, stall)) = t.worst_stall {
-            writeln!(
-                out,
-                "warning: image-LUT entry {slot} is shown for less than one image load ({} µs): \
-                 the sequencer waits up to {stall} µs (lengthen the exposure, or measure the \
-                 real load time and pass --image-load-us)",
-                self.image_load_us
-            )?;
+        if needs_loads(&r.plan) {
+            match check_loads(&r.plan, |_| self.image_load_us) {
+                Ok(Some(s)) => writeln!(
+                    out,
+                    "image loads (assuming {} µs each; measured on the device before sending): \
+                     tightest {s}",
+                    self.image_load_us
+                )?,
+                Ok(None) => {}
+                Err(e) => writeln!(
+                    out,
+                    "warning: assuming {} µs per image load: {e} (the device's measured loads \
+                     decide when sending)",
+                    self.image_load_us
+                )?,
+            }
         }
         if r.validation.is_clean() {
             writeln!(out, "offline validation: OK (status 0x00)")?;
@@ -387,14 +397,21 @@ impl Cmd {
         let opts = self.options();
         let mut device = fringe_protocol::Device::new(super::dlp::open_transport(&self.device)?);
         device.set_timeout_ms(self.device.timeout_ms);
-        match execute(&mut device, plan, &opts) {
-            Ok(status) => {
+        match run(&mut device, plan, &opts) {
+            Ok(sent) => {
+                if let Some(s) = sent.tightest {
+                    println!("image loads measured on the device (0x1A3A): tightest {s}");
+                }
+                let status = sent.status;
                 println!(
                     "device validation: status 0x{:02x}{}; sequence started",
                     status.0,
                     status.reasons().map(|r| format!(", {r}")).collect::<String>()
                 );
                 Ok(())
+            }
+            Err(SendError::Loads(e)) => {
+                bail!("refusing the sequence (measured on the device with 0x1A3A): {e}")
             }
             Err(SendError::DeviceRejected(status)) => bail!(
                 "the device rejected the sequence (validate status 0x{:02x}: {}); not started",

@@ -36,6 +36,7 @@
 //! pointer — so a host may checksum any region (e.g. one sector) without downloading.
 
 pub mod flash;
+pub mod loads;
 pub mod state;
 pub mod validate;
 
@@ -47,6 +48,7 @@ use fringe_protocol::{MessageAssembler, REPORT_LEN};
 
 use crate::error::TransportError;
 use flash::{BOOTLOADER_SIZE, DEVICE_ID, FLASH_SIZE, Flash, MANUFACTURER_ID, SECTOR_SIZE};
+use fringe_firmware::sequence::loads::load_us_to_ticks;
 use state::{AppState, Mailbox, Sequencer};
 
 /// Status reads that report "validation running" after a validate write.
@@ -192,6 +194,12 @@ impl Emulator {
     /// Read access to the flash array.
     pub fn flash(&self) -> &Flash {
         &self.flash
+    }
+
+    /// Modelled load time (µs) of flash image `index`, what `0x1A3A` reports for it
+    /// ([`loads`]).
+    pub fn image_load_us(&self, index: u32) -> u32 {
+        loads::image_load_us(&self.flash, index)
     }
 
     /// Number of images the firmware reports (`0x1A42`): the override, else the splash block
@@ -767,9 +775,13 @@ impl Emulator {
             M::GetTestPatternColor(_) => Some(ReplyData::GetTestPatternColor(s.test_pattern_color)),
             M::GetLoadImage(_) => Some(ReplyData::GetLoadImage(s.loaded_image)),
             M::GetImageLoadTime(_) => match s.image_load_timing {
-                // Model: 912×1140×3 bytes at ~150 MB/s ≈ 21 ms per image, in 18667 ticks/ms.
+                // The images' total load time in the load model (module `loads`).
                 Some(t) => {
-                    Some(ReplyData::GetImageLoadTime(ImageLoadTime(t.count as u32 * 21 * 18667)))
+                    let us: u64 = (u32::from(t.start)..u32::from(t.start) + u32::from(t.count))
+                        .map(|i| u64::from(loads::image_load_us(&self.flash, i)))
+                        .sum();
+                    let ticks = load_us_to_ticks(u32::try_from(us).unwrap_or(u32::MAX));
+                    Some(ReplyData::GetImageLoadTime(ImageLoadTime(ticks)))
                 }
                 None => return self.nack(code, "no image load timing requested"),
             },
