@@ -1,6 +1,8 @@
 //! The I2C transport against embedded-hal-mock: a whole plan goes out as sub-address +
 //! payload writes in the order of PROTOCOL.md §3.5, validation is polled with write_read.
-//! Sub-addresses restated from PROTOCOL.md §2.4.
+//! Sub-addresses restated from PROTOCOL.md §2.4 and, for display mode (0x69), pattern source
+//! (0x6F) and trigger mode (0x70), from the programmer's guide example quoted on TI's E2E
+//! forum (thread 311314).
 
 use embedded_hal::i2c::ErrorKind;
 use embedded_hal_mock::eh1::delay::NoopDelay;
@@ -12,9 +14,8 @@ use fringe_firmware::sequence::send::{SendError, SendOptions, execute};
 use fringe_protocol::command::display::DisplayMode;
 
 const ADDR: u8 = 0x1A;
-/// Sub-addresses the fact sheet does not give (display mode, source, trigger mode); the test
-/// supplies stand-ins to see them used.
-const EXTRA: &[(u16, u8)] = &[(0x1A1B, 0xF1), (0x1A22, 0xF2), (0x1A23, 0xF3)];
+/// A stand-in for TRIG_OUT_2 (0x1A1E), whose sub-address no source gives, to see it used.
+const EXTRA: &[(u16, u8)] = &[(0x1A1E, 0xF1)];
 
 fn plan_6x8bit() -> SequencePlan {
     plan(&PlanRequest { repeat: true, ..PlanRequest::new(6, BitDepth::new(8).unwrap(), 10_000) })
@@ -24,10 +25,10 @@ fn plan_6x8bit() -> SequencePlan {
 fn setup_writes() -> Vec<T> {
     vec![
         T::write(ADDR, vec![0x65, 0x00]),                   // stop
-        T::write(ADDR, vec![0xF1, 0x01]),                   // display mode: pattern
-        T::write(ADDR, vec![0xF2, 0x03]),                   // source: flash
+        T::write(ADDR, vec![0x69, 0x01]),                   // display mode: pattern
+        T::write(ADDR, vec![0x6F, 0x03]),                   // source: flash
         T::write(ADDR, vec![0x75, 0x05, 0x01, 0x05, 0x01]), // 6 entries, repeat, 6, 2 images
-        T::write(ADDR, vec![0xF3, 0x01]),                   // trigger mode 1
+        T::write(ADDR, vec![0x70, 0x01]),                   // trigger mode 1
         T::write(ADDR, vec![0x66, 0x10, 0x27, 0, 0, 0x10, 0x27, 0, 0]), // 10 000 / 10 000 µs
         T::write(ADDR, vec![0x77, 0x01]),                   // open image LUT
         T::write(ADDR, vec![0x76, 0x00]),
@@ -73,18 +74,19 @@ fn device_rejection_stops_before_start() {
 
 #[test]
 fn missing_sub_address_fails_before_the_bus() {
-    // Display mode has no sub-address: nothing goes out, not even the stop.
+    // TRIG_OUT_2 (sent by TI's SDK bring-up) has no sub-address: nothing goes out, not even
+    // the power or stop command.
     let expect: [T; 0] = [];
     let mut link = I2cDlpc350::new(Mock::new(&expect), NoopDelay::new());
-    let err = execute(&mut link, &plan_6x8bit(), &SendOptions::ti()).unwrap_err();
-    assert!(matches!(err, SendError::Link(I2cError::NoSubAddress { code: 0x1A1B, .. })), "{err:?}");
+    let err = execute(&mut link, &plan_6x8bit(), &SendOptions::ti_sdk()).unwrap_err();
+    assert!(matches!(err, SendError::Link(I2cError::NoSubAddress { code: 0x1A1E, .. })), "{err:?}");
     let (mut bus, _) = link.release();
     bus.done();
 }
 
 #[test]
 fn bus_errors_carry_the_command() {
-    let expect = [T::write(ADDR, vec![0xF1, 0x01]).with_error(ErrorKind::Other)];
+    let expect = [T::write(ADDR, vec![0x69, 0x01]).with_error(ErrorKind::Other)];
     let mut link = I2cDlpc350::new(Mock::new(&expect), NoopDelay::new())
         .with_sub_addresses(EXTRA)
         .with_address(ADDR);

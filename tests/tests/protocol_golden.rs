@@ -92,9 +92,9 @@ fn system_commands() {
     test_one(PowerControl::Normal, 0x0200, Some(0x07), &w(0x0200, &[0]));
     get::<PowerControl>(0x0200, Some(0x07));
     test_one(SoftwareReset, 0x0802, None, &[0x00, 0x00, 0x02, 0x00, 0x02, 0x08]);
-    test_one(GetHardwareStatus, 0x1A0A, None, &read_wire(0x1A0A));
-    test_one(GetSystemStatus, 0x1A0B, None, &read_wire(0x1A0B));
-    test_one(GetMainStatus, 0x1A0C, None, &read_wire(0x1A0C));
+    test_one(GetHardwareStatus, 0x1A0A, Some(0x20), &read_wire(0x1A0A));
+    test_one(GetSystemStatus, 0x1A0B, Some(0x21), &read_wire(0x1A0B));
+    test_one(GetMainStatus, 0x1A0C, Some(0x22), &read_wire(0x1A0C));
     test_one(GetVersion, 0x0205, Some(0x11), &read_wire(0x0205));
     test_one(GetFirmwareTag, 0x1AFF, Some(0x5E), &read_wire(0x1AFF));
     test_one(GetImageCount, 0x1A42, Some(0x0C), &read_wire(0x1A42));
@@ -121,9 +121,9 @@ fn system_commands() {
 
 #[test]
 fn display_commands() {
-    test_one(DisplayMode::Pattern, 0x1A1B, None, &w(0x1A1B, &[1]));
-    test_one(DisplayMode::Video, 0x1A1B, None, &w(0x1A1B, &[0]));
-    get::<DisplayMode>(0x1A1B, None);
+    test_one(DisplayMode::Pattern, 0x1A1B, Some(0x69), &w(0x1A1B, &[1]));
+    test_one(DisplayMode::Video, 0x1A1B, Some(0x69), &w(0x1A1B, &[0]));
+    get::<DisplayMode>(0x1A1B, Some(0x69));
     // Source flash (2), 16-bit parallel (3 << 3).
     let src = InputSource { source: Source::Flash, width: ParallelWidth::Bits16 };
     test_one(src, 0x1A00, Some(0x00), &w(0x1A00, &[0x1A]));
@@ -203,9 +203,9 @@ fn pattern_commands() {
     test_one(PatternDisplay::Pause, 0x1A24, Some(0x65), &w(0x1A24, &[1]));
     test_one(PatternDisplay::Start, 0x1A24, Some(0x65), &w(0x1A24, &[2]));
     get::<PatternDisplay>(0x1A24, Some(0x65));
-    test_one(PatternSource::VideoPort, 0x1A22, None, &w(0x1A22, &[0]));
-    test_one(PatternSource::Flash, 0x1A22, None, &w(0x1A22, &[3]));
-    get::<PatternSource>(0x1A22, None);
+    test_one(PatternSource::VideoPort, 0x1A22, Some(0x6F), &w(0x1A22, &[0]));
+    test_one(PatternSource::Flash, 0x1A22, Some(0x6F), &w(0x1A22, &[3]));
+    get::<PatternSource>(0x1A22, Some(0x6F));
     for (m, b) in [
         (TriggerMode::Vsync, 0),
         (TriggerMode::InternalOrExternal, 1),
@@ -213,9 +213,9 @@ fn pattern_commands() {
         (TriggerMode::VarExpInternalOrExternal, 3),
         (TriggerMode::VarExpVsync, 4),
     ] {
-        test_one(m, 0x1A23, None, &w(0x1A23, &[b]));
+        test_one(m, 0x1A23, Some(0x70), &w(0x1A23, &[b]));
     }
-    get::<TriggerMode>(0x1A23, None);
+    get::<TriggerMode>(0x1A23, Some(0x70));
     // exposure 50 000 µs = 0x0000C350 then period.
     test_one(
         ExposurePeriod::new(50_000, 50_230).unwrap(),
@@ -360,11 +360,11 @@ fn var_exp_commands() {
     test_one(
         VarExpLutData::new(e, 10_000, 10_230).unwrap(),
         0x1A3E,
-        Some(0x5D),
+        Some(0x5C),
         &w(0x1A3E, &[0x08, 0x28, 0x00, 0x00, 0x10, 0x27, 0, 0, 0xF6, 0x27, 0, 0]),
     );
-    get::<VarExpLutData>(0x1A3E, Some(0x5D));
-    test_one(VarExpLutOffset::new(1823).unwrap(), 0x1A3F, Some(0x5C), &w(0x1A3F, &[0x1F, 0x07]));
+    get::<VarExpLutData>(0x1A3E, Some(0x5C));
+    test_one(VarExpLutOffset::new(1823).unwrap(), 0x1A3F, Some(0x5D), &w(0x1A3F, &[0x1F, 0x07]));
     test_one(
         VarExpConfig::new(1824, 300, 256, true).unwrap(),
         0x1A40,

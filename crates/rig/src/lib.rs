@@ -10,6 +10,7 @@ pub mod emulator;
 pub mod error;
 pub mod flash;
 pub mod projector;
+pub mod selftest;
 pub mod sequencer_clock;
 pub mod transcript;
 pub mod transport;

@@ -57,6 +57,9 @@ enum DlpCommand {
     Decode(DecodeArgs),
     /// Plan, validate and send a pattern sequence.
     Sequence(super::dlp_sequence::Cmd),
+    /// Check a projector: status, versions, flash IDs (via programming mode, nothing
+    /// written), then a two-pattern sequence validated, started and stopped.
+    Selftest(Simple),
 }
 
 /// Which device to talk to.
@@ -308,7 +311,24 @@ impl Cmd {
             DlpCommand::Trigger(a) => trigger(a),
             DlpCommand::Decode(a) => decode(&a.file, a.quiet),
             DlpCommand::Sequence(c) => c.run(),
+            DlpCommand::Selftest(a) => selftest(&a.device),
         }
+    }
+}
+
+/// `fringe dlp selftest`: the library's self-test, printed step by step.
+fn selftest(args: &DeviceArgs) -> anyhow::Result<()> {
+    use fringe_rig::selftest::{SelftestTiming, selftest};
+    let timing = match (args.dry_run, args.device) {
+        (false, DeviceKind::Hid) => SelftestTiming::ti(),
+        _ => SelftestTiming::none(),
+    };
+    let mut d = open_device(args)?;
+    let report = selftest(&mut d, timing);
+    println!("{report}");
+    match report.first_failure() {
+        None => Ok(()),
+        Some(f) => bail!("self-test failed at {}", f.step),
     }
 }
 

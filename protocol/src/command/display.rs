@@ -13,7 +13,9 @@ byte_enum! {
         Pattern = 1,
     }
 }
-fixed_command!(DisplayMode, 1, 0x1A1B, None, "Display mode", Write);
+// I2C 0x69: DLPC350 Programmer's Guide §4.2 example as quoted on TI's E2E forum (thread
+// 311314: "0x69 … pattern mode"), the same sub-address the DLPC900 guide gives for 0x1A1B.
+fixed_command!(DisplayMode, 1, 0x1A1B, Some(0x69), "Display mode", Write);
 impl Register for DisplayMode {}
 
 byte_enum! {

@@ -36,7 +36,9 @@ byte_enum! {
         Flash = 3,
     }
 }
-fixed_command!(PatternSource, 1, 0x1A22, None, "Pattern display data input source", Write);
+// I2C 0x6F: DLPC350 Programmer's Guide §4.2 example as quoted on TI's E2E forum (thread
+// 311314: "0x6F … external video"); TI's API names none for this command.
+fixed_command!(PatternSource, 1, 0x1A22, Some(0x6F), "Pattern display data input source", Write);
 impl Register for PatternSource {}
 
 byte_enum! {
@@ -60,7 +62,9 @@ impl TriggerMode {
         matches!(self, Self::VarExpInternalOrExternal | Self::VarExpVsync)
     }
 }
-fixed_command!(TriggerMode, 1, 0x1A23, None, "Pattern trigger mode", Write);
+// I2C 0x70: DLPC350 Programmer's Guide §4.2 example as quoted on TI's E2E forum (thread
+// 311314: "0x70 … pattern trigger mode to vsync"); TI's API names none for this command.
+fixed_command!(TriggerMode, 1, 0x1A23, Some(0x70), "Pattern trigger mode", Write);
 impl Register for TriggerMode {}
 
 /// Exposure and frame period `0x1A29` (I2C 0x66): exposure µs then period µs, u32 LE each.
@@ -386,6 +390,9 @@ impl Fixed<2> for TrigOut2 {
         b[0] = (b[0] != 0) as u8;
     }
 }
+// No I2C sub-address: none of TI's API (its `DLPC350_SetTrigOutConfig` comment gives only
+// TRIG_OUT_1's 0x6A for both outputs), the programmer's-guide excerpts, E2E threads or public
+// drivers we could consult names one for 0x1A1E, so none is assumed.
 fixed_command!(TrigOut2, 2, 0x1A1E, None, "TRIG_OUT_2 control", Write);
 impl Register for TrigOut2 {}
 

@@ -94,15 +94,18 @@ status_byte! {
 
 read_request! {
     /// Read the hardware status `0x1A0A`.
-    GetHardwareStatus => HardwareStatus, 0x1A0A, None, "Hardware status"
+    /// I2C 0x20 (with 0x21/0x22 below): the status reads of the DLPC350 Programmer's Guide
+    /// §4.2 example as quoted on TI's E2E forum (thread 311314: "0x20 0x21 0x22 … statuses"),
+    /// the same sub-addresses the DLPC900 guide gives for 0x1A0A–0x1A0C.
+    GetHardwareStatus => HardwareStatus, 0x1A0A, Some(0x20), "Hardware status"
 }
 read_request! {
     /// Read the system status `0x1A0B`.
-    GetSystemStatus => SystemStatus, 0x1A0B, None, "System status"
+    GetSystemStatus => SystemStatus, 0x1A0B, Some(0x21), "System status"
 }
 read_request! {
     /// Read the main status `0x1A0C`.
-    GetMainStatus => MainStatus, 0x1A0C, None, "Main status"
+    GetMainStatus => MainStatus, 0x1A0C, Some(0x22), "Main status"
 }
 
 /// A firmware revision word: bits 31:24 major, 23:16 minor, 15:0 patch.

@@ -1,14 +1,17 @@
 //! Variable-exposure sequences, trigger modes 3/4 (PROTOCOL.md §2.5).
 //!
-//! I2C sub-addresses: TI's code (S1) contradicts itself about 0x1A3E/0x1A3F (its comments swap
-//! 0x5C and 0x5D between functions), so it gives no answer to follow; QDSpy (S6) quotes TI's
-//! programmer's guide: offset pointer 0x5C, data 0x5D. We use the guide's values.
+//! I2C sub-addresses of 0x1A3E/0x1A3F: the sources disagree. QDSpy (S6) quotes TI's
+//! programmer's guide: offset pointer 0x5C, data 0x5D. TI's DLPC350 API (S1) names them in
+//! the comments of the functions that send them: `DLPC350_SendVarExpPatLut` (writes 0x1A3E)
+//! "I2C: 0x5c", `DLPC350_SetVarExpMboxAddr` (writes 0x1A3F) "I2C: 0x5D" — the reverse, and
+//! only its read function `DLPC350_GetVarExpPatLut` gives 0x5D for 0x1A3E. We follow TI's
+//! current code on the path that uploads a sequence: data 0x5C, offset 0x5D.
 
 use super::{Fixed, Register, fixed_command, u16_at, u32_at};
 use crate::error::{Error, Result, bool_byte, check_range};
 use crate::lut::{MAX_VAR_EXP_IMAGE_ENTRIES, MAX_VAR_EXP_LUT_ENTRIES, PatternLutEntry};
 
-/// Var-exp LUT data `0x1A3E` (I2C 0x5D): LUT entry (3 bytes) + 1 reserved byte (0), exposure
+/// Var-exp LUT data `0x1A3E` (I2C 0x5C, see the module docs): LUT entry (3 bytes) + 1 reserved byte (0), exposure
 /// µs u32, frame period µs u32. Set [`VarExpLutOffset`] before each entry.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct VarExpLutData {
@@ -51,10 +54,10 @@ impl Fixed<12> for VarExpLutData {
         Self::new(PatternLutEntry::from_bytes([b[0], b[1], b[2]])?, u32_at(&b, 4), u32_at(&b, 8))
     }
 }
-fixed_command!(VarExpLutData, 12, 0x1A3E, Some(0x5D), "Var-exp LUT data", Write);
+fixed_command!(VarExpLutData, 12, 0x1A3E, Some(0x5C), "Var-exp LUT data", Write);
 impl Register for VarExpLutData {}
 
-/// Var-exp LUT offset `0x1A3F` (I2C 0x5C): u16 LE entry index 0…1823. Also positions the
+/// Var-exp LUT offset `0x1A3F` (I2C 0x5D, see the module docs): u16 LE entry index 0…1823. Also positions the
 /// var-exp image LUT (mailbox 1, up to 256 entries).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct VarExpLutOffset {
@@ -79,7 +82,7 @@ impl Fixed<2> for VarExpLutOffset {
         Self::new(u16::from_le_bytes(b) as u32)
     }
 }
-fixed_command!(VarExpLutOffset, 2, 0x1A3F, Some(0x5C), "Var-exp LUT offset", Write);
+fixed_command!(VarExpLutOffset, 2, 0x1A3F, Some(0x5D), "Var-exp LUT offset", Write);
 
 /// Var-exp LUT control `0x1A40` (I2C 0x5B): entries − 1 (u16 LE), patterns − 1 (u16 LE),
 /// image entries − 1 (u8), repeat (u8).
