@@ -361,3 +361,38 @@ fn sequence_bring_up_follows_ti_sdk_order() {
     assert_eq!(measured, 4, "one measurement per image");
     assert_eq!(writes.iter().filter(|w| w.0 == 0x0200).count(), 1);
 }
+
+/// `fringe dlp selftest --dry-run --transcript` runs every step against the emulator model,
+/// prints each result in plain words and records the messages: status reads (0x1A0A–0x1A0C),
+/// version (0x0205), programming mode in and out (0x3001 … 0x0030), validate (0x1A1A),
+/// start and stop (0x1A24).
+#[test]
+fn selftest_dry_run_reports_every_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = dir.path().join("selftest.jsonl");
+    let o = fringe(&[
+        "dlp",
+        "selftest",
+        "--device",
+        "emulator",
+        "--dry-run",
+        "--transcript",
+        t.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let text = stdout(&o);
+    for step in ["hardware status", "versions", "flash IDs", "validate", "start", "stop"] {
+        assert!(text.contains(&format!("ok    {step}: ")), "{step}: {text}");
+    }
+    assert!(text.contains("self-test passed"), "{text}");
+    let codes: Vec<u16> = out_reports(&t)
+        .iter()
+        .filter_map(|h| {
+            let b = |i: usize| u8::from_str_radix(h.get(2 * i..2 * i + 2)?, 16).ok();
+            Some(u16::from_le_bytes([b(4)?, b(5)?]))
+        })
+        .collect();
+    for code in [0x1A0A, 0x1A0B, 0x1A0C, 0x0205, 0x3001, 0x0030, 0x1A1A, 0x1A24] {
+        assert!(codes.contains(&code), "0x{code:04X} missing: {codes:x?}");
+    }
+}
