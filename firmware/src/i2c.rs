@@ -7,15 +7,19 @@
 //!   7-bit 0x1A and 0x1D; PROTOCOL.md §4.5);
 //! * a write is one I2C write transaction: the command's sub-address byte, then the same
 //!   payload bytes as over USB (no USB header, no length, no command code);
-//! * a read is a write of the sub-address byte (plus any read parameters) followed, with a
-//!   repeated start (`write_read`), by a read of the reply data bytes.
+//! * a read follows the DLPC350 Programmer's Guide §1.1.2 "I2C Read Transaction Sequence"
+//!   (as quoted on TI's E2E forum, thread 461707): the host writes the sub-address byte (plus
+//!   any read parameters) and ends with a stop; then it reads a **status byte** followed by
+//!   the reply data. Bit 0 set = the command was done (a successful one reads exactly
+//!   `0x01`); bit 0 clear = not ready, and the read is repeated (up to [`READ_POLLS`] times,
+//!   [`I2cError::NotReady`] after that); bit 1 set = the command failed
+//!   ([`I2cError::Failed`]).
 //!
-//! Sub-addresses come from the command types ([`fringe_protocol::Command::I2C`]). The fact
-//! sheet gives none for display mode (`0x1A1B`), pattern source (`0x1A22`), trigger mode
-//! (`0x1A23`) and TRIG_OUT_2 (`0x1A1E`); a plan needs the first three, so pass their
-//! sub-addresses from the programmer's guide with [`I2cDlpc350::with_sub_addresses`] —
-//! without them [`crate::sequence::send::execute`] fails with [`I2cError::NoSubAddress`]
-//! before any byte moves.
+//! Sub-addresses come from the command types ([`fringe_protocol::Command::I2C`]). No source
+//! gives one for TRIG_OUT_2 (`0x1A1E`), which TI's SDK bring-up sends; pass one with
+//! [`I2cDlpc350::with_sub_addresses`] if you have it — without it
+//! [`crate::sequence::send::execute`] with that bring-up fails with
+//! [`I2cError::NoSubAddress`] before any byte moves.
 
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::I2c;
@@ -26,6 +30,10 @@ use crate::sequence::send::Link;
 
 /// 7-bit I2C address of the DLPC350's first port.
 pub const DEFAULT_ADDRESS: u8 = 0x1A;
+/// Status-byte reads before a read gives up ([`I2cError::NotReady`]).
+pub const READ_POLLS: u32 = 100;
+/// Wait between status-byte reads (ms).
+pub const READ_POLL_MS: u32 = 1;
 
 /// An I2C exchange that failed.
 #[derive(Debug, PartialEq, Eq, thiserror::Error)]
@@ -40,6 +48,28 @@ pub enum I2cError<E> {
         name: &'static str,
         /// The bus error.
         source: E,
+    },
+    /// The status byte of a read has bit 1 set: the device reports the command failed.
+    #[error("{name} (0x{code:04x}): the device reports the command failed (status 0x{status:02x})")]
+    Failed {
+        /// Command code.
+        code: u16,
+        /// Command name.
+        name: &'static str,
+        /// The status byte.
+        status: u8,
+    },
+    /// The status byte never had bit 0 set.
+    #[error("{name} (0x{code:04x}): no reply after {polls} status reads (status 0x{status:02x})")]
+    NotReady {
+        /// Command code.
+        code: u16,
+        /// Command name.
+        name: &'static str,
+        /// Reads made.
+        polls: u32,
+        /// The last status byte.
+        status: u8,
     },
     /// The command has no known I2C sub-address.
     #[error("{name} (0x{code:04x}) has no known I2C sub-address")]
@@ -142,7 +172,8 @@ impl<I: I2c, D: DelayNs> I2cDlpc350<I, D> {
         })
     }
 
-    /// Sends a read request and decodes `reply_len` reply bytes.
+    /// Sends a read request and decodes `reply_len` reply bytes (after the status byte;
+    /// framing in the module docs).
     pub fn read<R: Read>(
         &mut self,
         req: &R,
@@ -153,18 +184,31 @@ impl<I: I2c, D: DelayNs> I2cDlpc350<I, D> {
         let mut cmd = [0u8; 1 + 8];
         cmd[0] = sub;
         let n = req.encode(&mut cmd[1..]).map_err(proto)?;
-        let mut reply = [0u8; MAX_PAYLOAD_LEN];
-        let reply =
-            reply.get_mut(..reply_len).ok_or(proto(fringe_protocol::Error::BufferTooSmall {
+        let mut buf = [0u8; 1 + MAX_PAYLOAD_LEN];
+        let buf =
+            buf.get_mut(..=reply_len).ok_or(proto(fringe_protocol::Error::BufferTooSmall {
                 needed: reply_len,
                 got: MAX_PAYLOAD_LEN,
             }))?;
-        self.i2c.write_read(self.address, &cmd[..=n], reply).map_err(|source| I2cError::Bus {
-            code: R::CODE,
-            name: R::NAME,
-            source,
-        })?;
-        <R::Reply as Payload>::decode(reply).map_err(proto)
+        let bus = |source| I2cError::Bus { code: R::CODE, name: R::NAME, source };
+        self.i2c.write(self.address, &cmd[..=n]).map_err(bus)?;
+        let mut polls = 0;
+        loop {
+            self.i2c.read(self.address, buf).map_err(bus)?;
+            polls += 1;
+            let status = buf[0];
+            if status & 0x02 != 0 {
+                return Err(I2cError::Failed { code: R::CODE, name: R::NAME, status });
+            }
+            if status & 0x01 != 0 {
+                break;
+            }
+            if polls >= READ_POLLS {
+                return Err(I2cError::NotReady { code: R::CODE, name: R::NAME, polls, status });
+            }
+            self.delay.delay_ms(READ_POLL_MS);
+        }
+        <R::Reply as Payload>::decode(&buf[1..]).map_err(proto)
     }
 }
 
@@ -181,5 +225,18 @@ impl<I: I2c, D: DelayNs> Link for I2cDlpc350<I, D> {
     }
     fn check(&mut self, msg: &Message) -> Result<(), Self::Error> {
         self.sub_address(msg.code(), msg.i2c(), msg.name()).map(|_| ())
+    }
+    fn hardware_status(
+        &mut self,
+    ) -> Result<Option<fringe_protocol::command::system::HardwareStatus>, Self::Error> {
+        self.read(&fringe_protocol::command::system::GetHardwareStatus, 1).map(Some)
+    }
+    fn status(&mut self) -> Result<Option<crate::sequence::send::DeviceStatus>, Self::Error> {
+        use fringe_protocol::command::system::{GetHardwareStatus, GetMainStatus, GetSystemStatus};
+        Ok(Some(crate::sequence::send::DeviceStatus {
+            hardware: self.read(&GetHardwareStatus, 1)?,
+            system: Some(self.read(&GetSystemStatus, 1)?),
+            main: Some(self.read(&GetMainStatus, 1)?),
+        }))
     }
 }

@@ -1,5 +1,5 @@
 //! The I2C transport against embedded-hal-mock: a whole plan goes out as sub-address +
-//! payload writes in the order of PROTOCOL.md §3.5, validation is polled with write_read.
+//! payload writes in the order of PROTOCOL.md §3.5, validation is polled with the status-byte read framing.
 //! Sub-addresses restated from PROTOCOL.md §2.4 and, for display mode (0x69), pattern source
 //! (0x6F) and trigger mode (0x70), from the programmer's guide example quoted on TI's E2E
 //! forum (thread 311314).
@@ -51,8 +51,12 @@ fn setup_writes() -> Vec<T> {
 #[test]
 fn plan_over_i2c() {
     let mut expect = setup_writes();
-    expect.push(T::write_read(ADDR, vec![0x7D], vec![0x80])); // busy
-    expect.push(T::write_read(ADDR, vec![0x7D], vec![0x00])); // done, clean
+    // Reads: sub-address written, then status byte (0x01 = done) + data.
+    expect.push(T::write(ADDR, vec![0x7D]));
+    expect.push(T::read(ADDR, vec![0x01, 0x80])); // validation busy
+    expect.push(T::write(ADDR, vec![0x7D]));
+    expect.push(T::read(ADDR, vec![0x00, 0x00])); // status byte: not ready yet, read again
+    expect.push(T::read(ADDR, vec![0x01, 0x00])); // done, clean
     expect.push(T::write(ADDR, vec![0x65, 0x02])); // start
     let mut link = I2cDlpc350::new(Mock::new(&expect), NoopDelay::new()).with_sub_addresses(EXTRA);
     let status = execute(&mut link, &plan_6x8bit(), &SendOptions::ti()).unwrap();
@@ -64,7 +68,8 @@ fn plan_over_i2c() {
 #[test]
 fn device_rejection_stops_before_start() {
     let mut expect = setup_writes();
-    expect.push(T::write_read(ADDR, vec![0x7D], vec![0x02])); // pattern numbers invalid
+    expect.push(T::write(ADDR, vec![0x7D]));
+    expect.push(T::read(ADDR, vec![0x01, 0x02])); // pattern numbers invalid
     let mut link = I2cDlpc350::new(Mock::new(&expect), NoopDelay::new()).with_sub_addresses(EXTRA);
     let err = execute(&mut link, &plan_6x8bit(), &SendOptions::ti()).unwrap_err();
     assert!(matches!(err, SendError::DeviceRejected(s) if s.0 == 0x02));
@@ -92,6 +97,17 @@ fn bus_errors_carry_the_command() {
         .with_address(ADDR);
     let err = link.write(&DisplayMode::Pattern).unwrap_err();
     assert!(matches!(err, I2cError::Bus { code: 0x1A1B, source: ErrorKind::Other, .. }));
+    let (mut bus, _) = link.release();
+    bus.done();
+}
+
+#[test]
+fn read_status_byte_bit_1_is_a_failure() {
+    let expect = [T::write(ADDR, vec![0x7D]), T::read(ADDR, vec![0x03, 0x00])];
+    let mut link = I2cDlpc350::new(Mock::new(&expect), NoopDelay::new());
+    let err = link.read(&fringe_protocol::command::pattern::GetValidationStatus, 1).unwrap_err();
+    assert!(matches!(err, I2cError::Failed { code: 0x1A1A, status: 0x03, .. }), "{err:?}");
+    assert!(err.to_string().contains("failed"));
     let (mut bus, _) = link.release();
     bus.done();
 }
