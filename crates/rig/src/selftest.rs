@@ -209,7 +209,7 @@ where
         Ok::<_, fringe_protocol::DeviceError<T::Error>>((man.manufacturer_id(), devid.device_id()))
     })();
     // Leave programming mode whatever the reads gave.
-    let left = dev.write(&ExitProgrammingMode::default()).map_err(|e| plain_error(&e));
+    let left = dev.write(&ExitProgrammingMode).map_err(|e| plain_error(&e));
     let back = left.and_then(|()| reboot(dev, "after leaving programming mode"));
     let ids = ids.map_err(|e| plain_error(&e))?;
     back?;

@@ -271,6 +271,8 @@ pub enum SendError<E> {
 
 /// One step of sending a plan: a message, or a point where the bring-up reads the status
 /// or measures image loads.
+// A step lives only while it is handed to the emitter; boxing the message would need alloc.
+#[allow(clippy::large_enum_variant)]
 enum Step {
     /// Send this message.
     Send(Message),
