@@ -12,6 +12,7 @@ pub mod error;
 pub mod flash;
 pub mod open;
 pub mod projector;
+pub mod selftest;
 pub mod sequencer_clock;
 pub mod transcript;
 pub mod transport;
