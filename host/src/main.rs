@@ -116,7 +116,9 @@ fn main() -> ExitCode {
     #[cfg(unix)]
     default_sigpipe();
     let cli = Cli::parse();
-    match run(cli) {
+    // A transcript a dropped recorder could not write is an error too.
+    let result = run(cli).and_then(|()| Ok(fringe_rig::transport::record::check_dropped()?));
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             // A closed pipe (e.g. `fringe dlp decode x | head`) is not an error.
@@ -127,6 +129,9 @@ fn main() -> ExitCode {
                 return ExitCode::SUCCESS;
             }
             eprintln!("error: {}", chain_text(&err));
+            if let Err(e) = fringe_rig::transport::record::check_dropped() {
+                eprintln!("error: {e}");
+            }
             ExitCode::from(2)
         }
     }

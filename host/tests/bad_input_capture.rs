@@ -342,3 +342,66 @@ fn report_panels_are_bounded_and_stay_inside_the_folder() {
     assert!(html.contains("lies outside"), "no note about the outside panels");
     assert!(!html.contains("secret.npy not shown") || html.contains("outside"));
 }
+
+/// The virtual rig's calibration for the `W × H` test camera.
+fn sim_rig() -> fringe_recon::Rig {
+    fringe_sim::setup::default_rig(W, H)
+}
+
+#[test]
+fn a_rig_that_does_not_fit_the_capture_is_refused_before_any_frame_is_decoded() {
+    let (tmp, cap, out) = setup();
+    let files = write_capture(&cap);
+    let rig_path = cap.join("rig.toml");
+    // Frames whose headers are right but whose pixels cannot be decoded: a refusal naming the
+    // rig shows that the rig was checked against the headers alone.
+    for f in &files {
+        std::fs::write(cap.join(f), png_header_only(W, H, 8, 0)).unwrap();
+    }
+    let mut r = sim_rig();
+    r.projector.width = 1824;
+    std::fs::write(&rig_path, r.to_toml()).unwrap();
+    refused(tmp.path(), &cap, &out, &[], &["rig.toml", "1824x1140", "need 912x1140", "native"]);
+    let mut r = sim_rig();
+    r.camera.width = 64;
+    std::fs::write(&rig_path, r.to_toml()).unwrap();
+    refused(
+        tmp.path(),
+        &cap,
+        &out,
+        &["--no-triangulate"],
+        &["rig.toml", "camera is 64x6 but the frames are 40x6", "f73_s0.png"],
+    );
+}
+
+#[test]
+fn implausible_rig_geometry_is_refused_or_warned_with_the_reason() {
+    let (tmp, cap, out) = setup();
+    write_capture(&cap);
+    let rig_path = cap.join("rig.toml");
+    let cases: Vec<(Box<dyn Fn(&mut fringe_recon::Rig)>, &[&str])> = vec![
+        (Box::new(|r| r.pose.rotation[0][1] = f64::NAN), &["pose.rotation", "NaN"]),
+        (Box::new(|r| r.pose.translation = [0.0; 3]), &["baseline", "at least 1 mm"]),
+        (Box::new(|r| r.camera.distortion[0] = 1e30), &["camera.distortion", "not a lens"]),
+        (Box::new(|r| r.projector.cx = 1e6), &["lights none of the camera's view"]),
+    ];
+    for (edit, needles) in cases {
+        let mut r = sim_rig();
+        edit(&mut r);
+        std::fs::write(&rig_path, r.to_toml()).unwrap();
+        let mut all = vec!["rig.toml"];
+        all.extend_from_slice(needles);
+        refused(tmp.path(), &cap, &out, &[], &all);
+    }
+    // A wrong type names the field and its line in the file as written.
+    let text = sim_rig().to_toml().replacen("fy = ", "fy = \"tall\" #", 1);
+    let line = text.lines().position(|l| l.contains("\"tall\"")).unwrap() + 1;
+    std::fs::write(&rig_path, text).unwrap();
+    refused(
+        tmp.path(),
+        &cap,
+        &out,
+        &[],
+        &["rig.toml", &format!("line {line} (fy = \"tall\""), "invalid type"],
+    );
+}

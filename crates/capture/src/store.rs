@@ -54,7 +54,7 @@ impl FrameFormat {
     pub fn write(self, frame: &Frame, path: &Path, scratch: &mut Vec<u8>) -> Result<u64, String> {
         let tmp = fringe_recon::io::temp_name(path);
         let result = (|| {
-            let mut f = File::create(&tmp).map_err(|e| e.to_string())?;
+            let mut f = File::create_new(&tmp).map_err(|e| e.to_string())?;
             let n = match (self, frame.format) {
                 (FrameFormat::Bmp, PixelFormat::Mono8) => write_bmp8(&mut f, frame)?,
                 (FrameFormat::Bmp, other) => {

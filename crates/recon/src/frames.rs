@@ -185,11 +185,7 @@ fn check_frames(
     let mut headers: Vec<FrameHeader> = Vec::with_capacity(paths.capacity());
     let mut total = 0u64;
     for name in &spec.images.files {
-        let path = confined(dir, Path::new(name), allow_outside)
-            .map_err(|e| image_err(&dir.join(name), strip_path(e.to_string(), &dir.join(name))))?;
-        let h =
-            read_header(&path).map_err(|e| image_err(&path, strip_path(e.to_string(), &path)))?;
-        h.check().map_err(|m| image_err(&path, m))?;
+        let (path, h) = frame_header(dir, name, allow_outside)?;
         if let Some(first) = headers.first() {
             h.check_against(first, &paths[0]).map_err(|m| image_err(&path, m))?;
         }
@@ -207,6 +203,22 @@ fn check_frames(
         headers.push(h);
     }
     Ok((paths, headers))
+}
+
+/// Resolves the frame `name` of capture folder `dir` (inside it unless `allow_outside`) and
+/// reads and checks its header alone, decoding nothing. Returns the path to open and the header.
+pub fn frame_header(
+    dir: &Path,
+    name: &str,
+    allow_outside: bool,
+) -> Result<(PathBuf, FrameHeader), ReconError> {
+    let image_err =
+        |path: &Path, message: String| ReconError::Image { path: path.to_owned(), message };
+    let path = confined(dir, Path::new(name), allow_outside)
+        .map_err(|e| image_err(&dir.join(name), strip_path(e.to_string(), &dir.join(name))))?;
+    let h = read_header(&path).map_err(|e| image_err(&path, strip_path(e.to_string(), &path)))?;
+    h.check().map_err(|m| image_err(&path, m))?;
+    Ok((path, h))
 }
 
 /// The message of an input error without its leading `PATH: ` (the caller names the path).

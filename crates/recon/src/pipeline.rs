@@ -24,7 +24,7 @@ use crate::decode::{DecodePlan, Decoded, Thresholds};
 use crate::error::ReconError;
 use crate::frames::{FrameData, FrameSet, load_frames_with};
 use crate::io::{self, npy, ply};
-use crate::rig::Rig;
+use crate::rig::{Rig, RigFile};
 use crate::triangulate::{Cloud, sensitivity, triangulate};
 use crate::unwrap::UnwrapMethod;
 use crate::viz::{self, Colormap, MapStyle, Range};
@@ -103,6 +103,8 @@ pub struct Capture {
     pub frames: FrameSet,
     /// The calibration, when present.
     pub rig: Option<Rig>,
+    /// What the calibration's plausibility checks found unusual (each names `rig.toml`).
+    pub rig_warnings: Vec<String>,
 }
 
 /// What a reconstruction produced.
@@ -190,11 +192,20 @@ pub fn load_capture_with(
     let rig_path = rig_override.map(Path::to_path_buf).unwrap_or_else(|| dir.join(RIG_FILE));
     // Present means present: a rig.toml that is a FIFO, a device or a folder is an error, not
     // silently no calibration (and never a read that blocks).
-    let rig = if rig_override.is_some() || std::fs::symlink_metadata(&rig_path).is_ok() {
-        let text = io::safe_read::read_text(&rig_path)?;
-        Some(Rig::parse(&text, &rig_path)?)
+    let rig_file = if rig_override.is_some() || std::fs::symlink_metadata(&rig_path).is_ok() {
+        Some(RigFile::load(&rig_path)?)
     } else {
         None
+    };
+    if let Some(r) = &rig_file {
+        check_rig_fits(r, &rig_path, dir, &spec, allow_outside_files)?;
+    }
+    let (rig, rig_warnings) = match rig_file {
+        Some(f) => {
+            let name = rig_path.display();
+            (Some(f.rig), f.warnings.iter().map(|w| format!("{name}: {w}")).collect())
+        }
+        None => (None, Vec::new()),
     };
     progress.stage("loading frames", spec.images.files.len() as u64);
     let frames = load_frames_with(dir, &spec, allow_outside_files, |n| progress.set(n as u64))?;
@@ -210,7 +221,34 @@ pub fn load_capture_with(
         });
     }
     let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_owned());
-    Ok(Capture { dir, spec, frames, rig })
+    Ok(Capture { dir, spec, frames, rig, rig_warnings })
+}
+
+/// Checks, before any frame is decoded, that a rig fits the capture: its projector addresses the
+/// pattern's pixels ([`RigFile::check_pattern`]) and its camera is the size of the frames (read
+/// from the first frame's header; every other frame is checked against that one).
+fn check_rig_fits(
+    rig: &RigFile,
+    rig_path: &Path,
+    dir: &Path,
+    spec: &CaptureSpec,
+    allow_outside_files: bool,
+) -> Result<(), ReconError> {
+    let mismatch = |message: String| ReconError::Mismatch { path: rig_path.to_owned(), message };
+    let p = &spec.pattern;
+    rig.check_pattern(p.width, p.height).map_err(|m| {
+        mismatch(format!("{m} (pattern.width and pattern.height of {})", CAPTURE_FILE))
+    })?;
+    let Some(first) = spec.images.files.first() else { return Ok(()) };
+    let (_, h) = crate::frames::frame_header(dir, first, allow_outside_files)?;
+    let cam = &rig.rig.camera;
+    if (cam.width, cam.height) != (h.width, h.height) {
+        return Err(mismatch(format!(
+            "camera is {}x{} but the frames are {}x{} ({first})",
+            cam.width, cam.height, h.width, h.height
+        )));
+    }
+    Ok(())
 }
 
 /// Decodes a loaded capture with N-step phase shifting and temporal unwrapping.
@@ -364,6 +402,7 @@ pub fn finish(
     let (w, h) = (capture.frames.width, capture.frames.height);
     let pattern = &capture.spec.pattern;
     check_output(&capture.dir, out_dir)?;
+    result.warnings.extend(capture.rig_warnings.iter().cloned());
     let d = &result.decoded;
     if d.valid_fraction() == 0.0 {
         let saturation = opts.saturation.unwrap_or(capture.frames.full_scale());

@@ -88,6 +88,9 @@ pub enum RigError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The file is not a regular file, too large, or not UTF-8 (the message names the limit).
+    #[error(transparent)]
+    Input(#[from] crate::io::safe_read::InputError),
     /// The TOML is malformed or a value is invalid.
     #[error("{path}: malformed rig description: {message}")]
     Malformed {
@@ -236,22 +239,16 @@ impl Rig {
         RigFile::parse(text, path).map(|f| f.rig)
     }
 
-    /// Parses the core tables only (no plausibility checks beyond the models' own).
-    fn parse_core(text: &str, path: &Path) -> Result<Self, RigError> {
-        let malformed = |message: String| RigError::Malformed { path: path.to_owned(), message };
-        let rig: Rig = toml::from_str(text)
-            .map_err(|e| malformed(crate::io::safe_read::toml_message(&e, text)))?;
-        rig.camera.check("camera").map_err(malformed)?;
-        rig.projector.check("projector").map_err(malformed)?;
-        rig.pose.check().map_err(malformed)?;
-        Ok(rig)
+    /// Checks the models and the pose on their own (no plausibility checks across them).
+    fn check_models(&self) -> Result<(), String> {
+        self.camera.check("camera")?;
+        self.projector.check("projector")?;
+        self.pose.check()
     }
 
     /// Reads a `rig.toml`.
     pub fn load(path: &Path) -> Result<Self, RigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| RigError::Io { path: path.to_owned(), source })?;
-        Self::parse(&text, path)
+        RigFile::load(path).map(|f| f.rig)
     }
 
     /// The TOML text, with a header comment stating the conventions.

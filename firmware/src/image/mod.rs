@@ -389,14 +389,23 @@ mod std_io {
     }
 
     /// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+    /// The temporary name `.NAME.tmp-PID-N` is unique within the process and created new, so
+    /// an existing file is never overwritten by it; every write, sync and rename error is
+    /// returned and the temporary file removed.
     pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+        use std::io::Write;
+        static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let tmp = dir.join(std::format!(".{name}.tmp{}", std::process::id()));
-        fs::write(&tmp, bytes)?;
-        fs::rename(&tmp, path).inspect_err(|_| {
+        let tmp = dir.join(std::format!(".{name}.tmp-{}-{n}", std::process::id()));
+        let result = fs::File::create_new(&tmp)
+            .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
+            .and_then(|()| fs::rename(&tmp, path));
+        if result.is_err() {
             let _ = fs::remove_file(&tmp);
-        })
+        }
+        result
     }
 }
 

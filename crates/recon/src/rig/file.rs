@@ -94,9 +94,41 @@ pub struct RigFile {
     pub warnings: Vec<String>,
 }
 
-/// Tables of a `rig.toml` that other parts of the rig own (`[devices]`: which projector,
-/// camera and turntable to open; `[turntable]`: the rotation axis), ignored here.
-const OTHER_TABLES: &[&str] = &["devices", "turntable"];
+/// The file as written: the [`Rig`]'s tables, `projector.addressing`, `[response]`, and the
+/// tables other parts of the rig own. Read from the text itself, so an error names its line.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    camera: super::Intrinsics,
+    projector: RawProjector,
+    pose: super::Pose,
+    #[serde(default)]
+    reference_plane: Option<super::ReferencePlane>,
+    #[serde(default)]
+    response: Option<Response>,
+    /// Read by the device code (which projector, camera and turntable to open).
+    #[serde(default, rename = "devices")]
+    _devices: Option<toml::Value>,
+    /// Read by the turntable code (the rotation axis).
+    #[serde(default, rename = "turntable")]
+    _turntable: Option<toml::Value>,
+}
+
+/// `[projector]`: the intrinsics plus the optional addressing.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawProjector {
+    width: u32,
+    height: u32,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    #[serde(default)]
+    distortion: [f64; 5],
+    #[serde(default)]
+    addressing: Option<Addressing>,
+}
 
 /// Smallest camera–projector baseline accepted, mm.
 const MIN_BASELINE_MM: f64 = 1.0;
@@ -104,48 +136,59 @@ const MIN_BASELINE_MM: f64 = 1.0;
 const MAX_DISTORTION: f64 = 10.0;
 /// Radial distortion above this magnitude is unusual for measurement lenses.
 const WARN_K1: f64 = 0.5;
+/// Camera pixels per side sampled when looking for the volume both devices see.
+const VIEW_GRID: usize = 9;
+/// Depths sampled (geometrically spaced) when looking for that volume.
+const VIEW_DEPTHS: usize = 21;
+/// Smallest median angle between camera and projector rays accepted, degrees.
+const MIN_ANGLE_DEG: f64 = 1.0;
+/// Median ray angles below this are warned about, degrees.
+const WARN_ANGLE_DEG: f64 = 5.0;
+/// A shared view below this share of the camera's image is warned about.
+const WARN_SHARED_VIEW: f64 = 0.1;
+
+/// Angle between two vectors, degrees.
+fn angle_deg(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let dot: f64 = (0..3).map(|i| a[i] * b[i]).sum();
+    let na = a.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let nb = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+    (dot / (na * nb)).clamp(-1.0, 1.0).acos().to_degrees()
+}
 
 impl RigFile {
-    /// Parses and checks a `rig.toml` text; `path` only names the file in errors.
+    /// Parses and checks a `rig.toml` text; `path` only names the file in errors. A wrong type
+    /// or an unknown field is named with its line.
     pub fn parse(text: &str, path: &Path) -> Result<Self, RigError> {
         let malformed = |message: String| RigError::Malformed { path: path.to_owned(), message };
-        let mut table: toml::Table =
-            toml::from_str(text).map_err(|e: toml::de::Error| malformed(e.message().to_owned()))?;
-        let addressing = match table.get_mut("projector").and_then(|p| p.as_table_mut()) {
-            Some(p) => match p.remove("addressing") {
-                Some(v) => {
-                    let s = v
-                        .as_str()
-                        .ok_or_else(|| malformed("projector.addressing must be a string".into()))?;
-                    Some(s.parse::<Addressing>().map_err(|e| malformed(format!("projector.{e}")))?)
-                }
-                None => None,
-            },
-            None => None,
+        let raw: RawFile = toml::from_str(text)
+            .map_err(|e| malformed(crate::io::safe_read::toml_message(&e, text)))?;
+        let p = raw.projector;
+        let projector = super::Intrinsics {
+            width: p.width,
+            height: p.height,
+            fx: p.fx,
+            fy: p.fy,
+            cx: p.cx,
+            cy: p.cy,
+            distortion: p.distortion,
         };
-        // The device settings and the turntable axis share the file but are read by the
-        // capture and turntable code; they are not camera–projector calibration.
-        for other in OTHER_TABLES {
-            table.remove(*other);
-        }
-        let response = match table.remove("response") {
-            Some(v) => Some(
-                v.try_into::<Response>()
-                    .map_err(|e| malformed(format!("[response]: {}", e.message())))?,
-            ),
-            None => None,
+        let rig = Rig {
+            camera: raw.camera,
+            projector,
+            pose: raw.pose,
+            reference_plane: raw.reference_plane,
         };
-        let core = toml::to_string(&table).map_err(|e| malformed(e.to_string()))?;
-        let rig = Rig::parse_core(&core, path)?;
-        let mut file = RigFile { rig, addressing, response, warnings: Vec::new() };
+        rig.check_models().map_err(malformed)?;
+        let mut file =
+            RigFile { rig, addressing: p.addressing, response: raw.response, warnings: Vec::new() };
         file.warnings = file.plausibility().map_err(malformed)?;
         Ok(file)
     }
 
-    /// Reads a `rig.toml`.
+    /// Reads a `rig.toml` (a regular file of at most [`crate::io::safe_read::TEXT_LIMIT`]
+    /// bytes).
     pub fn load(path: &Path) -> Result<Self, RigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| RigError::Io { path: path.to_owned(), source })?;
+        let text = crate::io::safe_read::read_text(path)?;
         Self::parse(&text, path)
     }
 
@@ -199,6 +242,13 @@ impl RigFile {
                 c[2]
             ));
         }
+        if -c[2] > 0.5 * baseline.max(1.0) && -c[2] > 300.0 {
+            warnings.push(format!(
+                "the projector sits {:.0} mm behind the camera: check pose.translation",
+                -c[2]
+            ));
+        }
+        warnings.extend(self.shared_view()?);
         let p = &rig.projector;
         let ratio = p.fx / p.fy;
         match self.addressing {
@@ -213,13 +263,97 @@ impl RigFile {
         Ok(warnings)
     }
 
+    /// The depths searched for a volume both devices see: around the reference plane when the
+    /// file has one (0.5 to 1.5 times its distance), else 100 mm to 10 m.
+    fn view_depths(&self) -> Vec<f64> {
+        let (near, far) = match &self.rig.reference_plane {
+            Some(r) if r.distance_mm.is_finite() && r.distance_mm > 0.0 => {
+                (0.5 * r.distance_mm, 1.5 * r.distance_mm)
+            }
+            _ => (100.0, 10_000.0),
+        };
+        (0..VIEW_DEPTHS)
+            .map(|i| near * (far / near).powf(i as f64 / (VIEW_DEPTHS - 1) as f64))
+            .collect()
+    }
+
+    /// Refuses a rig whose projector lights nothing the camera sees, or whose rays meet at less
+    /// than [`MIN_ANGLE_DEG`] where they do; warns below [`WARN_ANGLE_DEG`]. The camera's view
+    /// is sampled on a [`VIEW_GRID`]² grid of pixels at [`Self::view_depths`].
+    fn shared_view(&self) -> Result<Vec<String>, String> {
+        let rig = &self.rig;
+        let (cam, proj) = (&rig.camera, &rig.projector);
+        let centre = rig.pose.projector_centre();
+        let depths = self.view_depths();
+        let mut angles = Vec::new();
+        let mut best = (0usize, 0.0f64);
+        for &z in &depths {
+            let mut lit = 0;
+            for i in 0..VIEW_GRID {
+                for j in 0..VIEW_GRID {
+                    let u = (i as f64 + 0.5) / VIEW_GRID as f64 * f64::from(cam.width) - 0.5;
+                    let v = (j as f64 + 0.5) / VIEW_GRID as f64 * f64::from(cam.height) - 0.5;
+                    let r = cam.ray(u, v);
+                    let x = [r[0] * z, r[1] * z, z];
+                    let Some((pu, pv)) = proj.project(rig.pose.apply(x)) else { continue };
+                    let inside = (-0.5..f64::from(proj.width) - 0.5).contains(&pu)
+                        && (-0.5..f64::from(proj.height) - 0.5).contains(&pv);
+                    if !inside {
+                        continue;
+                    }
+                    lit += 1;
+                    let to_proj = [centre[0] - x[0], centre[1] - x[1], centre[2] - x[2]];
+                    angles.push(angle_deg([-x[0], -x[1], -x[2]], to_proj));
+                }
+            }
+            if lit > best.0 {
+                best = (lit, z);
+            }
+        }
+        let (near, far) = (depths[0], depths[depths.len() - 1]);
+        if angles.is_empty() {
+            return Err(format!(
+                "the projector lights none of the camera's view between {near:.0} and {far:.0} mm: both devices must see the measured volume (check pose, principal points and image sizes)"
+            ));
+        }
+        angles.sort_by(f64::total_cmp);
+        let median = angles[angles.len() / 2];
+        let baseline = centre.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let why = format!(
+            "camera and projector rays meet at a median {median:.2}° where both see the volume ({baseline:.0} mm baseline, most overlap at {:.0} mm)",
+            best.1
+        );
+        if !(median >= MIN_ANGLE_DEG) {
+            return Err(format!(
+                "{why}: triangulation needs at least {MIN_ANGLE_DEG}° (depth error grows as 1/sin of the angle)"
+            ));
+        }
+        let mut warnings = Vec::new();
+        if median < WARN_ANGLE_DEG {
+            warnings.push(format!(
+                "{why}: below {WARN_ANGLE_DEG}° every phase error becomes a large depth error"
+            ));
+        }
+        let share = best.0 as f64 / (VIEW_GRID * VIEW_GRID) as f64;
+        if share < WARN_SHARED_VIEW {
+            warnings.push(format!(
+                "the projector lights only {:.0}% of the camera's view at best ({:.0} mm): check the pose",
+                100.0 * share,
+                best.1
+            ));
+        }
+        Ok(warnings)
+    }
+
     /// Checks that patterns of `columns × rows` fit this projector: its width must be the
     /// pattern width times the addressing's column scale, and its height the pattern height.
+    /// Without a stated addressing, a projector as wide as the pattern is native.
     pub fn check_pattern(&self, columns: u32, rows: u32) -> Result<(), String> {
         let p = &self.rig.projector;
         let a = self.addressing();
         let want = (f64::from(columns) * a.column_scale()) as u32;
-        if p.width != want || p.height != rows {
+        let unstated_native = self.addressing.is_none() && p.width == columns;
+        if (p.width != want && !unstated_native) || p.height != rows {
             return Err(format!(
                 "projector is {}x{} in rig.toml but {columns}x{rows} patterns with {} addressing need {want}x{rows}",
                 p.width,
@@ -274,9 +408,83 @@ mod tests {
         Rig {
             camera: Intrinsics { width: 1280, height: 1024, fx: 2700.0, fy: 2700.0, ..k.clone() },
             projector: k,
-            pose: Pose { rotation: Pose::rotation_y(-0.3), translation: [-170.0, 0.0, 50.0] },
+            pose: Pose { rotation: Pose::rotation_y(0.3), translation: [-170.0, 0.0, 50.0] },
             reference_plane: None,
         }
+    }
+
+    #[test]
+    fn both_devices_must_see_the_volume_at_a_usable_angle() {
+        let path = Path::new("rig.toml");
+        assert_eq!(RigFile::parse(&rig().to_toml(), path).unwrap().warnings, Vec::<String>::new());
+        // The projector's picture lies far to one side of everything the camera sees.
+        let mut r = rig();
+        r.projector.cx = 1.0e5;
+        let e = RigFile::parse(&r.to_toml(), path).unwrap_err().to_string();
+        assert!(e.contains("lights none of the camera's view between 100 and 10000 mm"), "{e}");
+        // With a reference plane the volume is around its distance.
+        let mut r = rig();
+        r.pose.rotation = Pose::rotation_y(0.7);
+        r.reference_plane = Some(super::super::ReferencePlane {
+            distance_mm: 500.0,
+            baseline_mm: 170.0,
+            pitch_mm: 5.0,
+        });
+        let e = RigFile::parse(&r.to_toml(), path).unwrap_err().to_string();
+        assert!(e.contains("between 250 and 750 mm"), "{e}");
+        // A 2 mm baseline: the rays meet at well under a degree.
+        let mut r = rig();
+        r.pose = Pose::identity();
+        r.pose.translation = [-2.0, 0.0, 0.0];
+        let e = RigFile::parse(&r.to_toml(), path).unwrap_err().to_string();
+        assert!(
+            e.contains("triangulation needs at least 1°") && e.contains("2 mm baseline"),
+            "{e}"
+        );
+        // The projector 5 m behind the camera: refused or warned, naming why.
+        let mut r = rig();
+        r.pose.translation[2] += 5000.0;
+        match RigFile::parse(&r.to_toml(), path) {
+            Ok(f) => assert!(
+                f.warnings.iter().any(|w| w.contains("behind the camera"))
+                    && f.warnings.iter().any(|w| w.contains("median")),
+                "{:?}",
+                f.warnings
+            ),
+            Err(e) => panic!("refused: {e}"),
+        }
+    }
+
+    #[test]
+    fn type_errors_name_the_field_and_the_line_of_the_file() {
+        let text = rig().to_toml().replace("fx = 1300.0", "fx = \"wide\"");
+        let line = text.lines().position(|l| l.contains("\"wide\"")).unwrap() + 1;
+        let e = RigFile::parse(&text, Path::new("rig.toml")).unwrap_err().to_string();
+        assert!(e.contains(&format!("line {line} (fx = \"wide\")")), "{e}");
+        let text =
+            rig().to_toml().replacen("[projector]\n", "[projector]\naddressing = \"tripled\"\n", 1);
+        let e = RigFile::parse(&text, Path::new("rig.toml")).unwrap_err().to_string();
+        assert!(e.contains("addressing = \"tripled\"") && e.contains("native"), "{e}");
+    }
+
+    #[test]
+    fn pattern_width_must_match_the_addressing() {
+        let mut r = rig();
+        r.projector.width = 1824;
+        let f = RigFile::parse(&r.to_toml(), Path::new("rig.toml")).unwrap();
+        // fx ≈ fy / 2 says native: 1824 columns do not fit 912-column patterns.
+        let e = f.check_pattern(912, 1140).unwrap_err();
+        assert!(e.contains("1824x1140") && e.contains("need 912x1140"), "{e}");
+        // Doubled addressing (stated, or suggested by fx ≈ fy) fits them.
+        r.projector.fx = 2600.0;
+        let f = RigFile::parse(&r.to_toml(), Path::new("rig.toml")).unwrap();
+        assert!(f.check_pattern(912, 1140).is_ok());
+        // A projector as wide as the patterns is native whatever its pixel aspect.
+        let mut r = rig();
+        r.projector.fx = 2600.0;
+        let f = RigFile::parse(&r.to_toml(), Path::new("rig.toml")).unwrap();
+        assert!(f.check_pattern(912, 1140).is_ok());
+        assert!(f.check_pattern(912, 570).is_err());
     }
 
     #[test]

@@ -107,15 +107,6 @@ impl<T: Transport<Error = TransportError>> Recorder<T> {
         self.close()
     }
 
-    fn close(&mut self) -> Result<(), TransportError> {
-        if let Some(mut out) = self.out.take() {
-            out.flush()?;
-            drop(out);
-            std::fs::rename(&self.tmp, &self.path)?;
-        }
-        Ok(())
-    }
-
     fn record_out(&mut self, report: &[u8; REPORT_LEN]) -> Result<(), TransportError> {
         let msg;
         if self.part >= self.parts {
@@ -181,13 +172,51 @@ fn unique_temp(path: &Path) -> PathBuf {
     PathBuf::from(tmp)
 }
 
+/// Recordings a dropped [`Recorder`] could not publish, until [`check_dropped`] reports them.
+static UNPUBLISHED: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+
+/// Fails when a [`Recorder`] dropped without [`Recorder::finish`] (e.g. behind a boxed
+/// transport) could not write its transcript; the message names each file, the OS error and
+/// where the data was kept. A program calls this before it reports success.
+pub fn check_dropped() -> Result<(), TransportError> {
+    let failed = std::mem::take(&mut *UNPUBLISHED.lock().unwrap_or_else(|e| e.into_inner()));
+    if failed.is_empty() { Ok(()) } else { Err(std::io::Error::other(failed.join("; ")).into()) }
+}
+
+impl<T> Recorder<T> {
+    /// Flushes, syncs and renames the recording to its name; an error names the file and the
+    /// temporary file the data stays in.
+    fn close(&mut self) -> Result<(), TransportError> {
+        if let Some(mut out) = self.out.take() {
+            let published = out
+                .flush()
+                .and_then(|()| out.get_ref().sync_all())
+                .and_then(|()| std::fs::rename(&self.tmp, &self.path));
+            published.map_err(|e| {
+                let text = e.to_string();
+                let text = text.split(" (os error ").next().unwrap_or(&text).to_owned();
+                std::io::Error::new(
+                    e.kind(),
+                    format!(
+                        "{}: cannot write: {text}; the recording is kept in {}",
+                        self.path.display(),
+                        self.tmp.display()
+                    ),
+                )
+            })?;
+        }
+        Ok(())
+    }
+}
+
 impl<T> Drop for Recorder<T> {
     fn drop(&mut self) {
-        // An unfinished recording is still useful: flush and publish it.
-        if let Some(mut out) = self.out.take() {
-            let _ = out.flush();
-            drop(out);
-            let _ = std::fs::rename(&self.tmp, &self.path);
+        // An unfinished recording is still useful: flush and publish it; a failure is kept
+        // for `check_dropped`, since a drop cannot return it.
+        if self.out.is_some()
+            && let Err(e) = self.close()
+        {
+            UNPUBLISHED.lock().unwrap_or_else(|e| e.into_inner()).push(e.to_string());
         }
     }
 }
