@@ -405,3 +405,54 @@ fn implausible_rig_geometry_is_refused_or_warned_with_the_reason() {
         &["rig.toml", &format!("line {line} (fy = \"tall\""), "invalid type"],
     );
 }
+
+#[test]
+fn a_non_utf8_capture_path_is_kept_exactly_in_the_manifest() {
+    use std::os::unix::ffi::{OsStrExt, OsStringExt};
+    let tmp = tempfile::tempdir().unwrap();
+    let name = std::ffi::OsString::from_vec(b"cap-\xff\xfe".to_vec());
+    let cap = tmp.path().join(&name);
+    std::fs::create_dir(&cap).unwrap();
+    write_capture(&cap);
+    let out = tmp.path().join("out");
+    let (ok, text) = run(&cap, &out, &["--no-intermediates"]);
+    assert!(ok, "{text}");
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("reconstruction.json")).unwrap()).unwrap();
+    let bytes: Vec<u8> = m["capture_path_bytes"]
+        .as_array()
+        .expect("capture_path_bytes for a path that is not UTF-8")
+        .iter()
+        .map(|b| b.as_u64().unwrap() as u8)
+        .collect();
+    let real = std::fs::canonicalize(&cap).unwrap();
+    assert_eq!(bytes, real.as_os_str().as_bytes());
+}
+
+#[test]
+fn a_run_that_cannot_write_everything_leaves_the_previous_output_whole() {
+    let (_tmp, cap, out) = setup();
+    write_capture(&cap);
+    let (ok, text) = run(&cap, &out, &[]);
+    assert!(ok, "{text}");
+    let before = snapshot(&out);
+    if !Path::new("/usr/bin/prlimit").exists() {
+        eprintln!("prlimit not found: the full-disk case is not run");
+        return;
+    }
+    // A file-size limit of 1 KiB stands for a full disk: the first output larger than that
+    // fails (EFBIG, or SIGXFSZ ends the run), after some smaller ones were written.
+    let o = Command::new("/usr/bin/prlimit")
+        .arg("--fsize=1024")
+        .arg(env!("CARGO_BIN_EXE_fringe"))
+        .arg("reconstruct")
+        .arg(&cap)
+        .arg("--out")
+        .arg(&out)
+        .arg("--min-modulation")
+        .arg("6")
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "the run under a 1 KiB file limit succeeded");
+    assert_eq!(snapshot(&out), before, "the previous output was changed by a failed run");
+}

@@ -423,8 +423,6 @@ mod tests {
         let e = RigFile::parse(&r.to_toml(), path).unwrap_err().to_string();
         assert!(e.contains("lights none of the camera's view between 100 and 10000 mm"), "{e}");
         // With a reference plane the volume is around its distance.
-        let mut r = rig();
-        r.pose.rotation = Pose::rotation_y(0.7);
         r.reference_plane = Some(super::super::ReferencePlane {
             distance_mm: 500.0,
             baseline_mm: 170.0,
@@ -446,8 +444,7 @@ mod tests {
         r.pose.translation[2] += 5000.0;
         match RigFile::parse(&r.to_toml(), path) {
             Ok(f) => assert!(
-                f.warnings.iter().any(|w| w.contains("behind the camera"))
-                    && f.warnings.iter().any(|w| w.contains("median")),
+                f.warnings.iter().any(|w| w.contains("4774 mm behind the camera")),
                 "{:?}",
                 f.warnings
             ),
