@@ -82,9 +82,16 @@ pub fn store_axis(path: &Path, fit: &AxisFit) -> Result<(), MergeError> {
     t.insert("fit_rms_mm".into(), fit.rms_mm.into());
     doc.insert("turntable".into(), toml::Value::Table(t));
     let text = toml::to_string(&doc).map_err(|e| MergeError::Invalid(e.to_string()))?;
-    let tmp = path.with_extension("toml.tmp");
-    std::fs::write(&tmp, text).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    let tmp = crate::cloud::temp_sibling(path);
+    let written = std::fs::File::create_new(&tmp)
+        .and_then(|mut f| {
+            std::io::Write::write_all(&mut f, text.as_bytes()).and_then(|()| f.sync_all())
+        })
+        .and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written.map_err(io)
 }
 
 /// Reads the views of a scan folder: every complete `angle_NNN/view.ply`, with its angle.

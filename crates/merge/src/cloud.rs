@@ -89,8 +89,8 @@ const HEADER_END: &str = "end_header";
 /// temporary file renamed into place.
 pub fn write_ply(path: &Path, view: &View) -> Result<(), MergeError> {
     let io = |source| MergeError::Io { path: path.to_path_buf(), source };
-    let tmp = path.with_extension("ply.tmp");
-    let mut w = BufWriter::new(std::fs::File::create(&tmp).map_err(io)?);
+    let tmp = temp_sibling(path);
+    let mut w = BufWriter::new(std::fs::File::create_new(&tmp).map_err(io)?);
     let header = format!(
         "ply\nformat binary_little_endian 1.0\ncomment fringe merged model, mm\nelement vertex {}\n\
          property float x\nproperty float y\nproperty float z\nproperty float nx\n\
@@ -106,6 +106,15 @@ pub fn write_ply(path: &Path, view: &View) -> Result<(), MergeError> {
     }
     w.into_inner().map_err(|e| io(e.into_error()))?.sync_all().map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// A fresh temporary sibling of `path`, `.NAME.tmp-PID-N`: unique within the process, and
+/// opened with `create_new`, so an existing file is never overwritten through it.
+pub(crate) fn temp_sibling(path: &Path) -> std::path::PathBuf {
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp-{}-{n}", std::process::id()))
 }
 
 /// Reads a PLY written by [`write_ply`].

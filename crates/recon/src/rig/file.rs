@@ -137,9 +137,9 @@ const MAX_DISTORTION: f64 = 10.0;
 /// Radial distortion above this magnitude is unusual for measurement lenses.
 const WARN_K1: f64 = 0.5;
 /// Camera pixels per side sampled when looking for the volume both devices see.
-const VIEW_GRID: usize = 9;
+const VIEW_GRID: usize = 7;
 /// Depths sampled (geometrically spaced) when looking for that volume.
-const VIEW_DEPTHS: usize = 21;
+const VIEW_DEPTHS: usize = 11;
 /// Smallest median angle between camera and projector rays accepted, degrees.
 const MIN_ANGLE_DEG: f64 = 1.0;
 /// Median ray angles below this are warned about, degrees.

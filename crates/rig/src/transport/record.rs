@@ -333,4 +333,29 @@ mod tests {
         let err = d.write(&DisplayMode::Video).unwrap_err();
         assert!(err.to_string().contains("OUT differs"), "{err}");
     }
+
+    /// A recording that cannot be put in place is an error, from `finish` and from a drop,
+    /// naming the file and where its data stayed; temporary names never reuse a file.
+    #[test]
+    fn a_failed_publish_is_an_error_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.jsonl");
+        let mut rec = Recorder::create(Emulator::new(), &path, "a", "synthetic", true).unwrap();
+        let other = Recorder::create(Emulator::new(), &path, "b", "synthetic", true).unwrap();
+        assert_ne!(rec.tmp, other.tmp, "two recordings of one file share a temporary name");
+        drop(other);
+        std::fs::remove_file(&path).unwrap();
+        // The target turns into a non-empty folder before the end: the rename fails.
+        std::fs::create_dir_all(path.join("x")).unwrap();
+        let e = rec.finish().unwrap_err().to_string();
+        assert!(e.contains("t.jsonl: cannot write") && e.contains("kept in"), "{e}");
+        assert!(!e.contains("os error"), "{e}");
+        let rec = Recorder::create(Emulator::new(), &dir.path().join("u.jsonl"), "c", "s", true);
+        let rec = rec.unwrap();
+        std::fs::create_dir_all(dir.path().join("u.jsonl/x")).unwrap();
+        drop(rec);
+        let e = super::check_dropped().unwrap_err().to_string();
+        assert!(e.contains("u.jsonl: cannot write") && e.contains("kept in"), "{e}");
+        assert!(super::check_dropped().is_ok(), "a failure is reported once");
+    }
 }
