@@ -343,6 +343,9 @@ fn report_panels_are_bounded_and_stay_inside_the_folder() {
     assert!(!html.contains("secret.npy not shown") || html.contains("outside"));
 }
 
+/// A change to a rig.
+type RigEdit = Box<dyn Fn(&mut fringe_recon::Rig)>;
+
 /// The virtual rig's calibration for the `W × H` test camera.
 fn sim_rig() -> fringe_recon::Rig {
     fringe_sim::setup::default_rig(W, H)
@@ -379,7 +382,7 @@ fn implausible_rig_geometry_is_refused_or_warned_with_the_reason() {
     let (tmp, cap, out) = setup();
     write_capture(&cap);
     let rig_path = cap.join("rig.toml");
-    let cases: Vec<(Box<dyn Fn(&mut fringe_recon::Rig)>, &[&str])> = vec![
+    let cases: Vec<(RigEdit, &[&str])> = vec![
         (Box::new(|r| r.pose.rotation[0][1] = f64::NAN), &["pose.rotation", "NaN"]),
         (Box::new(|r| r.pose.translation = [0.0; 3]), &["baseline", "at least 1 mm"]),
         (Box::new(|r| r.camera.distortion[0] = 1e30), &["camera.distortion", "not a lens"]),
