@@ -44,6 +44,7 @@ use crate::capture::PatternSpec;
 use crate::error::ReconError;
 use crate::fastmath::{TAU, atan2, round, wrap_positive};
 use crate::fused::{ConfidenceSummary, ConfidenceTest, FusedPlan};
+use crate::plan::PlanError;
 use crate::unwrap::{Scheme, UnwrapMethod};
 
 /// Pixels per block of the inner loops on the AVX2 and portable builds: one AVX2 vector, so
@@ -286,26 +287,21 @@ impl DecodePlan {
     ) -> Result<Self, ReconError> {
         let n = pattern.steps as usize;
         if n < 3 {
-            return Err(ReconError::Option(format!(
-                "N-step phase shifting needs pattern.steps >= 3 (got {n})"
-            )));
+            return Err(PlanError::TooFewSteps { steps: pattern.steps }.into());
         }
         if pattern.frequencies.len() > MAX_FREQUENCIES {
-            return Err(ReconError::Option(format!(
-                "at most {MAX_FREQUENCIES} frequencies are supported (got {})",
-                pattern.frequencies.len()
-            )));
+            let count = pattern.frequencies.len();
+            return Err(PlanError::TooManyFrequencies { count, max: MAX_FREQUENCIES }.into());
         }
-        for (name, v) in [
-            ("min modulation", thresholds.min_modulation),
+        for (option, v) in [
+            ("min_modulation", thresholds.min_modulation),
             ("saturation", thresholds.saturation),
-            ("min background", thresholds.min_background),
+            ("min_background", thresholds.min_background),
         ] {
             // Saturation may be +inf (never saturated); everything else must be finite.
-            if v.is_nan() || v < 0.0 || (v.is_infinite() && name != "saturation") {
-                return Err(ReconError::Option(format!(
-                    "{name} must be a finite number >= 0 (got {v})"
-                )));
+            if v.is_nan() || v < 0.0 || (v.is_infinite() && option != "saturation") {
+                let limit = "a finite number >= 0";
+                return Err(PlanError::OutOfRange { option, value: v.into(), limit }.into());
             }
         }
         let scheme = Scheme::plan(&pattern.frequencies, method)?;

@@ -44,9 +44,47 @@ pub enum ReconError {
     /// The request cannot run on this capture ([`crate::plan`]).
     #[error(transparent)]
     Plan(#[from] crate::plan::PlanError),
-    /// An option value is outside its limits.
-    #[error("invalid option: {0}")]
-    Option(String),
+    /// A spatial unwrapping solver failed.
+    #[error(transparent)]
+    Spatial(#[from] crate::spatial::UnwrapError),
+    /// Gamma could not be estimated from the frames.
+    #[error(transparent)]
+    Gamma(#[from] crate::gamma::GammaError),
+    /// Reference-plane heights could not be computed.
+    #[error(transparent)]
+    ReferencePlane(#[from] crate::refplane::RefPlaneError),
+    /// The `[gray]` table's frequency is not one of the capture's.
+    #[error("[gray] frequency {frequency} is not one of the capture's frequencies {frequencies:?}")]
+    GrayFrequency {
+        /// The `[gray]` table's frequency.
+        frequency: u32,
+        /// The capture's frequencies.
+        frequencies: Vec<u32>,
+    },
+    /// No pixel passed the modulation (and saturation) test.
+    #[error(
+        "no pixel passes the modulation threshold {min_modulation} (and saturation test): the \
+         mask has no valid pixels"
+    )]
+    BelowModulation {
+        /// The threshold, grey levels.
+        min_modulation: f32,
+    },
+    /// A temporal method's order test masked every pixel that passed the modulation test.
+    #[error(
+        "{method} masked every one of the {pixels} pixels that passed the modulation test \
+         (fringe-order confidence below {}): nothing to output; lower min_confidence or check \
+         noise_sigma",
+        min_confidence.map_or_else(|| "the default".to_owned(), |m| m.to_string())
+    )]
+    AllOrdersMasked {
+        /// The unwrapping method.
+        method: &'static str,
+        /// Pixels that passed the modulation test.
+        pixels: usize,
+        /// The threshold asked for (`None`: the method's default).
+        min_confidence: Option<f32>,
+    },
     /// The decode masked every pixel; the message names the tests that rejected them.
     #[error("{0}")]
     NoValidPixels(String),

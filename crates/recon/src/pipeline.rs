@@ -27,7 +27,7 @@ use crate::io::{self, npy, ply};
 use crate::rig::Rig;
 use crate::triangulate::{Cloud, sensitivity, triangulate};
 use crate::unwrap::UnwrapMethod;
-use crate::viz::{self, Colormap, MapStyle, Range};
+use fringe_viz::{self as viz, Colormap, MapStyle, Range};
 
 /// Warn when the fringes used give this many times the depth error of the other orientation.
 const SENSITIVITY_WARN_RATIO: f64 = 4.0;

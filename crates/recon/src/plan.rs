@@ -17,22 +17,32 @@
 //! * Unwrapping of FTP: least squares (FTP has one frame, so only spatial methods apply).
 //!
 //! # Refused combinations
-//! FTP with a temporal unwrapping method; phase shifting with fewer than 3 steps; option values
-//! outside their limits ([`crate::suite::SuiteOptions::check`]).
+//! FTP with a temporal unwrapping method; phase shifting with fewer than 3 steps; a method the
+//! capture cannot feed (Gray code without a `[gray]` table); option values outside their
+//! limits ([`SuiteOptions::check`]); an FTP frame outside the capture.
 //!
 //! # Adding an unwrapping method
-//! One variant of [`Unwrap`] (with its name), its arm in [`Plan::resolve`]'s table of what
-//! it needs, and its decoder in a module of its own called from [`Plan::run`].
+//! Files a new method needs, and nothing else:
+//! 1. `crates/recon/src/unwrapping/mod.rs`: a variant of [`Unwrap`], its name and its value in
+//!    the table `Unwrap::method` (and in `Unwrap::ALL`), and the `mod` line of its module.
+//! 2. `crates/recon/src/unwrapping/<method>.rs`: a type implementing the `Temporal` or
+//!    `Spatial` trait of [`crate::unwrapping`] — its capture check and its decoder.
+//!
+//! [`Plan::resolve`] and [`Plan::decode`] dispatch through that table and need no new arm.
 
 use std::path::Path;
 
 use crate::capture::CaptureSpec;
 use crate::error::ReconError;
+use crate::filters::Filter;
+use crate::ftp::{FtpParams, ZeroOrder};
+use crate::methods;
 use crate::pipeline::{
     self, Capture, DecodeResult, Progress, ReconstructOptions, ReconstructSummary,
 };
-use crate::suite::{self, Spatial, SuiteOptions, Temporal};
 use crate::unwrap::{Scheme, UnwrapMethod};
+pub use crate::unwrapping::Unwrap;
+use crate::unwrapping::{Context, Kind};
 
 /// Phase retrieval method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -55,60 +65,6 @@ impl Method {
             Method::PhaseShift => "phase-shift",
             Method::Ftp => "ftp",
         }
-    }
-}
-
-/// Unwrapping method: temporal (several frequencies or Gray code) or spatial (one map).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[non_exhaustive]
-pub enum Unwrap {
-    /// Chosen from the capture (see the module docs).
-    #[default]
-    Auto,
-    /// Multi-frequency heterodyne (paper eqs. 16–25).
-    Heterodyne,
-    /// Hierarchical from the unit frequency.
-    Hierarchical,
-    /// Fused maximum likelihood over every frequency ([`crate::fused`]).
-    Fused,
-    /// Number-theoretic lookup for coprime sets ([`crate::number_theory`]).
-    NumberTheoretic,
-    /// Gray code + phase shift ([`crate::graycode`]).
-    Gray,
-    /// Spatial least squares ([`crate::spatial`]); relative phase.
-    LeastSquares,
-    /// Spatial quality-guided ([`crate::spatial`]); relative phase.
-    Quality,
-}
-
-impl Unwrap {
-    /// The name used in `reconstruction.json` (and on the command line).
-    pub fn name(self) -> &'static str {
-        match self {
-            Unwrap::Auto => "auto",
-            Unwrap::Heterodyne => "heterodyne",
-            Unwrap::Hierarchical => "hierarchical",
-            Unwrap::Fused => "fused",
-            Unwrap::NumberTheoretic => "number-theoretic",
-            Unwrap::Gray => "gray",
-            Unwrap::LeastSquares => "least-squares",
-            Unwrap::Quality => "quality",
-        }
-    }
-
-    /// True for the spatial methods, whose phase is fixed only up to a constant `2πk`.
-    pub fn is_spatial(self) -> bool {
-        matches!(self, Unwrap::LeastSquares | Unwrap::Quality)
-    }
-
-    fn spatial(self) -> Spatial {
-        if self == Unwrap::Quality { Spatial::Quality } else { Spatial::LeastSquares }
-    }
-}
-
-impl std::fmt::Display for Unwrap {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
     }
 }
 
@@ -137,13 +93,46 @@ pub enum PlanError {
         /// The capture's steps.
         steps: u32,
     },
+    /// Gray-code unwrapping needs the code frames.
+    #[error(
+        "unwrap method gray needs a [gray] table in capture.toml (fringe patterns --gray writes \
+         it)"
+    )]
+    NoGrayTable,
+    /// Reference-plane heights need the model's parameters.
+    #[error(
+        "reference-plane heights need a rig.toml with a [reference_plane] table (distance_mm, \
+         baseline_mm, pitch_mm)"
+    )]
+    NoReferencePlane,
+    /// A frame index outside the capture (or the FTP frame itself as its second frame).
+    #[error(
+        "{option} {index} must be another frame of the capture, which has {frames} (0..{last})",
+        last = frames.saturating_sub(1)
+    )]
+    FrameOutOfRange {
+        /// `frame` or `second_frame`.
+        option: &'static str,
+        /// The index given.
+        index: usize,
+        /// Frames in the capture.
+        frames: usize,
+    },
+    /// More frequencies than the decoder holds.
+    #[error("at most {max} frequencies are supported (the capture has {count})")]
+    TooManyFrequencies {
+        /// The capture's frequencies.
+        count: usize,
+        /// The limit.
+        max: usize,
+    },
     /// A numeric option is outside its limits.
     #[error("{option} must be {limit} (got {value})")]
     OutOfRange {
         /// The option, in the library's words (`noise_sigma`, `min_confidence`).
         option: &'static str,
         /// The value given.
-        value: f32,
+        value: f64,
         /// The limit, as a phrase.
         limit: &'static str,
     },
@@ -154,9 +143,12 @@ impl PlanError {
     /// callers that name it in their own terms (a command-line flag, a form field).
     pub fn option(&self) -> &'static str {
         match self {
-            PlanError::FtpNeedsSpatial { .. } => "unwrap",
-            PlanError::TooFewSteps { .. } => "method",
-            PlanError::OutOfRange { option, .. } => option,
+            PlanError::FtpNeedsSpatial { .. } | PlanError::NoGrayTable => "unwrap",
+            PlanError::TooFewSteps { .. } | PlanError::TooManyFrequencies { .. } => "method",
+            PlanError::NoReferencePlane => "reference_plane",
+            PlanError::FrameOutOfRange { option, .. } | PlanError::OutOfRange { option, .. } => {
+                option
+            }
         }
     }
 }
@@ -171,111 +163,132 @@ pub struct Request {
     pub unwrap: Unwrap,
     /// Thresholds, outputs and calibration (its `unwrap` field is set by the plan).
     pub options: ReconstructOptions,
-    /// FTP, fused, Gray code, gamma, filter and reference-plane options (its `spatial` field
-    /// is set by the plan).
+    /// FTP, fused, Gray code, gamma, filter and reference-plane options.
     pub suite: SuiteOptions,
 }
 
-impl Request {
-    /// True when an option that only the general decoders implement is asked for.
-    fn needs_general_decoder(&self) -> bool {
-        self.suite.gamma_correct
-            || self.suite.phase_filter.is_some()
-            || self.suite.reference_plane
-            || self.suite.frame.is_some()
+/// Options of the method decoders (beyond [`ReconstructOptions`]): FTP, fused, Gray code,
+/// gamma, filters and reference-plane heights.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct SuiteOptions {
+    /// FTP: frame index in `images.files` (default 0).
+    pub frame: Option<usize>,
+    /// FTP: a second frame cancelling the zero order.
+    pub second_frame: Option<(usize, ZeroOrder)>,
+    /// FTP parameters (window shape, centre, radius...).
+    pub ftp: FtpParams,
+    /// Fused: camera noise σ in grey levels if known (else estimated).
+    pub noise_sigma: Option<f32>,
+    /// Minimum confidence: fused log-likelihood ratio (nats), or 0..1 for number-theoretic and
+    /// Gray code. `None`: 12 for fused, 0.3 for the others.
+    pub min_confidence: Option<f32>,
+    /// Estimate the gamma from the harmonics and remove the ripple.
+    pub gamma_correct: bool,
+    /// Noise filter on the phase (through sin/cos).
+    pub phase_filter: Option<Filter>,
+    /// Noise filter on the reference-plane heights.
+    pub height_filter: Option<Filter>,
+    /// Subtract the reference plane (fitted plane of the phase) and compute heights with the
+    /// rig's `[reference_plane]` model.
+    pub reference_plane: bool,
+}
+
+impl Default for SuiteOptions {
+    fn default() -> Self {
+        Self {
+            frame: None,
+            second_frame: None,
+            ftp: FtpParams::default(),
+            noise_sigma: None,
+            min_confidence: None,
+            gamma_correct: false,
+            phase_filter: None,
+            height_filter: None,
+            reference_plane: false,
+        }
     }
 }
 
-/// Which decoder runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Route {
-    /// The streaming phase-shift decoder with heterodyne/hierarchical unwrapping.
-    Streaming(UnwrapMethod),
-    /// Phase shifting and a temporal method of the suite.
-    Temporal(Temporal),
-    /// Phase shifting of the highest frequency, then spatial unwrapping.
-    PhaseShiftSpatial,
-    /// FTP, then spatial unwrapping.
-    Ftp,
+impl SuiteOptions {
+    /// Checks the numeric options: `noise_sigma` finite and > 0, `min_confidence` finite and
+    /// >= 0 (a negative threshold would accept every pixel: no test at all).
+    pub fn check(&self) -> Result<(), PlanError> {
+        if let Some(v) = self.noise_sigma
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(PlanError::OutOfRange {
+                option: "noise_sigma",
+                value: v.into(),
+                limit: "a positive number of grey levels",
+            });
+        }
+        if let Some(v) = self.min_confidence
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return Err(PlanError::OutOfRange {
+                option: "min_confidence",
+                value: v.into(),
+                limit: "a finite number >= 0 (0 keeps every pixel)",
+            });
+        }
+        Ok(())
+    }
 }
 
 /// A resolved request: the concrete method and unwrapping, ready to run on its capture.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Clone)]
 pub struct Plan {
     /// The method that runs (never `Auto`).
     pub method: Method,
     /// The unwrapping that runs (never `Auto`).
     pub unwrap: Unwrap,
-    route: Route,
+    kind: Kind,
+    gray: bool,
     request: Request,
+}
+
+impl std::fmt::Debug for Plan {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Plan")
+            .field("method", &self.method)
+            .field("unwrap", &self.unwrap)
+            .field("request", &self.request)
+            .finish()
+    }
 }
 
 impl Plan {
     /// Resolves `request` for a capture described by `spec` (`gray`: its `capture.toml` has a
-    /// `[gray]` table, see [`suite::has_gray`]).
+    /// `[gray]` table, see [`has_gray_table`](crate::unwrapping::has_gray_table)).
     pub fn resolve(spec: &CaptureSpec, gray: bool, request: Request) -> Result<Plan, ReconError> {
-        check(&request.suite)?;
+        request.suite.check()?;
+        check_frames(spec, &request.suite)?;
         let steps = spec.pattern.steps;
-        let freqs = &spec.pattern.frequencies;
         let ftp = match request.method {
             Method::Ftp => true,
             Method::PhaseShift => false,
             Method::Auto => steps == 1 || request.suite.frame.is_some(),
         };
+        let unwrap = match request.unwrap {
+            Unwrap::Auto if ftp => Unwrap::LeastSquares,
+            Unwrap::Auto => auto_unwrap(spec, gray),
+            u => u,
+        };
+        let Some(kind) = unwrap.method() else { unreachable!("auto is resolved above") };
         if ftp {
-            let unwrap = match request.unwrap {
-                Unwrap::Auto => Unwrap::LeastSquares,
-                u if u.is_spatial() => u,
-                u => return Err(PlanError::FtpNeedsSpatial { unwrap: u }.into()),
-            };
-            return Ok(Plan::new(Method::Ftp, unwrap, Route::Ftp, request));
+            if !unwrap.is_spatial() {
+                return Err(PlanError::FtpNeedsSpatial { unwrap }.into());
+            }
+            return Ok(Plan { method: Method::Ftp, unwrap, kind, gray, request });
         }
         if steps < 3 {
             return Err(PlanError::TooFewSteps { steps }.into());
         }
-        let unwrap = match request.unwrap {
-            Unwrap::Auto if gray => Unwrap::Gray,
-            // One frequency of several periods: only spatial unwrapping orders its fringes.
-            Unwrap::Auto if freqs.len() == 1 && freqs[0] > 1 => Unwrap::Quality,
-            Unwrap::Auto => match Scheme::plan(freqs, UnwrapMethod::Auto) {
-                Ok(s) if s.method_name() == "hierarchical" => Unwrap::Hierarchical,
-                Ok(_) => Unwrap::Heterodyne,
-                Err(_) => Unwrap::Fused,
-            },
-            u => u,
-        };
-        let route = match unwrap {
-            Unwrap::Heterodyne | Unwrap::Hierarchical => {
-                let m = if unwrap == Unwrap::Heterodyne {
-                    UnwrapMethod::Heterodyne
-                } else {
-                    UnwrapMethod::Hierarchical
-                };
-                // The streaming decoder needs a set its own `auto` plans, and none of the
-                // general decoders' options.
-                if !gray
-                    && !request.needs_general_decoder()
-                    && Scheme::plan(freqs, UnwrapMethod::Auto).is_ok()
-                {
-                    Route::Streaming(m)
-                } else {
-                    Route::Temporal(Temporal::Foundation(m))
-                }
-            }
-            Unwrap::Fused => Route::Temporal(Temporal::Fused),
-            Unwrap::NumberTheoretic => Route::Temporal(Temporal::NumberTheoretic),
-            Unwrap::Gray => Route::Temporal(Temporal::Gray),
-            _ => Route::PhaseShiftSpatial,
-        };
-        Ok(Plan::new(Method::PhaseShift, unwrap, route, request))
-    }
-
-    fn new(method: Method, unwrap: Unwrap, route: Route, mut request: Request) -> Plan {
-        request.suite.spatial = unwrap.spatial();
-        if let Route::Streaming(m) = route {
-            request.options.unwrap = m;
+        if let Kind::Temporal(t) = kind {
+            t.check(spec, gray)?;
         }
-        Plan { method, unwrap, route, request }
+        Ok(Plan { method: Method::PhaseShift, unwrap, kind, gray, request })
     }
 
     /// The request this plan resolved.
@@ -289,15 +302,17 @@ impl Plan {
         capture: &Capture,
         progress: &mut dyn Progress,
     ) -> Result<DecodeResult, ReconError> {
-        let (opts, s) = (&self.request.options, &self.request.suite);
-        if let Route::Streaming(_) = self.route {
-            return pipeline::decode_phase_shift(capture, opts, progress);
-        }
+        let ctx = Context {
+            capture,
+            opts: &self.request.options,
+            suite: &self.request.suite,
+            gray: self.gray,
+        };
         progress.stage("decoding", 1);
-        let result = match self.route {
-            Route::Temporal(t) => suite::decode_temporal(capture, opts, s, t)?,
-            Route::PhaseShiftSpatial => suite::decode_phase_shift_spatial(capture, opts, s)?,
-            Route::Ftp | Route::Streaming(_) => suite::decode_ftp(capture, opts, s)?,
+        let result = match (self.method, self.kind) {
+            (Method::Ftp, Kind::Spatial(s)) => methods::ftp::decode(&ctx, s)?,
+            (_, Kind::Spatial(s)) => methods::spatial::decode(&ctx, s)?,
+            (_, Kind::Temporal(t)) => methods::temporal::decode(&ctx, t)?,
         };
         progress.set(1);
         Ok(result)
@@ -315,28 +330,36 @@ impl Plan {
     }
 }
 
-/// Checks the numeric options before anything is loaded.
-pub(crate) fn check(s: &SuiteOptions) -> Result<(), PlanError> {
-    if let Some(v) = s.noise_sigma
-        && !(v.is_finite() && v > 0.0)
-    {
-        return Err(PlanError::OutOfRange {
-            option: "noise_sigma",
-            value: v,
-            limit: "a positive number of grey levels",
-        });
+/// The `auto` unwrapping of a phase-shift capture (see the module docs).
+fn auto_unwrap(spec: &CaptureSpec, gray: bool) -> Unwrap {
+    let freqs = &spec.pattern.frequencies;
+    if gray {
+        return Unwrap::Gray;
     }
-    // A negative threshold would accept every pixel: no test at all.
-    if let Some(v) = s.min_confidence
-        && !(v.is_finite() && v >= 0.0)
-    {
-        return Err(PlanError::OutOfRange {
-            option: "min_confidence",
-            value: v,
-            limit: "a finite number >= 0 (0 keeps every pixel)",
-        });
+    // One frequency of several periods: only spatial unwrapping orders its fringes.
+    if freqs.len() == 1 && freqs[0] > 1 {
+        return Unwrap::Quality;
     }
-    Ok(())
+    match Scheme::plan(freqs, UnwrapMethod::Auto) {
+        Ok(s) if s.method_name() == "hierarchical" => Unwrap::Hierarchical,
+        Ok(_) => Unwrap::Heterodyne,
+        Err(_) => Unwrap::Fused,
+    }
+}
+
+/// The FTP frame and second frame must be frames of the capture.
+fn check_frames(spec: &CaptureSpec, s: &SuiteOptions) -> Result<(), PlanError> {
+    let frames = spec.images.files.len();
+    let k = s.frame.unwrap_or(0);
+    if s.frame.is_some() && k >= frames {
+        return Err(PlanError::FrameOutOfRange { option: "frame", index: k, frames });
+    }
+    match s.second_frame {
+        Some((j, _)) if j >= frames || j == k => {
+            Err(PlanError::FrameOutOfRange { option: "second_frame", index: j, frames })
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Reconstructs the capture folder `dir` into `out`: reads `capture.toml`, resolves `request`,
@@ -349,7 +372,7 @@ pub fn reconstruct(
 ) -> Result<ReconstructSummary, ReconError> {
     pipeline::check_output(dir, out)?;
     let spec = CaptureSpec::load(dir)?;
-    let plan = Plan::resolve(&spec, suite::has_gray(dir), request)?;
+    let plan = Plan::resolve(&spec, crate::unwrapping::has_gray_table(dir), request)?;
     let capture = pipeline::load_capture_for(dir, &plan.request.options, progress)?;
     plan.run(&capture, out, progress)
 }
@@ -404,13 +427,23 @@ mod tests {
     }
 
     #[test]
-    fn the_streaming_decoder_runs_only_without_general_options() {
-        let p = resolve(4, &[73, 64, 56], false, Method::Auto, Unwrap::Auto).unwrap();
-        assert_eq!(p.route, Route::Streaming(UnwrapMethod::Heterodyne));
+    fn gray_needs_its_table_and_frames_must_exist() {
+        let e = resolve(4, &[16], false, Method::Auto, Unwrap::Gray).unwrap_err();
+        assert!(matches!(e, ReconError::Plan(PlanError::NoGrayTable)), "{e}");
         let mut r = Request::default();
-        r.suite.gamma_correct = true;
-        let p = Plan::resolve(&spec(4, &[73, 64, 56]), false, r).unwrap();
-        assert_eq!(p.route, Route::Temporal(Temporal::Foundation(UnwrapMethod::Heterodyne)));
+        r.suite.frame = Some(3);
+        let e = Plan::resolve(&spec(1, &[20]), false, r).unwrap_err();
+        let ReconError::Plan(p) = &e else { panic!("{e}") };
+        assert_eq!(p, &PlanError::FrameOutOfRange { option: "frame", index: 3, frames: 0 });
+        assert_eq!(p.option(), "frame");
+    }
+
+    #[test]
+    fn every_method_has_a_decoder_and_a_name() {
+        for u in Unwrap::ALL {
+            assert_eq!(Unwrap::from_name(u.name()), Some(u));
+            assert_eq!(u.method().is_none(), u == Unwrap::Auto, "{u}");
+        }
     }
 
     #[test]

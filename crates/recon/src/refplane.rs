@@ -29,33 +29,54 @@ use crate::rig::ReferencePlane;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RefPlaneError {
-    /// A parameter is out of range.
-    #[error("[reference_plane] {0}")]
-    Parameter(String),
-    /// Sizes disagree.
-    #[error("reference plane: {0}")]
-    Shape(String),
+    /// A `[reference_plane]` parameter is out of range.
+    #[error("[reference_plane] {field} must be {limit} (got {value})")]
+    Parameter {
+        /// The parameter (`distance_mm`, `pitch_mm`, `baseline_mm`).
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The limit, as a phrase.
+        limit: &'static str,
+    },
+    /// The phase and reference maps differ in size.
+    #[error("reference plane: phase has {phase} pixels, reference {reference}")]
+    Shape {
+        /// Pixels of the phase map.
+        phase: usize,
+        /// Pixels of the reference map.
+        reference: usize,
+    },
+    /// Too few valid pixels to fit the reference plane.
+    #[error("reference plane: {valid} valid pixels, a plane fit needs at least 3")]
+    TooFewPixels {
+        /// Valid pixels available.
+        valid: usize,
+    },
 }
 
 /// Checks the `[reference_plane]` parameters of `rig.toml`.
 pub fn check(p: &ReferencePlane) -> Result<(), RefPlaneError> {
     if !(p.distance_mm.is_finite() && p.distance_mm > 0.0) {
-        return Err(RefPlaneError::Parameter(format!(
-            "distance_mm must be a positive distance (got {})",
-            p.distance_mm
-        )));
+        return Err(RefPlaneError::Parameter {
+            field: "distance_mm",
+            value: p.distance_mm,
+            limit: "a positive distance",
+        });
     }
     if !(p.pitch_mm.is_finite() && p.pitch_mm > 0.0) {
-        return Err(RefPlaneError::Parameter(format!(
-            "pitch_mm must be a positive fringe pitch (got {})",
-            p.pitch_mm
-        )));
+        return Err(RefPlaneError::Parameter {
+            field: "pitch_mm",
+            value: p.pitch_mm,
+            limit: "a positive fringe pitch",
+        });
     }
     if !(p.baseline_mm.is_finite() && p.baseline_mm != 0.0) {
-        return Err(RefPlaneError::Parameter(format!(
-            "baseline_mm must be a non-zero signed distance (got {})",
-            p.baseline_mm
-        )));
+        return Err(RefPlaneError::Parameter {
+            field: "baseline_mm",
+            value: p.baseline_mm,
+            limit: "a non-zero signed distance",
+        });
     }
     Ok(())
 }
@@ -82,11 +103,7 @@ pub fn height_map(
 ) -> Result<Vec<f32>, RefPlaneError> {
     check(p)?;
     if phase.len() != reference.len() {
-        return Err(RefPlaneError::Shape(format!(
-            "phase has {} pixels, reference {}",
-            phase.len(),
-            reference.len()
-        )));
+        return Err(RefPlaneError::Shape { phase: phase.len(), reference: reference.len() });
     }
     Ok(phase
         .iter()

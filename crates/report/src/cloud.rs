@@ -3,7 +3,7 @@
 //! view (the PNG panel, and the fallback where WebGL is unavailable).
 
 use fringe_recon::io::ply::PlyPoint;
-use fringe_recon::viz::{self, Colormap, MapStyle, Range};
+use fringe_viz::{self as viz, Colormap, MapStyle, Range};
 use image::{Rgba, RgbaImage};
 
 /// A subsampled, coloured point cloud.

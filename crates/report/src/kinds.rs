@@ -4,7 +4,7 @@
 //! Unknown kinds get a generic description, so a new method's intermediates show up without
 //! changes here; the manifest's own `title`, `equation`, `units` and `caption` always win.
 
-use fringe_recon::viz::{Colormap, Range};
+use fringe_viz::{Colormap, Range};
 
 /// Sections of the report, in teaching order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]

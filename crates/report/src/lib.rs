@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 use fringe_recon::capture::{CaptureSpec, RIG_FILE};
 use fringe_recon::io::ply;
 use fringe_recon::rig::Rig;
-use fringe_recon::viz::{self, Colormap, MapStyle, Range, VizError};
+use fringe_viz::{self as viz, Colormap, MapStyle, Range, VizError};
 use image::{Rgba, RgbaImage};
 
 use crate::cloud::Cloud;

@@ -365,7 +365,7 @@ impl Evaluation {
     /// Writes `evaluation.json`, the phase error map (`.npy`) and its picture (`.png`) into the
     /// reconstruction folder `recon_dir`, each atomically.
     pub fn write(&self, recon_dir: &Path, capture_dir: &Path) -> Result<(), SimError> {
-        use fringe_recon::viz::{self, Colormap, MapStyle, Range};
+        use fringe_viz::{self as viz, Colormap, MapStyle, Range};
         let io = |path: std::path::PathBuf| move |source| SimError::Io { path, source };
         let (w, h) = (self.width, self.height);
         let npy_bytes = npy::encode(&[h, w], &self.phase_error);

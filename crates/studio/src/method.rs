@@ -9,7 +9,6 @@ use std::path::Path;
 use fringe_recon::ftp::{FtpParams, WindowShape};
 use fringe_recon::pipeline::{self, Progress, ReconstructSummary};
 use fringe_recon::plan::{self, Plan, Request};
-use fringe_recon::suite;
 use serde::{Deserialize, Serialize};
 
 use crate::error::StudioError;
@@ -143,7 +142,8 @@ pub fn reconstruct(
     let request = method.request();
     pipeline::check_output(capture_dir, out_dir)?;
     let spec = fringe_recon::CaptureSpec::load(capture_dir)?;
-    let plan = Plan::resolve(&spec, suite::has_gray(capture_dir), request)?;
+    let plan =
+        Plan::resolve(&spec, fringe_recon::unwrapping::has_gray_table(capture_dir), request)?;
     let capture = pipeline::load_capture_for(capture_dir, &plan.request().options, progress)?;
     if let Method::Ftp { window: Some(w), .. } = method {
         w.check(capture.frames.width, capture.frames.height)?;

@@ -9,8 +9,8 @@ use anyhow::Context;
 use fringe_recon::ReconError;
 use fringe_recon::ftp::{WindowShape, ZeroOrder};
 use fringe_recon::pipeline::{Progress, ReconstructOptions, ReconstructSummary};
+use fringe_recon::plan::SuiteOptions;
 use fringe_recon::plan::{self, Method, Request, Unwrap};
-use fringe_recon::suite::SuiteOptions;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// Temporal unwrapping method on the command line.
@@ -122,10 +122,10 @@ pub struct Cmd {
     #[arg(long, value_enum, default_value_t = WindowArg::Hann)]
     pub window: WindowArg,
     /// FTP: window centre U,V in FFT bins from DC [default: detected +1 order lobe].
-    #[arg(long, value_parser = fringe_recon::suite::parse_pair)]
+    #[arg(long, value_parser = parse_pair)]
     pub window_center: Option<[f32; 2]>,
     /// FTP: window semi-axes RX,RY in bins [default: from the lobe's distance to DC].
-    #[arg(long, value_parser = fringe_recon::suite::parse_pair)]
+    #[arg(long, value_parser = parse_pair)]
     pub window_radius: Option<[f32; 2]>,
     /// Fused: camera noise sigma in grey levels [default: estimated from the residuals].
     #[arg(long, allow_hyphen_values = true)]
@@ -233,6 +233,16 @@ impl Cmd {
         bar.finish();
         print_summary(&self.out, &summary);
         Ok(())
+    }
+}
+
+/// Parses `U,V` or `RX,RY` (two finite numbers).
+fn parse_pair(s: &str) -> Result<[f32; 2], String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("'{s}' must be two numbers A,B"))?;
+    let p = |v: &str| v.trim().parse::<f32>().ok().filter(|x| x.is_finite());
+    match (p(a), p(b)) {
+        (Some(a), Some(b)) => Ok([a, b]),
+        _ => Err(format!("'{s}' must be two numbers A,B")),
     }
 }
 

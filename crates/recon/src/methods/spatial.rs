@@ -1,0 +1,99 @@
+//! Phase shifting of one frequency, then spatial unwrapping.
+
+use serde_json::json;
+
+use super::heights::reference_heights;
+use super::stage::{correct_gamma, wrapped_stage};
+use super::{highest, masked_share, panel, relative_phase, ripple_entry};
+use crate::error::ReconError;
+use crate::pipeline::{DecodeResult, INTERMEDIATE_DIR};
+use crate::plan::PlanError;
+use crate::unwrapping::{Context, Spatial, decoded};
+
+/// N-step phase shifting of one frequency (the highest of the capture), then spatial
+/// unwrapping (`method`): for single-frequency captures such as the classic three-step
+/// scans, where no temporal unwrapping is possible. Gamma correction and the phase filter
+/// apply as for the temporal methods. Like FTP, the result is fixed only up to a constant
+/// `2πk`; it is written as decoded (`phase_reference = "relative"` in the manifest).
+pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeResult, ReconError> {
+    let (capture, opts, suite) = (ctx.capture, ctx.opts, ctx.suite);
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let n = w * h;
+    let pattern = &capture.spec.pattern;
+    if pattern.steps < 3 {
+        return Err(PlanError::TooFewSteps { steps: pattern.steps }.into());
+    }
+    let freqs = &pattern.frequencies;
+    let hi = highest(freqs);
+    let f = freqs[hi];
+    let mut st = wrapped_stage(capture, opts)?;
+    let mut warnings = Vec::new();
+    let mut extra = serde_json::Map::new();
+    let nvalid = st.valid.iter().filter(|&&v| v).count();
+    masked_share(nvalid, n, opts, &mut warnings)?;
+    if freqs.len() > 1 {
+        warnings.push(format!(
+            "spatial unwrapping uses only the highest frequency ({f}); the capture's other \
+             frequencies {:?} are not used (a temporal --unwrap uses them all)",
+            freqs.iter().filter(|&&g| g != f).collect::<Vec<_>>()
+        ));
+    }
+    let corrected = suite.gamma_correct;
+    if corrected {
+        correct_gamma(capture, &mut st, hi, &mut extra)?;
+    }
+    let modulation = std::mem::take(&mut st.weight[hi]);
+    let mut phase = method.unwrap(&st.wrapped[hi], &modulation, &st.valid, w, h)?;
+    if let Some(filt) = suite.phase_filter {
+        phase = crate::filters::filter_phase(&phase, w, h, Some(&st.valid), filt, true);
+    }
+    warnings.push(relative_phase());
+    ripple_entry(&phase, w, pattern.steps as usize, corrected, &mut extra);
+    extra.insert(
+        "spatial".into(),
+        json!({"frequency": f, "spatial_unwrap": method.name(), "steps": pattern.steps}),
+    );
+    let mut panels = Vec::new();
+    if opts.intermediates {
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/wrapped_f{f}.npy"),
+            "wrapped_phase",
+            format!(
+                "Wrapped phase, f = {f}{}",
+                if corrected { " (gamma ripple removed)" } else { "" }
+            ),
+            "eq. 10",
+            std::mem::take(&mut st.wrapped[hi]),
+        ));
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/unwrapped.npy"),
+            "unwrapped_phase",
+            format!("Spatially unwrapped phase ({})", method.name()),
+            "eq. 15",
+            phase.clone(),
+        ));
+        panels.push(panel(
+            format!("{INTERMEDIATE_DIR}/background.npy"),
+            "background",
+            format!("Background A, f = {f}"),
+            "",
+            std::mem::take(&mut st.background),
+        ));
+    }
+    let valid: Vec<bool> = phase.iter().zip(&st.valid).map(|(p, &v)| v && p.is_finite()).collect();
+    for (p, &v) in phase.iter_mut().zip(&valid) {
+        if !v {
+            *p = f32::NAN;
+        }
+    }
+    reference_heights(capture, suite, &phase, &valid, &mut panels, &mut extra, &mut warnings)?;
+    Ok(DecodeResult {
+        decoded: decoded(w, h, phase, modulation, &valid),
+        frequency: f,
+        method: "phase-shift".into(),
+        unwrap: method.name().into(),
+        panels,
+        extra,
+        warnings,
+    })
+}
