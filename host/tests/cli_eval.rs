@@ -62,6 +62,18 @@ fn number_theoretic_unwrapping() {
     let cap = simulate(dir.path(), "cap", "sphere", &[]);
     let (m, e) = judge(&cap, "nt", &["--unwrap", "number-theoretic"]);
     assert_eq!(m["unwrap"], "number-theoretic");
+    // The confidence test keeps almost every lit pixel: a confidence that is always low (all
+    // masked) or mostly low fails here, not only a wrong order.
+    let valid = m["valid_fraction"].as_f64().unwrap();
+    assert!(valid > 0.9, "valid fraction {valid}: {m}");
+    let rec = cap.with_file_name("rec-nt");
+    let (_, conf) =
+        fringe_recon::io::npy::read::<f32>(&rec.join("intermediate/confidence.npy")).unwrap();
+    let (_, phase) = fringe_recon::io::npy::read::<f32>(&rec.join("phase.npy")).unwrap();
+    let kept: Vec<f32> =
+        conf.iter().zip(&phase).filter(|(_, p)| p.is_finite()).map(|(c, _)| *c).collect();
+    let high = kept.iter().filter(|&&c| c > 0.5).count() as f64 / kept.len() as f64;
+    assert!(high > 0.95, "only {high} of kept pixels have confidence > 0.5");
     assert!(ratio(&e) < 1.0, "{e}");
     assert_eq!(e["strong_modulation"]["wrong_orders"], 0, "{e}");
     assert!(e["compared_pixels"].as_u64().unwrap() > 40_000, "{e}");
@@ -114,4 +126,41 @@ fn ftp_gives_a_relative_phase() {
     assert!(e["wrong_order_fraction"].as_f64().unwrap() < 1e-3, "{e}");
     assert!(e["rms_phase_error_rad"].as_f64().unwrap() < 0.15, "{e}");
     assert!(e["rms_depth_error_mm"].is_null(), "{e}");
+}
+
+/// Heights above the reference plane (`--reference-plane`, the paper's Fig. 4 model with the
+/// rig's `[reference_plane]`) against the simulator's truth `h = L − z` of the sphere scene,
+/// whose background is the reference plane; `--height-filter` smooths them without moving
+/// them.
+#[test]
+fn reference_plane_heights_match_the_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = simulate(dir.path(), "cap", "sphere", &[]);
+    let (_, z) = fringe_recon::io::npy::read::<f32>(&cap.join("truth/depth.npy")).unwrap();
+    let heights = |name: &str, extra: &[&str]| -> (f64, f64) {
+        let mut args = vec!["--reference-plane"];
+        args.extend(extra);
+        let (m, _) = judge(&cap, name, &args);
+        let l = m["reference_plane"]["distance_mm"].as_f64().unwrap();
+        let rec = cap.with_file_name(format!("rec-{name}"));
+        let (_, h) =
+            fringe_recon::io::npy::read::<f32>(&rec.join("intermediate/height.npy")).unwrap();
+        let (mut se, mut n, mut top) = (0.0, 0usize, 0f64);
+        for (&h, &z) in h.iter().zip(&z) {
+            if h.is_finite() && z.is_finite() {
+                let t = l - f64::from(z);
+                se += (f64::from(h) - t).powi(2);
+                n += 1;
+                top = top.max(t);
+            }
+        }
+        assert!(n > 40_000 && top > 30.0, "{name}: {n} pixels, highest {top} mm");
+        ((se / n as f64).sqrt(), top)
+    };
+    let (rms, top) = heights("rp", &[]);
+    eprintln!("reference-plane heights: RMS {rms:.3} mm against the truth (sphere {top:.1} mm)");
+    assert!(rms < 0.05 * top, "RMS {rms} mm of a {top} mm sphere");
+    let (filtered, _) = heights("rpf", &["--height-filter", "median:2"]);
+    eprintln!("with --height-filter median:2: RMS {filtered:.3} mm");
+    assert!(filtered < 0.05 * top, "filtered RMS {filtered} mm");
 }

@@ -203,8 +203,11 @@ fn fringes_along_the_baseline_are_warned_about() {
         assert_eq!(warning, warned, "{orientation}: {m}");
         let said = String::from_utf8_lossy(&out.stdout) + err.as_ref();
         assert_eq!(said.contains("project vertical fringes"), warned, "{said}");
+        eprintln!("{orientation}: {this:.3} vs {other:.3} mm/mrad, ratio {:.1}", this / other);
         if warned {
-            assert!(this > 10.0 * other, "{orientation}: {this} vs {other}");
+            // The README's figure: about 33× less sensitive on the default rig.
+            let ratio = this / other;
+            assert!((28.0..38.0).contains(&ratio), "{orientation}: {this} vs {other}: {ratio}×");
         } else {
             // About z²/b: 555² / 175 mm per rad.
             assert!(this > 1.0 && this < 3.0 && other > 10.0 * this, "{this} vs {other}");

@@ -37,6 +37,10 @@
 //! With a transport: `Device::new(transport)` then `device.write(&DisplayMode::Pattern)?`,
 //! `device.get::<LedCurrent>()?`, `device.read(&GetMainStatus)?`, `device.send(&message)?`.
 //! Programming-mode (bootloader) commands are in [`command::bootloader`].
+//!
+//! The host ↔ controller link of the turntable and trigger board is in [`link`]: its messages
+//! are `serde` types sent as `postcard` frames, which is what this crate's `serde` and
+//! `postcard` dependencies are for (the DLPC350 protocol itself uses neither).
 #![cfg_attr(not(feature = "std"), no_std)]
 
 #[cfg(feature = "alloc")]

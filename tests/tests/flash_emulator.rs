@@ -384,13 +384,27 @@ fn differential_detects_content_that_only_moved() {
     let (b, _) = build_image(256, &moved);
     assert_eq!(a.len(), b.len());
     assert_ne!(a, b);
-    let sum = |v: &[u8]| v[0x20000..].iter().map(|&x| x as u64).sum::<u64>();
-    assert_eq!(sum(&a), sum(&b), "only moved: same byte sum");
+    // The premise, per 128 KiB sector: sectors that differ, and among them those whose bytes
+    // only moved (same byte sum), which a sum comparison would take as unchanged.
+    let sectors: Vec<(usize, usize)> =
+        (0x20000..a.len()).step_by(0x20000).map(|s| (s, (s + 0x20000).min(a.len()))).collect();
+    let sum = |v: &[u8], (s, e): (usize, usize)| v[s..e].iter().map(|&x| x as u64).sum::<u64>();
+    let differ: Vec<(usize, usize)> =
+        sectors.iter().copied().filter(|&(s, e)| a[s..e] != b[s..e]).collect();
+    let moved: Vec<(usize, usize)> =
+        differ.iter().copied().filter(|&r| sum(&a, r) == sum(&b, r)).collect();
+    assert!(!moved.is_empty(), "no sector whose content only moved: the test's premise fails");
     let mut emu = Emulator::new().with_flash_image(&a);
     let mut dev = Device::new(&mut emu);
     let r = flash(&mut dev, &b, &emu_opts(FlashMode::Differential), &mut NoProgress).unwrap();
-    assert!(r.sectors_written >= 1);
-    assert_eq!(flash_contents(&emu, b.len())[0x20000..], b[0x20000..]);
+    // Every differing sector is rewritten, the only-moved ones included.
+    let written = r.sectors_written as usize;
+    assert!(written >= differ.len(), "{written} written, {} differ", differ.len());
+    let after = flash_contents(&emu, b.len());
+    for (s, e) in moved {
+        assert_eq!(after[s..e], b[s..e], "sector at {s:#x} (content only moved) not rewritten");
+    }
+    assert_eq!(after[0x20000..], b[0x20000..]);
 }
 
 /// A pattern replaced by one whose byte sum is the same (cosine fringes of any frequency sum

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use fringe_recon::capture::{CaptureSpec, ImagesSpec, Orientation, PatternSpec};
 use fringe_recon::pipeline::{self, NoProgress, ReconstructOptions};
-use fringe_recon::suite::{self, Spatial, SuiteOptions, Temporal};
+use fringe_recon::plan::{Method, Plan, Request, SuiteOptions, Unwrap};
 use fringe_recon::unwrap::UnwrapMethod;
 
 /// Reads `layout.json` of a real scene.
@@ -179,6 +179,22 @@ fn slstudio_skull_decodes() {
 }
 
 /// The suite's options with `f` applied.
+/// Resolves and decodes `capture` as `fringe reconstruct` does.
+fn decode(
+    capture: &pipeline::Capture,
+    method: Method,
+    unwrap: Unwrap,
+    opts: &ReconstructOptions,
+    suite: SuiteOptions,
+) -> pipeline::DecodeResult {
+    let mut r = Request::default();
+    r.method = method;
+    r.unwrap = unwrap;
+    r.options = opts.clone();
+    r.suite = suite;
+    Plan::resolve(&capture.spec, false, r).unwrap().decode(capture, &mut NoProgress).unwrap()
+}
+
 fn suite_with(f: impl FnOnce(&mut SuiteOptions)) -> SuiteOptions {
     let mut s = SuiteOptions::default();
     f(&mut s);
@@ -288,9 +304,8 @@ fn three_step_faces_unwrap_spatially() {
         let (_dir, capture, opts) = open_capture(&scene, &l, 912, 1140, 0.0, true);
         let (w, h) = (capture.frames.width, capture.frames.height);
         let mut phases = Vec::new();
-        for spatial in [Spatial::Quality, Spatial::LeastSquares] {
-            let s = suite_with(|s| s.spatial = spatial);
-            let r = suite::decode_phase_shift_spatial(&capture, &opts, &s).unwrap();
+        for spatial in [Unwrap::Quality, Unwrap::LeastSquares] {
+            let r = decode(&capture, Method::PhaseShift, spatial, &opts, SuiteOptions::default());
             assert_eq!((r.method.as_str(), r.unwrap.as_str()), ("phase-shift", spatial.name()));
             assert!(r.warnings.iter().any(|w| w.contains("up to a constant 2πk")), "{rel}");
             let wrapped = &r.panels.iter().find(|p| p.kind == "wrapped_phase").unwrap().data;
@@ -334,13 +349,9 @@ fn cpsd_plane_fit_residuals_rank_the_methods() {
     let mut o = opts.clone();
     o.unwrap = UnwrapMethod::Hierarchical;
     let hier = pipeline::decode_phase_shift(&capture, &o, &mut NoProgress).unwrap();
-    let fused =
-        suite::decode_temporal(&capture, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
-    let s = suite_with(|s| {
-        s.frame = Some(36);
-        s.spatial = Spatial::Quality;
-    });
-    let ftp = suite::decode_ftp(&capture, &opts, &s).unwrap();
+    let fused = decode(&capture, Method::PhaseShift, Unwrap::Fused, &opts, SuiteOptions::default());
+    let s = suite_with(|s| s.frame = Some(36));
+    let ftp = decode(&capture, Method::Ftp, Unwrap::Quality, &opts, s);
     let [rh, rf, rt] = [&hier, &fused, &ftp].map(|r| cubic_fit_rms(&r.decoded.phase, w, h));
     let valid = |r: &pipeline::DecodeResult| r.decoded.valid_fraction();
     eprintln!(
@@ -365,8 +376,7 @@ fn cpsd_object_fused_matches_reference_phase() {
     let l = layout(&scene);
     let (_dir, capture, opts) =
         open_capture(&scene, &l, 1280, 800, -l["phase_offset"].as_f64().unwrap(), false);
-    let r =
-        suite::decode_temporal(&capture, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
+    let r = decode(&capture, Method::PhaseShift, Unwrap::Fused, &opts, SuiteOptions::default());
     assert_eq!((r.unwrap.as_str(), r.frequency), ("fused", 64));
     let (_, _, reference) =
         mat_array(&scene.join(l["reference_phase"].as_str().unwrap()), "phase_unwrapped");

@@ -82,7 +82,8 @@ fn fused_stats(sigma: f64) -> FusedStats {
         }
         ok += 1;
         se += e * e;
-        let b = f64::from(dec.modulation[p]);
+        // The bound from the simulator's true modulation B, not the decoded one.
+        let b = f64::from(truth.modulation[p]);
         sb += 2.0 / 4.0 * sigma * sigma / (b * b) * 73.0 * 73.0 / f2;
     }
     FusedStats {
@@ -105,7 +106,14 @@ fn fused_sigma_2_is_at_the_bound_with_no_wrong_orders() {
         100.0 * s.wrong,
         100.0 * s.flagged
     );
-    assert!(s.rms <= 1.05 * s.bound, "RMS {} vs bound {}", s.rms, s.bound);
+    // At the bound: not above it, and not below it either (a bound that low would mean the
+    // errors or the bound are computed wrongly).
+    assert!(
+        s.rms <= 1.05 * s.bound && s.rms >= 0.85 * s.bound,
+        "RMS {} vs bound {}",
+        s.rms,
+        s.bound
+    );
     assert_eq!(s.wrong, 0.0);
 }
 

@@ -1,13 +1,42 @@
-//! The suite's methods through the reconstruction pipeline on simulated capture folders: the
-//! output folder (panels, `ftp` manifest entry) and the bad-input errors.
+//! The reconstruction methods through the plan on simulated capture folders: the output folder
+//! (panels, `ftp` manifest entry) judged by the simulator's truth, and the bad-input errors.
 
 use std::path::Path;
 
+use fringe_recon::ReconError;
 use fringe_recon::capture::PatternSpec;
 use fringe_recon::patterns::PatternSet;
-use fringe_recon::pipeline::{self, NoProgress, ReconstructOptions};
-use fringe_recon::suite::{SuiteOptions, Temporal, decode_ftp, decode_temporal};
+use fringe_recon::pipeline::{self, Capture, DecodeResult, NoProgress, ReconstructOptions};
+use fringe_recon::plan::{Method, Plan, PlanError, Request, SuiteOptions, Unwrap};
 use fringe_sim::{SceneKind, SimOptions};
+
+/// Resolves and decodes `c` as `fringe reconstruct` does.
+fn decode(
+    c: &Capture,
+    method: Method,
+    unwrap: Unwrap,
+    opts: &ReconstructOptions,
+    suite: SuiteOptions,
+) -> Result<DecodeResult, ReconError> {
+    let mut r = Request::default();
+    r.method = method;
+    r.unwrap = unwrap;
+    r.options = opts.clone();
+    r.suite = suite;
+    Plan::resolve(&c.spec, false, r)?.decode(c, &mut NoProgress)
+}
+
+fn ftp(
+    c: &Capture,
+    opts: &ReconstructOptions,
+    suite: SuiteOptions,
+) -> Result<DecodeResult, ReconError> {
+    decode(c, Method::Ftp, Unwrap::Auto, opts, suite)
+}
+
+fn temporal(c: &Capture, opts: &ReconstructOptions, u: Unwrap) -> Result<DecodeResult, ReconError> {
+    decode(c, Method::PhaseShift, u, opts, SuiteOptions::default())
+}
 
 fn capture(dir: &Path, freqs: &[u32], steps: u32, sigma: f64) {
     let spec = PatternSpec::dlp4500(freqs, steps);
@@ -28,7 +57,7 @@ fn fused_through_the_pipeline_writes_order_and_confidence_panels() {
     capture(&cap, &[73, 64, 56], 4, 2.0);
     let opts = ReconstructOptions::default();
     let c = pipeline::load_capture(&cap, None, &mut NoProgress).unwrap();
-    let r = decode_temporal(&c, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
+    let r = temporal(&c, &opts, Unwrap::Fused).unwrap();
     pipeline::finish(&c, r, &out, &opts, &mut NoProgress).unwrap();
     // Judged by the simulator's truth, with the single-frequency bound from the true B.
     let e = fringe_sim::eval::evaluate(&out, &cap, 60.0).unwrap();
@@ -58,7 +87,7 @@ fn ftp_through_the_pipeline_writes_spectrum_and_window() {
     capture(&cap, &[64], 1, 2.0);
     let opts = ReconstructOptions::default();
     let c = pipeline::load_capture(&cap, None, &mut NoProgress).unwrap();
-    let r = decode_ftp(&c, &opts, &SuiteOptions::default()).unwrap();
+    let r = ftp(&c, &opts, SuiteOptions::default()).unwrap();
     let s = pipeline::finish(&c, r, &out, &opts, &mut NoProgress).unwrap();
     assert!(s.valid_fraction > 0.8);
     let m = manifest(&out);
@@ -69,9 +98,19 @@ fn ftp_through_the_pipeline_writes_spectrum_and_window() {
     let (shape, _) =
         fringe_recon::io::npy::read::<f32>(&out.join("intermediate/spectrum.npy")).unwrap();
     assert_eq!(shape, vec![192, 240]);
-    // The carrier: 64 periods over 912 projector columns, seen at roughly that scale.
+    // The carrier from the simulator's truth: 64 periods over 912 projector columns, and the
+    // median projector columns per camera pixel along a row, over the 240-pixel-wide image.
+    let (_, x) = fringe_recon::io::npy::read::<f64>(&cap.join("truth/projector_x.npy")).unwrap();
+    let mut slope: Vec<f64> = (0..192 * 240)
+        .filter(|i| i % 240 != 239)
+        .map(|i| x[i + 1] - x[i])
+        .filter(|d| d.is_finite())
+        .collect();
+    slope.sort_by(f64::total_cmp);
+    let want = slope[slope.len() / 2] * 64.0 / 912.0 * 240.0;
     let u = m["ftp"]["window"]["center"][0].as_f64().unwrap();
-    assert!(u > 5.0 && u < 120.0, "lobe at {u}");
+    eprintln!("FTP lobe at u = {u} bins, truth's carrier {want:.2} bins");
+    assert!((u.abs() - want.abs()).abs() < 0.1 * want.abs() + 1.0, "lobe at {u}, carrier {want}");
 }
 
 #[test]
@@ -85,7 +124,7 @@ fn bad_inputs_are_clear_errors() {
     if let fringe_recon::frames::FrameData::U8(f) = &mut c.frames.data {
         f[0].fill(128);
     }
-    let e = decode_ftp(&c, &opts, &SuiteOptions::default()).unwrap_err().to_string();
+    let e = ftp(&c, &opts, SuiteOptions::default()).unwrap_err().to_string();
     assert!(e.contains("blank") && e.contains("f64_s0.png"), "{e}");
     // Noise without fringes: no first-order lobe.
     if let fringe_recon::frames::FrameData::U8(f) = &mut c.frames.data {
@@ -95,30 +134,27 @@ fn bad_inputs_are_clear_errors() {
             *v = 100 + (s >> 27) as u8;
         }
     }
-    let e = decode_ftp(&c, &opts, &SuiteOptions::default()).unwrap_err().to_string();
+    let e = ftp(&c, &opts, SuiteOptions::default()).unwrap_err().to_string();
     assert!(e.contains("no first-order lobe"), "{e}");
     // A frame out of range.
     let mut so = SuiteOptions::default();
     so.frame = Some(3);
-    let e = decode_ftp(&c, &opts, &so).unwrap_err().to_string();
-    assert!(e.contains("--frame 3"), "{e}");
+    let e = ftp(&c, &opts, so).unwrap_err();
+    let ReconError::Plan(p) = &e else { panic!("{e}") };
+    assert_eq!(p, &PlanError::FrameOutOfRange { option: "frame", index: 3, frames: 1 });
+    assert!(e.to_string().contains("frame 3") && e.to_string().contains("has 1"), "{e}");
 
     // Phase shifting: an unsolvable set and a mask with no valid pixels.
     let cap2 = tmp.path().join("cap2");
     capture(&cap2, &[64, 56, 48], 4, 2.0);
     let c2 = pipeline::load_capture(&cap2, None, &mut NoProgress).unwrap();
-    let e = decode_temporal(&c2, &opts, &SuiteOptions::default(), Temporal::Fused)
-        .unwrap_err()
-        .to_string();
+    let e = temporal(&c2, &opts, Unwrap::Fused).unwrap_err().to_string();
     assert!(e.contains("factor 8"), "{e}");
-    let e = decode_temporal(&c2, &opts, &SuiteOptions::default(), Temporal::NumberTheoretic)
-        .unwrap_err()
-        .to_string();
+    let e = temporal(&c2, &opts, Unwrap::NumberTheoretic).unwrap_err().to_string();
     assert!(e.contains("coprime"), "{e}");
     let mut high = ReconstructOptions::default();
     high.min_modulation = 1000.0;
-    let e = decode_temporal(&c2, &high, &SuiteOptions::default(), Temporal::Fused)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("no valid pixels"), "{e}");
+    let e = temporal(&c2, &high, Unwrap::Fused).unwrap_err();
+    assert!(matches!(e, ReconError::BelowModulation { min_modulation: 1000.0 }), "{e}");
+    assert!(e.to_string().contains("no valid pixels"), "{e}");
 }

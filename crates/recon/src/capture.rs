@@ -1,4 +1,4 @@
-//! The capture folder contract: `capture.toml` plus image files.
+//! The capture folder: `capture.toml` plus image files.
 //!
 //! Every capture (from `fringe patterns`, `fringe simulate`, or a real camera) is a folder with
 //! a `capture.toml` describing the displayed patterns and listing the image files, frequency-major
@@ -100,7 +100,7 @@ pub struct ImagesSpec {
 
 /// A whole `capture.toml`.
 ///
-/// Unknown top-level tables are kept out of the contract on purpose: tools may add their own
+/// Unknown top-level tables are kept out of the format on purpose: tools may add their own
 /// tables (e.g. `[source]`, `[gray]`), which are ignored by readers that do not know them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaptureSpec {
@@ -133,13 +133,84 @@ pub enum CaptureError {
         /// What the parser said.
         message: String,
     },
-    /// A value is outside what the contract allows.
+    /// A value is outside what the format allows.
     #[error("{path}: {message}")]
     Invalid {
         /// The file.
         path: PathBuf,
         /// What is wrong, naming the field and the limit.
         message: String,
+    },
+}
+
+/// A pattern description or file list outside what the format allows; every message names
+/// the field and the limit.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SpecError {
+    /// A zero pattern size.
+    #[error("pattern.width and pattern.height must be positive (got {width}x{height})")]
+    Size {
+        /// Columns.
+        width: u32,
+        /// Rows.
+        height: u32,
+    },
+    /// No steps.
+    #[error("pattern.steps must be at least 1")]
+    Steps,
+    /// No frequency.
+    #[error("pattern.frequencies must list at least one frequency")]
+    NoFrequencies,
+    /// A zero frequency.
+    #[error("pattern.frequencies must be positive (got 0)")]
+    ZeroFrequency,
+    /// A frequency with periods shorter than 2 projector pixels.
+    #[error(
+        "pattern.frequencies: {frequency} is beyond the Nyquist limit of {} periods across the \
+         {extent}-pixel pattern extent (a period needs at least 2 projector pixels)",
+        extent / 2
+    )]
+    Nyquist {
+        /// The frequency.
+        frequency: u32,
+        /// Pixels along the phase axis.
+        extent: u32,
+    },
+    /// A shift sign other than ±1.
+    #[error("pattern.shift must be 1 or -1 (got {shift})")]
+    Shift {
+        /// The value given.
+        shift: i8,
+    },
+    /// A non-finite offset.
+    #[error("pattern.offset must be a finite number of radians")]
+    Offset,
+    /// A file listed twice.
+    #[error(
+        "images.files lists \"{file}\" twice (entries {first} and {second}); every frame is its \
+         own file"
+    )]
+    Duplicate {
+        /// The file.
+        file: String,
+        /// Its first entry (1-based).
+        first: usize,
+        /// Its second entry (1-based).
+        second: usize,
+    },
+    /// The file list does not match the pattern set.
+    #[error(
+        "images.files lists {files} files but frequencies × steps = {frequencies} × {steps} = {}",
+        frequencies * steps
+    )]
+    FileCount {
+        /// Files listed.
+        files: usize,
+        /// Frequencies.
+        frequencies: usize,
+        /// Steps.
+        steps: usize,
     },
 }
 
@@ -159,36 +230,29 @@ impl PatternSpec {
         }
     }
 
-    /// Checks the values against the contract; the message names the field and the limit.
-    pub fn check(&self) -> Result<(), String> {
+    /// Checks the values against the format; the error names the field and the limit.
+    pub fn check(&self) -> Result<(), SpecError> {
         if self.width == 0 || self.height == 0 {
-            return Err(format!(
-                "pattern.width and pattern.height must be positive (got {}x{})",
-                self.width, self.height
-            ));
+            return Err(SpecError::Size { width: self.width, height: self.height });
         }
         if self.steps == 0 {
-            return Err("pattern.steps must be at least 1".into());
+            return Err(SpecError::Steps);
         }
         if self.frequencies.is_empty() {
-            return Err("pattern.frequencies must list at least one frequency".into());
+            return Err(SpecError::NoFrequencies);
         }
-        if let Some(f) = self.frequencies.iter().find(|&&f| f == 0) {
-            return Err(format!("pattern.frequencies must be positive (got {f})"));
+        if self.frequencies.contains(&0) {
+            return Err(SpecError::ZeroFrequency);
         }
         let extent = self.extent();
-        if let Some(f) = self.frequencies.iter().find(|&&f| 2 * u64::from(f) > u64::from(extent)) {
-            return Err(format!(
-                "pattern.frequencies: {f} is beyond the Nyquist limit of {} periods across the \
-                 {extent}-pixel pattern extent (a period needs at least 2 projector pixels)",
-                extent / 2
-            ));
+        if let Some(&f) = self.frequencies.iter().find(|&&f| 2 * u64::from(f) > u64::from(extent)) {
+            return Err(SpecError::Nyquist { frequency: f, extent });
         }
         if self.shift != 1 && self.shift != -1 {
-            return Err(format!("pattern.shift must be 1 or -1 (got {})", self.shift));
+            return Err(SpecError::Shift { shift: self.shift });
         }
         if !self.offset.is_finite() {
-            return Err("pattern.offset must be a finite number of radians".into());
+            return Err(SpecError::Offset);
         }
         Ok(())
     }
@@ -216,7 +280,8 @@ impl CaptureSpec {
             path: path.to_owned(),
             message: crate::io::safe_read::toml_message(&e, text),
         })?;
-        spec.check().map_err(|message| CaptureError::Invalid { path: path.to_owned(), message })?;
+        spec.check()
+            .map_err(|e| CaptureError::Invalid { path: path.to_owned(), message: e.to_string() })?;
         Ok(spec)
     }
 
@@ -228,24 +293,19 @@ impl CaptureSpec {
     }
 
     /// Checks the pattern values and that the file list matches `frequencies × steps`.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SpecError> {
         self.pattern.check()?;
         let want = self.pattern.frame_count();
         if self.images.files.len() != want {
-            return Err(format!(
-                "images.files lists {} files but frequencies × steps = {} × {} = {want}",
-                self.images.files.len(),
-                self.pattern.frequencies.len(),
-                self.pattern.steps
-            ));
+            return Err(SpecError::FileCount {
+                files: self.images.files.len(),
+                frequencies: self.pattern.frequencies.len(),
+                steps: self.pattern.steps as usize,
+            });
         }
         for (i, f) in self.images.files.iter().enumerate() {
             if let Some(j) = self.images.files[..i].iter().position(|g| g == f) {
-                return Err(format!(
-                    "images.files lists \"{f}\" twice (entries {} and {}); every frame is its own file",
-                    j + 1,
-                    i + 1
-                ));
+                return Err(SpecError::Duplicate { file: f.clone(), first: j + 1, second: i + 1 });
             }
         }
         Ok(())

@@ -22,6 +22,7 @@ pub mod gamma;
 pub mod graycode;
 pub mod grid;
 pub mod io;
+pub mod manifest;
 mod methods;
 pub mod number_theory;
 pub mod patterns;

@@ -1,8 +1,8 @@
 //! The whole reconstruction of a capture folder into an output folder.
 //!
-//! [`reconstruct_capture`] = [`load_capture`] → [`decode_phase_shift`] → [`finish`]. The
-//! pieces are public so other decoders (e.g. FTP) can produce a [`DecodeResult`] of their own and
-//! reuse triangulation and the output folder writer. Nothing here reads a capture's `truth/`.
+//! The pieces of a reconstruction that [`crate::plan`] composes: [`load_capture`] →
+//! a decoder's [`DecodeResult`] ([`decode_phase_shift`] is the streaming one) → [`finish`]
+//! (triangulation and the output folder). Nothing here reads a capture's `truth/`.
 //!
 //! The output folder (`OUT`) is: `phase.npy`, `modulation.npy`, `mask.png`,
 //! `phase.png`, `modulation.png`, with a `rig.toml` also `depth.npy` and `points.ply`,
@@ -24,6 +24,7 @@ use crate::decode::{DecodePlan, Decoded, Thresholds};
 use crate::error::ReconError;
 use crate::frames::{FrameData, FrameSet, load_frames_with};
 use crate::io::{self, npy, ply};
+use crate::manifest::{Manifest, PanelEntry};
 use crate::rig::Rig;
 use crate::triangulate::{Cloud, sensitivity, triangulate};
 use crate::unwrap::UnwrapMethod;
@@ -32,8 +33,7 @@ use fringe_viz::{self as viz, Colormap, MapStyle, Range};
 /// Warn when the fringes used give this many times the depth error of the other orientation.
 const SENSITIVITY_WARN_RATIO: f64 = 4.0;
 
-/// File name of the manifest in the output folder.
-pub const MANIFEST_FILE: &str = "reconstruction.json";
+pub use crate::manifest::MANIFEST_FILE;
 /// Sub-folder of the output folder holding intermediate maps.
 pub const INTERMEDIATE_DIR: &str = "intermediate";
 
@@ -306,19 +306,6 @@ pub(crate) fn share(n: usize, d: usize) -> String {
     if p >= 0.1 || n == 0 { format!("{p:.1}%") } else { format!("{p:.4}% ({n} pixels)") }
 }
 
-/// Reconstructs `capture_dir` into `out_dir` (see the module docs for the folder layout).
-pub fn reconstruct_capture(
-    capture_dir: &Path,
-    out_dir: &Path,
-    opts: &ReconstructOptions,
-    progress: &mut dyn Progress,
-) -> Result<ReconstructSummary, ReconError> {
-    check_output(capture_dir, out_dir)?;
-    let capture = load_capture_for(capture_dir, opts, progress)?;
-    let result = decode_phase_shift(&capture, opts, progress)?;
-    finish(&capture, result, out_dir, opts, progress)
-}
-
 /// Checks an output folder before any work: not overlapping the capture, empty or a previous
 /// reconstruction (it holds [`MANIFEST_FILE`]), parent writable ([`io::out_dir`]).
 pub fn check_output(capture_dir: &Path, out_dir: &Path) -> Result<(), ReconError> {
@@ -461,44 +448,7 @@ pub fn finish(
     let mut names: Vec<String> = files.iter().map(|f| f.name.clone()).collect();
     names.push(MANIFEST_FILE.into());
     let valid_fraction = d.valid_fraction();
-    let mut manifest = json!({
-        "tool": "fringe",
-        "version": env!("CARGO_PKG_VERSION"),
-        "capture": capture.dir.display().to_string(),
-        "method": result.method,
-        "unwrap": result.unwrap,
-        "width": w,
-        "height": h,
-        "frequencies": pattern.frequencies,
-        "steps": pattern.steps,
-        "orientation": match pattern.orientation {
-            crate::Orientation::Vertical => "vertical",
-            crate::Orientation::Horizontal => "horizontal",
-        },
-        "phase_frequency": f,
-        "phase_reference": if relative { "relative" } else { "absolute" },
-        "valid_fraction": valid_fraction,
-        "min_modulation": opts.min_modulation,
-        "files": names,
-        "panels": result.panels.iter().map(|p| json!({
-            "file": p.file, "kind": p.kind, "title": p.title, "equation": p.equation,
-        })).collect::<Vec<_>>(),
-        "warnings": result.warnings,
-    });
-    let obj = manifest.as_object_mut().expect("object");
-    if let Some(c) = &cloud {
-        obj.insert("points".into(), json!(c.points.len()));
-    }
-    // JSON text is Unicode: a path that is not UTF-8 is also kept exactly, as its bytes.
-    #[cfg(unix)]
-    if capture.dir.to_str().is_none() {
-        use std::os::unix::ffi::OsStrExt;
-        obj.insert("capture_path_bytes".into(), json!(capture.dir.as_os_str().as_bytes()));
-    }
-    for (k, v) in &result.extra {
-        obj.insert(k.clone(), v.clone());
-    }
-    let manifest_bytes = serde_json::to_vec_pretty(&manifest).expect("json serialises");
+    let manifest_bytes = manifest(capture, &result, opts, &names, cloud.as_ref()).to_json();
 
     // Write: the whole folder as one unit (staged sibling renamed into place), manifest last.
     progress.stage("writing", files.len() as u64 + 1);
@@ -521,6 +471,59 @@ pub fn finish(
         files: names,
         warnings: result.warnings,
     })
+}
+
+/// The manifest of a decode result written as `files`.
+fn manifest(
+    capture: &Capture,
+    result: &DecodeResult,
+    opts: &ReconstructOptions,
+    files: &[String],
+    cloud: Option<&Cloud>,
+) -> Manifest {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let pattern = &capture.spec.pattern;
+    let relative = is_relative(&result.unwrap);
+    // JSON text is Unicode: a path that is not UTF-8 is also kept exactly, as its bytes.
+    #[cfg(unix)]
+    let capture_path_bytes = {
+        use std::os::unix::ffi::OsStrExt;
+        capture.dir.to_str().is_none().then(|| capture.dir.as_os_str().as_bytes().to_vec())
+    };
+    #[cfg(not(unix))]
+    let capture_path_bytes = None;
+    let orientation = match pattern.orientation {
+        crate::Orientation::Vertical => "vertical",
+        crate::Orientation::Horizontal => "horizontal",
+    };
+    Manifest {
+        tool: Some("fringe".into()),
+        version: Some(env!("CARGO_PKG_VERSION").into()),
+        capture: Some(capture.dir.display().to_string()),
+        capture_path_bytes,
+        method: Some(result.method.clone()),
+        unwrap: Some(result.unwrap.clone()),
+        width: Some(w),
+        height: Some(h),
+        frequencies: pattern.frequencies.clone(),
+        steps: Some(pattern.steps),
+        orientation: Some(orientation.into()),
+        phase_frequency: Some(result.frequency),
+        phase_reference: Some(if relative { "relative" } else { "absolute" }.into()),
+        valid_fraction: Some(result.decoded.valid_fraction()),
+        min_modulation: Some(opts.min_modulation),
+        points: cloud.map(|c| c.points.len()),
+        files: files.to_vec(),
+        panels: result
+            .panels
+            .iter()
+            .map(|p| PanelEntry::new(&p.file, &p.kind, &p.title, &p.equation))
+            .collect(),
+        warnings: result.warnings.clone(),
+        ftp: None,
+        timings: None,
+        extra: result.extra.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+    }
 }
 
 /// True when the unwrapping method `unwrap` (a manifest name) fixes the phase only up to a
@@ -633,7 +636,7 @@ mod tests {
             }
         }
         let mut prog = Count(Vec::new());
-        let s = reconstruct_capture(&cap, &out, &ReconstructOptions::default(), &mut prog).unwrap();
+        let s = crate::plan::reconstruct(&cap, &out, Default::default(), &mut prog).unwrap();
         assert_eq!(prog.0.first().map(String::as_str), Some("loading frames"));
         assert_eq!(s.unwrap, "heterodyne");
         assert_eq!(s.valid_fraction, 1.0);
@@ -690,7 +693,7 @@ mod tests {
         std::fs::write(tmp.path().join(RIG_FILE), r.to_toml()).unwrap();
         let elsewhere = tempfile::tempdir().unwrap();
         let out = elsewhere.path().join("out");
-        let e = reconstruct_capture(tmp.path(), &out, &Default::default(), &mut NoProgress)
+        let e = crate::plan::reconstruct(tmp.path(), &out, Default::default(), &mut NoProgress)
             .unwrap_err()
             .to_string();
         assert!(e.contains("rig.toml") && e.contains("50x32") && e.contains("48x32"), "{e}");

@@ -169,7 +169,7 @@ pub struct Request {
 
 /// Options of the method decoders (beyond [`ReconstructOptions`]): FTP, fused, Gray code,
 /// gamma, filters and reference-plane heights.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 #[non_exhaustive]
 pub struct SuiteOptions {
     /// FTP: frame index in `images.files` (default 0).
@@ -192,22 +192,6 @@ pub struct SuiteOptions {
     /// Subtract the reference plane (fitted plane of the phase) and compute heights with the
     /// rig's `[reference_plane]` model.
     pub reference_plane: bool,
-}
-
-impl Default for SuiteOptions {
-    fn default() -> Self {
-        Self {
-            frame: None,
-            second_frame: None,
-            ftp: FtpParams::default(),
-            noise_sigma: None,
-            min_confidence: None,
-            gamma_correct: false,
-            phase_filter: None,
-            height_filter: None,
-            reference_plane: false,
-        }
-    }
 }
 
 impl SuiteOptions {

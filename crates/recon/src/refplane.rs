@@ -19,9 +19,10 @@
 //! projector towards increasing phase (then objects raise `Δφ`), negative otherwise. For small
 //! heights `h ≈ L p Δφ / (2π d)`.
 //!
-//! The reference phase comes from a capture of the bare plane, or — for FTP, whose carrier is
-//! the plane's phase in this geometry — from a least-squares plane fitted to the phase
-//! ([`fit_plane`]).
+//! The reference phase comes from a capture of the bare plane, or from the calibrated rig (the
+//! phase the plane `z = L` shows, as the reconstruction computes it). A least-squares plane
+//! fitted to the phase ([`fit_plane`]) approximates it only where perspective and the
+//! projector's toe-in are negligible and the object covers little of the view.
 
 use crate::rig::ReferencePlane;
 

@@ -19,20 +19,20 @@ pub fn explain_no_valid(
     let mut reasons = Vec::new();
     if saturated > 0 {
         reasons.push(format!(
-            "{:.1}% of pixels have a sample at or above the saturation level {saturation} (--saturation)",
+            "{:.1}% of pixels have a sample at or above the saturation level {saturation} (option saturation)",
             pct(saturated)
         ));
     }
     if low > 0 {
         reasons.push(format!(
-            "{:.1}% have modulation below {min_modulation} grey levels (--min-modulation)",
+            "{:.1}% have modulation below {min_modulation} grey levels (option min_modulation)",
             pct(low)
         ));
     }
     if reasons.is_empty() {
         reasons.push(
             "every pixel passed saturation and modulation but failed the unwrapping's fringe-order \
-             confidence test (--min-confidence)"
+             confidence test (option min_confidence)"
                 .into(),
         );
     }
@@ -51,6 +51,6 @@ mod tests {
         assert!(m.contains("50.0% of pixels") && m.contains("saturation level 255"), "{m}");
         assert!(m.contains("100.0% have modulation below 5"), "{m}");
         let m = explain_no_valid(&frames, &[9.0, 9.0], 300.0, 5.0);
-        assert!(m.contains("--min-confidence"), "{m}");
+        assert!(m.contains("min_confidence"), "{m}");
     }
 }

@@ -9,6 +9,7 @@
 use std::f64::consts::{PI, TAU};
 use std::path::{Path, PathBuf};
 
+use crate::manifest::{Manifest, PanelEntry};
 use fringe_recon::capture::{CaptureSpec, ImagesSpec, Orientation, PatternSpec};
 use fringe_recon::io::{self, npy, ply};
 
@@ -46,19 +47,17 @@ fn noise(i: usize, k: usize) -> f64 {
     (h % 2001) as f64 / 1000.0 - 1.0
 }
 
-/// Writes `root/capture` and `root/out`; returns the OUT folder.
-pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<PathBuf> {
-    let (w, h) = (opts.width, opts.height);
-    let cap = root.join("capture");
-    let out = root.join("out");
-    std::fs::create_dir_all(cap.join("truth"))?;
-    std::fs::create_dir_all(out.join("intermediate"))?;
-    let freqs = [73u32, 64, 56];
-    let steps = 4usize;
-    let pw = 912.0;
-    let (fx, cx, cy) = (400.0, w as f64 / 2.0, h as f64 / 2.0);
+/// The example's frequencies, steps, pattern width and camera focal length.
+const FREQS: [u32; 3] = [73, 64, 56];
+const STEPS: usize = 4;
+const PW: f64 = 912.0;
+const FX: f64 = 400.0;
 
-    // Scene: plane at 500 mm with a Gaussian bump; a shadow patch the projector cannot reach.
+/// The scene: a plane at 500 mm with a Gaussian bump, and a shadow patch the projector cannot
+/// reach; returns the true projector column (NaN in the shadow) and depth per pixel.
+fn scene(w: usize, h: usize) -> (Vec<f64>, Vec<f32>) {
+    let pw = PW;
+    let (cx, cy) = (w as f64 / 2.0, h as f64 / 2.0);
     let bump = |x: f64, y: f64| {
         let r2 = (x - cx).powi(2) + (y - cy).powi(2);
         30.0 * (-r2 / (2.0 * (w as f64 / 6.0).powi(2))).exp()
@@ -79,7 +78,21 @@ pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<Path
         }
     }
 
-    // Frames.
+    (xp, z_true)
+}
+
+/// Writes the capture folder (frames, `capture.toml`, truth depth, optional rig); returns the
+/// frames.
+fn write_capture(
+    cap: &Path,
+    opts: &ExampleOptions,
+    xp: &[f64],
+    z_true: &[f32],
+) -> std::io::Result<Vec<Vec<u8>>> {
+    let (w, h) = (opts.width, opts.height);
+    let (freqs, steps, pw) = (FREQS, STEPS, PW);
+    let (fx, cx, cy) = (FX, w as f64 / 2.0, h as f64 / 2.0);
+    let n = w * h;
     let mut files = Vec::new();
     let mut frames: Vec<Vec<u8>> = Vec::new();
     for &f in &freqs {
@@ -118,7 +131,7 @@ pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<Path
         images: ImagesSpec { files },
     };
     io::atomic_write(&cap.join("capture.toml"), spec.to_toml().as_bytes())?;
-    npy::write(&cap.join("truth/depth.npy"), &[h, w], &z_true)?;
+    npy::write(&cap.join("truth/depth.npy"), &[h, w], z_true)?;
     if opts.with_rig {
         let rig = format!(
             "[camera]\nwidth = {w}\nheight = {h}\nfx = {fx}\nfy = {fx}\ncx = {cx}\ncy = {cy}\n\
@@ -130,7 +143,30 @@ pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<Path
         io::atomic_write(&cap.join("rig.toml"), rig.as_bytes())?;
     }
 
-    // Decode (eq. 10 with shift = +1, offset = 0), heterodyne (eqs. 16–25).
+    Ok(frames)
+}
+
+/// The example's own decode and its truth comparison.
+struct Decoded {
+    wrapped: Vec<Vec<f32>>,
+    modulation: Vec<f32>,
+    background: Vec<f32>,
+    valid: Vec<bool>,
+    beats: Vec<Vec<f32>>,
+    order: Vec<f32>,
+    confidence: Vec<f32>,
+    phase: Vec<f32>,
+    error: Vec<f32>,
+    depth: Vec<f32>,
+    points: Vec<ply::PlyPoint>,
+}
+
+/// Decodes the frames (eq. 10 with shift = +1, offset = 0) with heterodyne unwrapping
+/// (eqs. 16–25), and compares with the true projector columns `xp`.
+fn decode(frames: &[Vec<u8>], w: usize, h: usize, xp: &[f64]) -> Decoded {
+    let (steps, pw) = (STEPS, PW);
+    let (fx, cx, cy) = (FX, w as f64 / 2.0, h as f64 / 2.0);
+    let n = w * h;
     let mut wrapped = vec![vec![0f32; n]; 3];
     let mut modulation = vec![0f32; n];
     let mut background = vec![0f32; n];
@@ -194,15 +230,53 @@ pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<Path
             });
         }
     }
+    Decoded {
+        wrapped,
+        modulation,
+        background,
+        valid,
+        beats,
+        order,
+        confidence,
+        phase,
+        error,
+        depth,
+        points,
+    }
+}
+
+/// Writes `root/capture` and `root/out`; returns the OUT folder.
+pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<PathBuf> {
+    let (w, h) = (opts.width, opts.height);
+    let cap = root.join("capture");
+    let out = root.join("out");
+    std::fs::create_dir_all(cap.join("truth"))?;
+    std::fs::create_dir_all(out.join("intermediate"))?;
+    let freqs = FREQS;
+    let steps = STEPS;
+    let (xp, z_true) = scene(w, h);
+    let frames = write_capture(&cap, opts, &xp, &z_true)?;
+    let Decoded {
+        wrapped,
+        modulation,
+        background,
+        valid,
+        beats,
+        order,
+        confidence,
+        phase,
+        error,
+        depth,
+        points,
+    } = decode(&frames, w, h, &xp);
+    let n = w * h;
     let mask: Vec<u8> = valid.iter().map(|&v| if v { 255 } else { 0 }).collect();
 
     let mut panels = Vec::new();
     let mut put =
         |file: String, kind: &str, title: String, eq: &str, data: &[f32]| -> std::io::Result<()> {
             npy::write(&out.join(&file), &[h, w], data)?;
-            panels.push(
-                serde_json::json!({"file": file, "kind": kind, "title": title, "equation": eq}),
-            );
+            panels.push(PanelEntry::new(&file, kind, &title, eq));
             Ok(())
         };
     for (fi, f) in freqs.iter().enumerate() {
@@ -263,24 +337,30 @@ pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<Path
     let rms = (error.iter().filter(|e| e.is_finite()).map(|&e| f64::from(e).powi(2)).sum::<f64>()
         / points.len().max(1) as f64)
         .sqrt();
-    let mut manifest = serde_json::json!({
-        "tool": "fringe", "version": env!("CARGO_PKG_VERSION"),
-        "capture": cap.display().to_string(),
-        "method": if opts.ftp { "ftp" } else { "phase-shift" },
-        "unwrap": if opts.ftp { "least-squares" } else { "heterodyne" },
-        "width": w, "height": h, "frequencies": freqs, "steps": steps,
-        "orientation": "vertical", "phase_frequency": 73,
-        "valid_fraction": valid_fraction, "files": names,
-        "truth": {"rms_phase_error_rad": rms, "wrong_order_fraction": 0.0},
-        "panels": panels,
-        "warnings": [format!("{:.1}% of pixels below modulation threshold 10", 100.0 * (1.0 - valid_fraction))],
-    });
+    let mut m = Manifest::default();
+    m.tool = Some("fringe".into());
+    m.version = Some(env!("CARGO_PKG_VERSION").into());
+    m.capture = Some(cap.display().to_string());
+    m.method = Some(if opts.ftp { "ftp" } else { "phase-shift" }.into());
+    m.unwrap = Some(if opts.ftp { "least-squares" } else { "heterodyne" }.into());
+    (m.width, m.height, m.steps) = (Some(w), Some(h), Some(steps as u32));
+    m.frequencies = freqs.to_vec();
+    m.orientation = Some("vertical".into());
+    m.phase_frequency = Some(73);
+    m.valid_fraction = Some(valid_fraction);
+    m.files = names.iter().map(|s| s.to_string()).collect();
+    m.panels = panels;
+    m.warnings = vec![format!(
+        "{:.1}% of pixels below modulation threshold 10",
+        100.0 * (1.0 - valid_fraction)
+    )];
+    m.extra.insert(
+        "truth".into(),
+        serde_json::json!({"rms_phase_error_rad": rms, "wrong_order_fraction": 0.0}),
+    );
     if opts.ftp {
-        manifest["ftp"] = ftp;
+        m.extra.insert("ftp".into(), ftp);
     }
-    io::atomic_write(
-        &out.join(crate::manifest::MANIFEST_FILE),
-        serde_json::to_string_pretty(&manifest).expect("json").as_bytes(),
-    )?;
+    io::atomic_write(&out.join(crate::manifest::MANIFEST_FILE), &m.to_json())?;
     Ok(out)
 }

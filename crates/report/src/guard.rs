@@ -25,12 +25,10 @@ pub fn max_panel_bytes(m: &Manifest) -> u64 {
 /// Refuses a manifest listing more than [`MAX_PANELS`] panels.
 pub fn check_panel_count(m: &Manifest, manifest_path: &Path) -> Result<(), ReportError> {
     if m.panels.len() > MAX_PANELS {
-        return Err(ReportError::Manifest {
+        return Err(ReportError::TooManyPanels {
             path: manifest_path.to_owned(),
-            message: format!(
-                "panels lists {} entries; a report shows at most {MAX_PANELS}",
-                m.panels.len()
-            ),
+            count: m.panels.len(),
+            max: MAX_PANELS,
         });
     }
     Ok(())

@@ -152,14 +152,34 @@ fn beat_sentence(f: &[f64]) -> String {
 
 /// Describes a panel of `kind` read from `file` (used for names like `wrapped_f73.npy`).
 pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
-    let pi = std::f32::consts::PI;
-    let stem = std::path::Path::new(file)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let n = ctx.steps.map_or("N".to_owned(), |n| n.to_string());
-    let heterodyne = matches!(ctx.unwrap.as_deref(), None | Some("heterodyne"));
-    let mk = |section, colormap, range, label: &str, units: &str| KindInfo {
+    let v = Names {
+        pi: std::f32::consts::PI,
+        stem: std::path::Path::new(file)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        n: ctx.steps.map_or("N".to_owned(), |n| n.to_string()),
+        heterodyne: matches!(ctx.unwrap.as_deref(), None | Some("heterodyne")),
+    };
+    capture_kind(kind, ctx, &v)
+        .or_else(|| phase_kind(kind, ctx, &v))
+        .unwrap_or_else(|| map_kind(kind, ctx, &v))
+}
+
+/// What the descriptions are written with.
+struct Names {
+    pi: f32,
+    /// The file name without extension.
+    stem: String,
+    /// The step count, or `N`.
+    n: String,
+    /// The unwrapping is heterodyne (or unknown).
+    heterodyne: bool,
+}
+
+/// A description with its section, colour map, range, quantity and units (texts empty).
+fn base(section: Section, colormap: Colormap, range: Range, label: &str, units: &str) -> KindInfo {
+    KindInfo {
         section,
         colormap,
         range,
@@ -168,8 +188,14 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
         title: String::new(),
         equation: String::new(),
         caption: String::new(),
-    };
-    match kind {
+    }
+}
+
+/// Captured frames and spectra.
+#[allow(unused_variables)]
+fn capture_kind(kind: &str, ctx: &Context, v: &Names) -> Option<KindInfo> {
+    let (pi, stem, n, heterodyne) = (v.pi, &v.stem, &v.n, v.heterodyne);
+    let info = match kind {
         "frame" => KindInfo {
             title: format!("Captured frame {stem}"),
             equation: if ctx.ftp {
@@ -181,7 +207,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                       straight fringes, and that bending encodes its height. The brightness \
                       follows I = A + B·cos(φ + δ)."
                 .into(),
-            ..mk(Section::Frames, Colormap::Grey, Range::Auto, "intensity", "grey levels")
+            ..base(Section::Frames, Colormap::Grey, Range::Auto, "intensity", "grey levels")
         },
         "spectrum" => KindInfo {
             title: "Log-magnitude spectrum".into(),
@@ -192,10 +218,20 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                       keeps one side lobe inside the filter window, transforms it back and takes \
                       the angle of the complex result (eq. 8)."
                 .into(),
-            ..mk(Section::Spectrum, Colormap::Inferno, Range::Robust, "log10 |G|", "")
+            ..base(Section::Spectrum, Colormap::Inferno, Range::Robust, "log10 |G|", "")
         },
+        _ => return None,
+    };
+    Some(info)
+}
+
+/// Phase maps: wrapped, beat, order, confidence, unwrapped.
+#[allow(unused_variables)]
+fn phase_kind(kind: &str, ctx: &Context, v: &Names) -> Option<KindInfo> {
+    let (pi, stem, n, heterodyne) = (v.pi, &v.stem, &v.n, v.heterodyne);
+    let info = match kind {
         "wrapped_phase" => {
-            let f = suffix_after_f(&stem).map(|f| format!(", f = {f}")).unwrap_or_default();
+            let f = suffix_after_f(stem).map(|f| format!(", f = {f}")).unwrap_or_default();
             KindInfo {
                 title: format!("Wrapped phase{f}"),
                 equation: if ctx.ftp { "eq. 8".into() } else { "eq. 10".into() },
@@ -212,7 +248,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                          sawtooth. The cyclic colour map has no seam at ±π."
                     )
                 },
-                ..mk(
+                ..base(
                     Section::Wrapped,
                     Colormap::Cyclic,
                     Range::Fixed(-pi, pi),
@@ -223,7 +259,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
         }
         "beat_phase" => {
             let name =
-                suffix_after_f(&stem).map(|s| format!(" φ̂{}", subscript(s))).unwrap_or_default();
+                suffix_after_f(stem).map(|s| format!(" φ̂{}", subscript(s))).unwrap_or_default();
             KindInfo {
                 title: format!("Beat phase{name}"),
                 equation: "eqs. 16–18 (beat frequencies eqs. 19–21)".into(),
@@ -237,7 +273,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                      eq. 18 defines φ̂₁₂₃.)",
                     beat_sentence(&ctx.frequencies)
                 ),
-                ..mk(Section::Beats, Colormap::Cyclic, Range::Fixed(-pi, pi), "beat phase", "rad")
+                ..base(Section::Beats, Colormap::Cyclic, Range::Fixed(-pi, pi), "beat phase", "rad")
             }
         }
         "fringe_order" => KindInfo {
@@ -260,7 +296,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                  Each step of the staircase is one fringe; isolated specks would be wrong orders."
                     .into()
             },
-            ..mk(Section::Orders, Colormap::Viridis, Range::Auto, "fringe order k", "")
+            ..base(Section::Orders, Colormap::Viridis, Range::Auto, "fringe order k", "")
         },
         "confidence" => KindInfo {
             title: "Fringe-order confidence".into(),
@@ -269,7 +305,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                       order calculation was far from a tie, low = nearly a coin flip. Pixels \
                       below the threshold are masked instead of being output wrong."
                 .into(),
-            ..mk(Section::Orders, Colormap::Viridis, Range::Auto, "confidence", "")
+            ..base(Section::Orders, Colormap::Viridis, Range::Auto, "confidence", "")
         },
         "unwrapped_phase" => KindInfo {
             title: "Unwrapped phase φ".into(),
@@ -279,8 +315,18 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                       tells which projector column lit the pixel; the object shows as a \
                       distortion of the ramp."
                 .into(),
-            ..mk(Section::Unwrapped, Colormap::Viridis, Range::Auto, "absolute phase", "rad")
+            ..base(Section::Unwrapped, Colormap::Viridis, Range::Auto, "absolute phase", "rad")
         },
+        _ => return None,
+    };
+    Some(info)
+}
+
+/// The other maps: modulation, background, mask, errors, height, and any other kind.
+#[allow(unused_variables)]
+fn map_kind(kind: &str, ctx: &Context, v: &Names) -> KindInfo {
+    let (pi, stem, n, heterodyne) = (v.pi, &v.stem, &v.n, v.heterodyne);
+    match kind {
         "modulation" => KindInfo {
             title: "Modulation B".into(),
             equation: "B of eq. 9".into(),
@@ -296,7 +342,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                      or shiny surfaces where the phase cannot be trusted; those pixels are masked."
                 )
             },
-            ..mk(Section::Quality, Colormap::Viridis, Range::Auto, "modulation B", "grey levels")
+            ..base(Section::Quality, Colormap::Viridis, Range::Auto, "modulation B", "grey levels")
         },
         "background" => KindInfo {
             title: "Background A".into(),
@@ -305,7 +351,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                 "The average brightness A = (1/{n})·Σ Iᵢ of the shifted frames: the scene as if \
                  lit by uniform grey light, without fringes."
             ),
-            ..mk(Section::Quality, Colormap::Grey, Range::Auto, "background A", "grey levels")
+            ..base(Section::Quality, Colormap::Grey, Range::Auto, "background A", "grey levels")
         },
         "mask" => KindInfo {
             title: "Valid pixels (mask)".into(),
@@ -313,7 +359,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
             caption: "White = pixels with a measurement, black = masked (low modulation, \
                       shadow, or an unreliable fringe order)."
                 .into(),
-            ..mk(Section::Quality, Colormap::Grey, Range::Fixed(0.0, 255.0), "", "")
+            ..base(Section::Quality, Colormap::Grey, Range::Fixed(0.0, 255.0), "", "")
         },
         "error" => KindInfo {
             title: "Phase error vs. ground truth".into(),
@@ -322,7 +368,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                       large). Camera noise shows as fine grain; a wrong fringe order would show \
                       as a patch off by 2π; masked pixels are grey."
                 .into(),
-            ..mk(Section::Error, Colormap::Diverging, Range::Symmetric, "phase error", "rad")
+            ..base(Section::Error, Colormap::Diverging, Range::Symmetric, "phase error", "rad")
         },
         "height" => KindInfo {
             title: "Height map".into(),
@@ -331,7 +377,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                       object causes (eqs. 1–2) turned into height by the calibrated geometry of \
                       camera and projector (Fig. 4)."
                 .into(),
-            ..mk(Section::Height, Colormap::Viridis, Range::Robust, "height", "mm")
+            ..base(Section::Height, Colormap::Viridis, Range::Robust, "height", "mm")
         },
         other => KindInfo {
             title: other.replace('_', " "),
@@ -340,7 +386,7 @@ pub fn describe(kind: &str, file: &str, ctx: &Context) -> KindInfo {
                 "Intermediate map of kind “{other}” written by the reconstruction (shown with \
                  a generic colour map; range 1st–99th percentile)."
             ),
-            ..mk(Section::Other, Colormap::Viridis, Range::Robust, other, "")
+            ..base(Section::Other, Colormap::Viridis, Range::Robust, other, "")
         },
     }
 }

@@ -15,6 +15,7 @@
 //! Panels are rendered generically by their manifest `kind` ([`kinds::describe`]), so the
 //! intermediates of new methods show up without changes here.
 
+mod build;
 pub mod cloud;
 pub mod example;
 pub mod guard;
@@ -23,18 +24,14 @@ pub mod kinds;
 pub mod manifest;
 pub mod maps;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use fringe_recon::capture::{CaptureSpec, RIG_FILE};
-use fringe_recon::io::ply;
-use fringe_recon::rig::Rig;
 use fringe_viz::{self as viz, Colormap, MapStyle, Range, VizError};
 use image::{Rgba, RgbaImage};
 
-use crate::cloud::Cloud;
-use crate::html::{CloudHtml, FigureHtml, PageHtml};
+pub use crate::build::build;
 use crate::kinds::{Context, KindInfo, Section};
-use crate::manifest::Manifest;
+use crate::manifest::{Manifest, ManifestError};
 use crate::maps::Map;
 
 /// Errors that stop a report. Problems with single panels do not: they become notes on the
@@ -46,16 +43,28 @@ pub enum ReportError {
     #[error("{0}: not a folder (expected the OUT folder of `fringe reconstruct`)")]
     NotAFolder(PathBuf),
     /// `reconstruction.json` is missing or malformed.
-    #[error("{path}: {message}")]
-    Manifest {
-        /// The file.
+    #[error(transparent)]
+    Manifest(#[from] ManifestError),
+    /// The manifest lists more panels than a report shows.
+    #[error("{}: panels lists {count} entries; a report shows at most {max}", path.display())]
+    TooManyPanels {
+        /// The manifest.
         path: PathBuf,
-        /// What is wrong.
-        message: String,
+        /// Entries listed.
+        count: usize,
+        /// The limit.
+        max: usize,
     },
     /// An option is out of range.
-    #[error("{0}")]
-    Option(String),
+    #[error("{option} must be {limit} (got {value})")]
+    OutOfRange {
+        /// The option (`max points`, `panel side`, `frame side`).
+        option: &'static str,
+        /// The value given.
+        value: usize,
+        /// The limit.
+        limit: &'static str,
+    },
     /// Writing an output failed.
     #[error("writing {path}: {source}")]
     Write {
@@ -108,16 +117,13 @@ impl ReportOptions {
     /// Checks the limits; the message names the option and the limit.
     pub fn check(&self) -> Result<(), ReportError> {
         if self.max_points == 0 || self.max_points > 20_000_000 {
-            return Err(ReportError::Option(format!(
-                "max points must be 1..=20000000 (got {})",
-                self.max_points
-            )));
+            let (option, value, limit) = ("max points", self.max_points, "1..=20000000");
+            return Err(ReportError::OutOfRange { option, value, limit });
         }
-        for (name, v) in [("panel side", self.panel_side), ("frame side", self.frame_side)] {
-            if !(64..=8192).contains(&v) {
-                return Err(ReportError::Option(format!(
-                    "{name} must be 64..=8192 pixels (got {v})"
-                )));
+        for (option, value) in [("panel side", self.panel_side), ("frame side", self.frame_side)] {
+            if !(64..=8192).contains(&value) {
+                let limit = "64..=8192 pixels";
+                return Err(ReportError::OutOfRange { option, value, limit });
             }
         }
         Ok(())
@@ -520,599 +526,6 @@ fn pipeline_steps(m: &Manifest, ctx: &Context) -> Vec<(String, String)> {
         "Fig. 4 geometry".into(),
     ));
     v
-}
-
-/// Writes the report of OUT folder `out_dir`; see the crate docs.
-pub fn build(out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary, ReportError> {
-    opts.check()?;
-    if !out_dir.is_dir() {
-        return Err(ReportError::NotAFolder(out_dir.to_path_buf()));
-    }
-    let m = Manifest::load(out_dir)?;
-    guard::check_panel_count(&m, &out_dir.join(manifest::MANIFEST_FILE))?;
-    let ctx = Context {
-        ftp: m.is_ftp(),
-        unwrap: m.unwrap.clone(),
-        frequencies: m.frequencies.clone(),
-        steps: m.steps,
-    };
-    let mut notes: Vec<String> = Vec::new();
-    let mut panels: Vec<Panel> = Vec::new();
-
-    // ---- captured frames (from the capture folder)
-    let capture_dir = m.capture.as_ref().map(PathBuf::from);
-    let mut first_frame: Option<(Map, String)> = None;
-    let mut rig: Option<Rig> = None;
-    match &capture_dir {
-        Some(dir) if dir.is_dir() => {
-            let rig_path = dir.join(RIG_FILE);
-            if rig_path.is_file() {
-                match Rig::load(&rig_path) {
-                    Ok(r) => rig = Some(r),
-                    Err(e) => notes.push(format!("rig.toml not used: {e}")),
-                }
-            }
-            match CaptureSpec::load(dir) {
-                Ok(spec) => {
-                    let steps = spec.pattern.steps.max(1) as usize;
-                    let total = spec.images.files.len();
-                    if total > opts.max_frames {
-                        notes.push(format!(
-                            "The capture has {total} frames; the first {} are shown.",
-                            opts.max_frames
-                        ));
-                    }
-                    for (i, file) in spec.images.files.iter().enumerate().take(opts.max_frames) {
-                        let path = dir.join(file);
-                        let img = std::fs::read(&path)
-                            .map_err(|e| e.to_string())
-                            .and_then(|b| maps::decode_image(&b));
-                        let img = match img {
-                            Ok(g) => g,
-                            Err(e) => {
-                                notes.push(format!("frame {} not shown: {e}", path.display()));
-                                continue;
-                            }
-                        };
-                        let (fi, k) = (i / steps, (i % steps) as u32);
-                        let f = spec.pattern.frequencies.get(fi).copied().unwrap_or(0);
-                        let delta = delta_text(k, spec.pattern.steps, spec.pattern.shift);
-                        let mut info = kinds::describe("frame", file, &ctx);
-                        info.title = if spec.pattern.steps > 1 {
-                            format!("Frame f = {f}, step k = {k} (δ = {delta})")
-                        } else {
-                            format!("Frame f = {f}")
-                        };
-                        info.range = Range::Fixed(0.0, img.full_scale);
-                        if first_frame.is_none() {
-                            first_frame = Some((img.map.clone(), file.clone()));
-                        }
-                        panels.push(Panel {
-                            info,
-                            kind: "frame".into(),
-                            source: format!("capture: {}", path.display()),
-                            map: img.map,
-                            overlays: Vec::new(),
-                            scale_bar: None,
-                            max_side: opts.frame_side,
-                            spectrum: false,
-                        });
-                    }
-                }
-                Err(e) => notes.push(format!("Captured frames not shown: {e}")),
-            }
-        }
-        Some(dir) => notes.push(format!(
-            "Captured frames not shown: the capture folder {} named in the manifest is not there.",
-            dir.display()
-        )),
-        None => {
-            notes.push("Captured frames not shown: the manifest names no capture folder.".into())
-        }
-    }
-
-    // ---- listed panels, rendered generically by kind
-    // DC pixel of the shifted spectrum: `ftp.spectrum_dc` when the writer states it, else
-    // `(W/2, H/2)` (the output folder's fft-shift convention).
-    let dc = m.ftp.as_ref().and_then(|f| f.extra.get("spectrum_dc")).and_then(|v| {
-        let a = v.as_array()?;
-        Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?])
-    });
-    let window_overlay = |w: &manifest::FtpWindow, width: usize, height: usize| Overlay::Window {
-        rect: w.shape.starts_with("rect"),
-        cx: dc.map_or((width / 2) as f64, |d| d[0]) + w.center[0],
-        cy: dc.map_or((height / 2) as f64, |d| d[1]) + w.center[1],
-        rx: w.radius[0].abs(),
-        ry: w.radius[1].abs(),
-        label: format!("{} window", w.shape),
-    };
-    let ftp_window = m.ftp.as_ref().and_then(|f| f.window.clone());
-    let mut listed: Vec<&str> = Vec::new();
-    for entry in &m.panels {
-        let path = match guard::panel_path(out_dir, &entry.file, &m) {
-            Ok(p) => p,
-            Err(e) => {
-                notes.push(format!("panel {} ({}) not shown: {e}", entry.file, entry.kind));
-                continue;
-            }
-        };
-        let map = match maps::read_map(&path) {
-            Ok(map) => map,
-            Err(e) => {
-                notes.push(format!("panel {} ({}) not shown: {e}", entry.file, entry.kind));
-                continue;
-            }
-        };
-        let mut info = kinds::describe(&entry.kind, &entry.file, &ctx);
-        if let Some(t) = nonempty(&entry.title) {
-            info.title = t.to_owned();
-        }
-        if let Some(eq) = nonempty(&entry.equation) {
-            info.equation = eq.to_owned();
-        }
-        if let Some(u) = nonempty(&entry.units) {
-            info.units = u.to_owned();
-        }
-        if let Some(c) = nonempty(&entry.caption) {
-            info.caption = c.to_owned();
-        }
-        let mut overlays = Vec::new();
-        if let (true, Some(w)) = (entry.kind == "spectrum", &ftp_window) {
-            overlays.push(window_overlay(w, map.width, map.height));
-        }
-        listed.push(entry.kind.as_str());
-        panels.push(Panel {
-            spectrum: entry.kind == "spectrum",
-            info,
-            kind: entry.kind.clone(),
-            source: entry.file.clone(),
-            map,
-            overlays,
-            scale_bar: None,
-            max_side: opts.panel_side,
-        });
-    }
-    let has = |k: &str| listed.contains(&k);
-
-    // ---- spectrum: from the manifest's ftp table, or computed here from one frame
-    if !has("spectrum") {
-        let ftp_spec = m.ftp.as_ref().and_then(|f| f.spectrum.clone());
-        let from_file = ftp_spec.as_ref().and_then(|f| match maps::read_map(&out_dir.join(f)) {
-            Ok(map) => Some((map, f.clone())),
-            Err(e) => {
-                notes.push(format!("FTP spectrum {f} not shown: {e}"));
-                None
-            }
-        });
-        if let Some((map, file)) = from_file {
-            let mut info = kinds::describe("spectrum", &file, &ctx);
-            info.title = "Log-magnitude spectrum with the FTP filter window".into();
-            let overlays =
-                ftp_window.iter().map(|w| window_overlay(w, map.width, map.height)).collect();
-            panels.push(Panel {
-                info,
-                kind: "spectrum".into(),
-                source: file,
-                map,
-                overlays,
-                scale_bar: None,
-                max_side: opts.panel_side,
-                spectrum: true,
-            });
-        } else if let Some((frame, file)) = &first_frame {
-            let spec = maps::log_spectrum(frame);
-            let mut info = kinds::describe("spectrum", "spectrum", &ctx);
-            info.title = format!("Log-magnitude spectrum of frame {file}");
-            info.equation = "eq. 7".into();
-            let mut overlays = Vec::new();
-            let peak = maps::first_order_peak(&spec);
-            if let Some([u, v]) = peak {
-                overlays.push(Overlay::Point {
-                    x: (spec.width / 2) as f64 + u,
-                    y: (spec.height / 2) as f64 + v,
-                    label: "+1 order".into(),
-                });
-            }
-            info.caption = format!(
-                "{} This reconstruction used {} and no FTP filter was applied: the report \
-                 computed this spectrum of frame {file} itself (mean removed, borders tapered) \
-                 and marked the strongest first-order lobe{}; the centre of the spectrum is \
-                 shown enlarged.",
-                info.caption,
-                m.method.as_deref().unwrap_or("phase shifting"),
-                peak.map(|[u, v]| format!(" at (u, v) = ({u:.0}, {v:.0}) bins"))
-                    .unwrap_or_default()
-            );
-            panels.push(Panel {
-                info,
-                kind: "spectrum".into(),
-                source: format!("computed from capture frame {file}"),
-                map: spec,
-                overlays,
-                scale_bar: None,
-                max_side: opts.panel_side,
-                spectrum: true,
-            });
-        } else {
-            notes.push("No spectrum shown: no FTP spectrum in the manifest and no captured frame to transform.".into());
-        }
-    }
-
-    // ---- standard outputs not listed as panels
-    let phase_f = m
-        .extra
-        .get("phase_frequency")
-        .map(json_short)
-        .or_else(|| m.frequencies.first().map(|f| format!("{f}")));
-    let add_file = |kind: &str,
-                    file: &str,
-                    title: Option<String>,
-                    panels: &mut Vec<Panel>,
-                    notes: &mut Vec<String>| {
-        let path = out_dir.join(file);
-        if !path.is_file() {
-            return None;
-        }
-        match maps::read_map(&path) {
-            Ok(map) => {
-                let mut info = kinds::describe(kind, file, &ctx);
-                if let Some(t) = title {
-                    info.title = t;
-                }
-                panels.push(Panel {
-                    info,
-                    kind: kind.into(),
-                    source: file.into(),
-                    map: map.clone(),
-                    overlays: Vec::new(),
-                    scale_bar: None,
-                    max_side: opts.panel_side,
-                    spectrum: false,
-                });
-                Some(map)
-            }
-            Err(e) => {
-                notes.push(format!("{file} not shown: {e}"));
-                None
-            }
-        }
-    };
-    if !has("unwrapped_phase") {
-        let t = phase_f.as_ref().map(|f| format!("Unwrapped phase φ, f = {f}"));
-        add_file("unwrapped_phase", "phase.npy", t, &mut panels, &mut notes);
-    }
-    if !has("modulation") {
-        add_file("modulation", "modulation.npy", None, &mut panels, &mut notes);
-    }
-    if !has("mask") {
-        add_file("mask", "mask.png", None, &mut panels, &mut notes);
-    }
-
-    // Depth: height map (unless listed), lateral scale, depth error fallback.
-    let depth = out_dir.join("depth.npy");
-    let depth = if depth.is_file() {
-        match maps::read_map(&depth) {
-            Ok(d) => Some(d),
-            Err(e) => {
-                notes.push(format!("depth.npy not used: {e}"));
-                None
-            }
-        }
-    } else {
-        None
-    };
-    let scale_bar = match (&rig, &depth) {
-        (Some(r), Some(d)) => percentile(&d.data, 0.5)
-            .map(|z| ScaleBar { mm_per_px: f64::from(z) / r.camera.fx, z_mm: f64::from(z) }),
-        _ => None,
-    };
-    if has("height") {
-        for p in panels.iter_mut().filter(|p| p.kind == "height") {
-            p.scale_bar = scale_bar;
-        }
-    } else if let Some(d) = &depth {
-        if let Some(z_far) = percentile(&d.data, 0.99) {
-            let data = d.data.iter().map(|&z| z_far - z).collect();
-            let mut info = kinds::describe("height", "depth.npy", &ctx);
-            info.title = "Height map".into();
-            info.caption = format!(
-                "{} Computed from depth.npy as h = z_far − z: the height towards the camera above \
-                 the farthest surface (z_far = {} mm, the 99th percentile of the depth). Yellow = \
-                 closest to the camera.{}",
-                info.caption,
-                fmt_value(z_far.into()),
-                scale_bar
-                    .map(|b| format!(
-                        " The scale bar is the lateral size at the median depth z = {} mm.",
-                        fmt_value(b.z_mm)
-                    ))
-                    .unwrap_or_default()
-            );
-            panels.push(Panel {
-                info,
-                kind: "height".into(),
-                source: "depth.npy".into(),
-                map: Map { width: d.width, height: d.height, data },
-                overlays: Vec::new(),
-                scale_bar,
-                max_side: opts.panel_side,
-                spectrum: false,
-            });
-        }
-    } else {
-        notes.push("No height map: the OUT folder has no depth.npy (reconstruct with a rig.toml to get one).".into());
-    }
-    // The phase error map of `fringe eval` (evaluation.json), when no error panel is listed.
-    let eval_map = out_dir.join("phase_error.npy");
-    if !has("error") && out_dir.join("evaluation.json").is_file() && eval_map.is_file() {
-        match maps::read_map(&eval_map) {
-            Ok(map) => {
-                let mut info = kinds::describe("error", "phase_error.npy", &ctx);
-                info.title = "Phase error vs. ground truth (fringe eval)".into();
-                panels.push(Panel {
-                    info,
-                    kind: "error".into(),
-                    source: "phase_error.npy".into(),
-                    map,
-                    overlays: Vec::new(),
-                    scale_bar: None,
-                    max_side: opts.panel_side,
-                    spectrum: false,
-                });
-            }
-            Err(e) => notes.push(format!("Phase error map not shown: {e}")),
-        }
-    }
-    // The depth error is shown next to a listed (phase) error map, unless one is listed.
-    let depth_error_listed = m.panels.iter().any(|p| p.kind == "error" && p.file.contains("depth"));
-    if !depth_error_listed {
-        let truth_depth = capture_dir.as_ref().map(|d| d.join("truth").join("depth.npy"));
-        match (&depth, truth_depth.filter(|p| p.is_file())) {
-            (Some(d), Some(tp)) => match maps::read_map(&tp) {
-                Ok(t) if (t.width, t.height) == (d.width, d.height) => {
-                    let data = d.data.iter().zip(&t.data).map(|(a, b)| a - b).collect();
-                    let mut info = kinds::describe("error", "depth_error", &ctx);
-                    info.title = "Depth error vs. ground truth".into();
-                    info.label = "depth error".into();
-                    info.units = "mm".into();
-                    info.caption = "Measured minus true depth from the simulator, mm (blue = \
-                                    measured too near, red = too far). Noise shows as fine \
-                                    grain; masked pixels are grey."
-                        .into();
-                    panels.push(Panel {
-                        info,
-                        kind: "error".into(),
-                        source: format!("depth.npy − {}", tp.display()),
-                        map: Map { width: d.width, height: d.height, data },
-                        overlays: Vec::new(),
-                        scale_bar: None,
-                        max_side: opts.panel_side,
-                        spectrum: false,
-                    });
-                }
-                Ok(_) => notes
-                    .push("Depth error not shown: truth/depth.npy has a different size.".into()),
-                Err(e) => notes.push(format!("Depth error not shown: {e}")),
-            },
-            _ if m.truth.is_some() && !has("error") => notes.push(
-                "No error map: the manifest lists no error panel and there is no depth to compare."
-                    .into(),
-            ),
-            _ => {}
-        }
-    }
-
-    // ---- order, number, render, write PNGs
-    panels.sort_by_key(|p| p.info.section); // stable: keeps manifest order within a section
-    let png_dir = opts.png_dir.clone().unwrap_or_else(|| out_dir.join("report"));
-    std::fs::create_dir_all(&png_dir)
-        .map_err(|source| ReportError::Write { path: png_dir.clone(), source })?;
-    let mut pngs = Vec::new();
-    let mut sections: Vec<(Section, String, Vec<FigureHtml>)> =
-        Section::ALL.iter().map(|&s| (s, section_intro(s, &ctx), Vec::new())).collect();
-    let safe = |k: &str| -> String {
-        k.chars()
-            .map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' })
-            .collect()
-    };
-    for (i, p) in panels.iter().enumerate() {
-        let number = i + 1;
-        let title = format!("{number}. {}", p.info.title);
-        let (png, range) = render(p, &title)?;
-        let name = format!("{number:02}_{}.png", safe(&p.kind));
-        let path = png_dir.join(&name);
-        fringe_recon::io::atomic_write(&path, &png)
-            .map_err(|source| ReportError::Write { path: path.clone(), source })?;
-        let valid = p.map.valid_fraction();
-        let source = format!(
-            "{} · {}×{} · valid {:.1}% · {} · PNG {}",
-            p.source,
-            p.map.width,
-            p.map.height,
-            100.0 * valid,
-            range,
-            path.strip_prefix(out_dir).unwrap_or(&path).display()
-        );
-        let idx = Section::ALL.iter().position(|&s| s == p.info.section).unwrap_or(0);
-        // Frames share one caption: show it on the first only.
-        let repeat =
-            p.kind == "frame" && sections[idx].2.iter().any(|f| f.caption == p.info.caption);
-        sections[idx].2.push(FigureHtml {
-            number,
-            title: p.info.title.clone(),
-            equation: p.info.equation.clone(),
-            caption: if repeat { String::new() } else { p.info.caption.clone() },
-            source,
-            png,
-        });
-        pngs.push(path);
-    }
-
-    // ---- point cloud
-    let ply_path = out_dir.join("points.ply");
-    let mut points = (0, 0);
-    let cloud = if !ply_path.is_file() {
-        Err("No point cloud: the OUT folder has no points.ply (reconstruct with a rig.toml to get one).".to_owned())
-    } else {
-        match std::fs::read(&ply_path).map_err(|e| e.to_string()).and_then(|b| ply::decode(&b)) {
-            Err(e) => Err(format!("points.ply could not be read: {e}")),
-            Ok(all) if all.is_empty() => Err("points.ply holds no points.".into()),
-            Ok(all) => {
-                let c = Cloud::new(&all, opts.max_points);
-                points = (c.points.len(), c.total);
-                let number = panels.len() + 1;
-                let name = format!("{number:02}_points.png");
-                let title = format!("{number}. Point cloud (fixed view, coloured by height)");
-                let fallback = c.render(960, 620, &title);
-                let fallback_png =
-                    match &fallback {
-                        Some(img) => Some(viz::encode_png(img).map_err(|source| {
-                            ReportError::Render { what: title.clone(), source }
-                        })?),
-                        None => None,
-                    };
-                if let Some(png) = &fallback_png {
-                    let path = png_dir.join(&name);
-                    fringe_recon::io::atomic_write(&path, png)
-                        .map_err(|source| ReportError::Write { path: path.clone(), source })?;
-                    pngs.push(path);
-                }
-                let (_, extent) = c.centre_extent();
-                let meta = serde_json::json!({
-                    "n": c.points.len(), "total": c.total, "extent": extent,
-                    "height_range_mm": [c.height_range.0, c.height_range.1],
-                    "quality_range": [c.quality_range.0, c.quality_range.1],
-                });
-                Ok(CloudHtml {
-                    number,
-                    meta_json: meta.to_string(),
-                    packed: c.pack(),
-                    fallback_png,
-                    caption: format!(
-                        "Every valid pixel as a point in camera coordinates (mm). Colour by height \
-                         (h = z_far − z, towards the camera, z_far = {} mm) or by quality (the \
-                         modulation B of the pixel: bright = strong fringes, precise). {} of {} \
-                         points shown{}.",
-                        fmt_value(c.z_far.into()),
-                        c.points.len(),
-                        c.total,
-                        if c.points.len() < c.total {
-                            " (evenly subsampled; raise --max-points for more)"
-                        } else {
-                            ""
-                        }
-                    ),
-                    legends: vec![
-                        (
-                            "height".into(),
-                            gradient_css(Colormap::Viridis),
-                            format!("{} mm", fmt_value(c.height_range.0.into())),
-                            format!("{} mm", fmt_value(c.height_range.1.into())),
-                        ),
-                        (
-                            "quality".into(),
-                            gradient_css(Colormap::Inferno),
-                            fmt_value(c.quality_range.0.into()),
-                            fmt_value(c.quality_range.1.into()),
-                        ),
-                    ],
-                    source: format!(
-                        "points.ply · PNG {}/{name}",
-                        png_dir.strip_prefix(out_dir).unwrap_or(&png_dir).display()
-                    ),
-                })
-            }
-        }
-    };
-    if let Err(why) = &cloud {
-        notes.push(why.clone());
-    }
-
-    // ---- summary and page
-    let mut summary: Vec<(String, String)> =
-        vec![("OUT folder".into(), out_dir.display().to_string())];
-    let mut row = |k: &str, v: Option<String>| {
-        if let Some(v) = v {
-            summary.push((k.to_owned(), v));
-        }
-    };
-    row("Capture", m.capture.clone());
-    row("Method", m.method.clone());
-    row("Unwrapping", m.unwrap.clone());
-    row("Image size", m.width.zip(m.height).map(|(w, h)| format!("{w} × {h} pixels")));
-    row(
-        "Frequencies",
-        (!m.frequencies.is_empty())
-            .then(|| m.frequencies.iter().map(|f| format!("{f}")).collect::<Vec<_>>().join(", ")),
-    );
-    row("Phase steps", m.steps.map(|s| s.to_string()));
-    row("Valid pixels", m.valid_fraction.map(|v| format!("{:.2}%", 100.0 * v)));
-    if let Some(t) = &m.truth {
-        for (k, v) in t {
-            row(&format!("truth: {}", k.replace('_', " ")), Some(json_short(v)));
-        }
-    }
-    if let Some(f) = &m.ftp {
-        if let Some(w) = &f.window {
-            row(
-                "FTP window",
-                Some(format!(
-                    "{} centre (u, v) = ({}, {}) bins, semi-axes ({}, {}) bins",
-                    w.shape,
-                    fmt_value(w.center[0]),
-                    fmt_value(w.center[1]),
-                    fmt_value(w.radius[0]),
-                    fmt_value(w.radius[1])
-                )),
-            );
-        }
-        for (k, v) in &f.extra {
-            row(&format!("FTP {}", k.replace('_', " ")), Some(json_short(v)));
-        }
-    }
-    for (k, v) in &m.extra {
-        row(&k.replace('_', " "), Some(json_short(v)));
-    }
-    row(
-        "Written by",
-        Some(format!(
-            "{} {}",
-            m.tool.as_deref().unwrap_or("?"),
-            m.version.as_deref().unwrap_or("")
-        )),
-    );
-
-    let page = PageHtml {
-        title: "Fringe projection: how this scan was reconstructed".into(),
-        subtitle: format!(
-            "{} · {} · {}",
-            m.capture.as_deref().unwrap_or("unknown capture"),
-            m.method.as_deref().unwrap_or("?"),
-            m.unwrap.as_deref().unwrap_or("?")
-        ),
-        summary,
-        steps: pipeline_steps(&m, &ctx),
-        warnings: m.warnings.clone(),
-        notes: notes.clone(),
-        sections,
-        cloud,
-        footer: "Equation numbers refer to the fringe-projection paper in the project's \
-                 reference folder (§2.2 phase calculation, §2.3 multi-frequency heterodyne). \
-                 Written by fringe report; the page is self-contained and works offline."
-            .into(),
-    };
-    let text = html::page(&page);
-    let html_path = opts.html.clone().unwrap_or_else(|| out_dir.join("report.html"));
-    fringe_recon::io::atomic_write(&html_path, text.as_bytes())
-        .map_err(|source| ReportError::Write { path: html_path.clone(), source })?;
-    Ok(ReportSummary {
-        html: html_path,
-        html_bytes: text.len(),
-        pngs,
-        points_shown: points.0,
-        points_total: points.1,
-        notes,
-    })
 }
 
 #[cfg(test)]

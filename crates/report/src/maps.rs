@@ -53,7 +53,7 @@ pub fn decode_npy(bytes: &[u8]) -> Result<Map, String> {
     ) -> Option<Result<Decoded, String>> {
         match npy::decode::<T>(bytes) {
             Ok((shape, data)) => Some(Ok((shape, data.into_iter().map(f).collect()))),
-            Err(npy::NpyError::Format(m)) if m.starts_with("dtype is not") => None,
+            Err(npy::NpyError::Dtype { .. }) => None,
             Err(e) => Some(Err(e.to_string())),
         }
     }

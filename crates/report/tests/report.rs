@@ -1,4 +1,4 @@
-//! The report of a synthetic OUT folder written to the contracts (no simulator needed).
+//! The report of a synthetic OUT folder in the output-folder format (no simulator needed).
 
 use std::path::Path;
 

@@ -22,7 +22,7 @@ use std::f64::consts::{PI, TAU};
 use std::path::Path;
 
 use fringe_recon::io::npy;
-use fringe_recon::pipeline::MANIFEST_FILE;
+use fringe_recon::manifest::{MANIFEST_FILE, Manifest};
 
 use crate::SimError;
 use crate::capture::TRUTH_DIR;
@@ -225,19 +225,11 @@ fn read_map(path: &Path) -> Result<Vec<f32>, SimError> {
 
 /// The manifest fields the evaluation needs: phase frequency and whether it is relative.
 fn manifest_phase(recon_dir: &Path) -> Result<(u32, bool), SimError> {
-    let path = recon_dir.join(MANIFEST_FILE);
-    let bytes =
-        std::fs::read(&path).map_err(|source| SimError::Io { path: path.clone(), source })?;
-    let m: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| invalid(&path, e))?;
-    let f = m["phase_frequency"]
-        .as_u64()
-        .and_then(|f| u32::try_from(f).ok())
-        .ok_or_else(|| invalid(&path, "no phase_frequency"))?;
-    let relative = match m["phase_reference"].as_str() {
-        Some(r) => r == "relative",
-        None => fringe_recon::pipeline::is_relative(m["unwrap"].as_str().unwrap_or("")),
-    };
-    Ok((f, relative))
+    let m = Manifest::load(recon_dir).map_err(|e| SimError::Invalid(e.to_string()))?;
+    let f = m
+        .phase_frequency
+        .ok_or_else(|| invalid(&recon_dir.join(MANIFEST_FILE), "no phase_frequency"))?;
+    Ok((f, m.is_relative()))
 }
 
 /// `noise_sigma` of the capture's `truth/truth.toml`.

@@ -76,9 +76,17 @@ pub enum NpyError {
     /// Reading failed.
     #[error("{0}")]
     Io(#[from] std::io::Error),
-    /// Not a version 1/2 `.npy` file of the expected dtype.
+    /// Not a version 1/2 `.npy` file.
     #[error("not a supported .npy file: {0}")]
     Format(String),
+    /// A `.npy` file of another element type.
+    #[error("not a supported .npy file: dtype is not {expected} (header {header})")]
+    Dtype {
+        /// The dtype asked for (`<f4`, ...).
+        expected: &'static str,
+        /// The file's header.
+        header: String,
+    },
 }
 
 /// Decodes `.npy` bytes of element type `T`; returns `(shape, data)`.
@@ -99,7 +107,7 @@ pub fn decode<T: NpyElement>(bytes: &[u8]) -> Result<(Vec<usize>, Vec<T>), NpyEr
         .and_then(|h| std::str::from_utf8(h).ok())
         .ok_or_else(|| bad("truncated or non-UTF-8 header"))?;
     if !header.contains(&format!("'descr': '{}'", T::DESCR)) {
-        return Err(NpyError::Format(format!("dtype is not {} (header {header})", T::DESCR)));
+        return Err(NpyError::Dtype { expected: T::DESCR, header: header.to_owned() });
     }
     if header.contains("'fortran_order': True") {
         return Err(bad("Fortran order is not supported"));

@@ -150,7 +150,17 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
             phase.clone(),
         ));
     }
-    reference_heights(capture, suite, &phase, &valid, &mut panels, &mut extra, &mut warnings)?;
+    reference_heights(
+        capture,
+        suite,
+        f,
+        true,
+        &phase,
+        &valid,
+        &mut panels,
+        &mut extra,
+        &mut warnings,
+    )?;
     let mask: Vec<u8> = phase.iter().map(|p| if p.is_finite() { 255 } else { 0 }).collect();
     let decoded = Decoded { width: w, height: h, phase, modulation, mask };
     Ok(DecodeResult {

@@ -9,14 +9,24 @@ use crate::plan::{PlanError, SuiteOptions};
 use crate::refplane::RefPlaneError;
 
 /// Reference-plane heights (paper Fig. 4 model) as a `height` panel, when asked for.
+///
+/// The reference phase is the phase the plane `z = distance_mm` (camera frame) shows, computed
+/// from the calibrated rig: each camera ray meets the plane, and the projector column (row for
+/// horizontal fringes) of that point gives the phase of `frequency`. (A least-squares plane
+/// fitted to the measured phase is not the reference: perspective and the projector's toe-in
+/// make the reference phase non-linear across the image, and the object itself tilts the fit;
+/// on the default rig that gave tens of millimetres of height error.)
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn reference_heights(
     capture: &Capture,
     suite: &SuiteOptions,
+    frequency: u32,
+    relative: bool,
     phase: &[f32],
     valid: &[bool],
     panels: &mut Vec<Panel>,
     extra: &mut serde_json::Map<String, serde_json::Value>,
-    warnings: &mut Vec<String>,
+    _warnings: &mut Vec<String>,
 ) -> Result<(), ReconError> {
     if !suite.reference_plane {
         return Ok(());
@@ -25,21 +35,27 @@ pub(crate) fn reference_heights(
     let Some(rp) = capture.rig.as_ref().and_then(|r| r.reference_plane.clone()) else {
         return Err(PlanError::NoReferencePlane.into());
     };
-    let coef = crate::refplane::fit_plane(phase, w, Some(valid))
-        .ok_or(RefPlaneError::TooFewPixels { valid: valid.iter().filter(|&&v| v).count() })?;
-    let plane = crate::refplane::plane_map(coef, w, h);
+    let nvalid = valid.iter().filter(|&&v| v).count();
+    if nvalid == 0 {
+        return Err(RefPlaneError::TooFewPixels { valid: 0 }.into());
+    }
+    let rig = capture.rig.as_ref().expect("a reference plane comes with its rig");
+    let pattern = &capture.spec.pattern;
+    let mut plane = reference_phase(rig, pattern, frequency, w, h, rp.distance_mm);
+    // A relative phase (spatial unwrapping) is off by an unknown 2πk: take the k that puts the
+    // median of the difference nearest zero (most of the view on the reference plane).
+    let offset = if relative { median_periods(phase, &plane, valid) } else { 0.0 };
+    plane.iter_mut().for_each(|p| *p += offset);
     let mut height = crate::refplane::height_map(&rp, phase, &plane)?;
     if let Some(filt) = suite.height_filter {
         height = crate::filters::filter_values(&height, w, h, Some(valid), filt);
     }
-    warnings.push(
-        "reference plane: the least-squares plane of the phase is taken as the reference phase"
-            .into(),
-    );
     extra.insert(
         "reference_plane".into(),
         json!({"distance_mm": rp.distance_mm, "baseline_mm": rp.baseline_mm, "pitch_mm": rp.pitch_mm,
-               "plane": coef, "formula": "h = L·Δφ / (Δφ + 2π d / p)"}),
+               "reference_phase": "the calibrated rig's phase of the plane z = distance_mm",
+               "aligned_periods": offset / std::f32::consts::TAU,
+               "formula": "h = L·Δφ / (Δφ + 2π d / p)"}),
     );
     panels.push(panel(
         format!("{INTERMEDIATE_DIR}/height.npy"),
@@ -49,4 +65,42 @@ pub(crate) fn reference_heights(
         height,
     ));
     Ok(())
+}
+
+/// The absolute phase of `frequency` that the plane `z = distance` shows at each camera pixel
+/// (NaN where the projector does not light it).
+fn reference_phase(
+    rig: &crate::rig::Rig,
+    pattern: &crate::capture::PatternSpec,
+    frequency: u32,
+    w: usize,
+    h: usize,
+    distance: f64,
+) -> Vec<f32> {
+    let vertical = pattern.orientation == crate::Orientation::Vertical;
+    let scale = std::f64::consts::TAU * f64::from(frequency) / f64::from(pattern.extent());
+    (0..w * h)
+        .map(|i| {
+            let d = rig.camera.ray((i % w) as f64, (i / w) as f64);
+            let x = [d[0] / d[2] * distance, d[1] / d[2] * distance, distance];
+            match rig.projector.project(rig.pose.apply(x)) {
+                Some((col, row)) => (scale * if vertical { col } else { row }) as f32,
+                None => f32::NAN,
+            }
+        })
+        .collect()
+}
+
+/// `2πk` with `k` the median of `(phase − reference) / 2π` over valid pixels, rounded.
+fn median_periods(phase: &[f32], reference: &[f32], valid: &[bool]) -> f32 {
+    let tau = std::f32::consts::TAU;
+    let mut k: Vec<f32> = (0..phase.len())
+        .filter(|&i| valid[i] && phase[i].is_finite() && reference[i].is_finite())
+        .map(|i| ((phase[i] - reference[i]) / tau).round())
+        .collect();
+    if k.is_empty() {
+        return 0.0;
+    }
+    let mid = k.len() / 2;
+    tau * *k.select_nth_unstable_by(mid, f32::total_cmp).1
 }

@@ -86,7 +86,17 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
             *p = f32::NAN;
         }
     }
-    reference_heights(capture, suite, &phase, &valid, &mut panels, &mut extra, &mut warnings)?;
+    reference_heights(
+        capture,
+        suite,
+        f,
+        true,
+        &phase,
+        &valid,
+        &mut panels,
+        &mut extra,
+        &mut warnings,
+    )?;
     Ok(DecodeResult {
         decoded: decoded(w, h, phase, modulation, &valid),
         frequency: f,

@@ -38,7 +38,7 @@ pub(crate) fn wrapped_stage(
     };
     let nf = pattern.frequencies.len();
     let hi = super::highest(&pattern.frequencies);
-    // The foundation decoder's wrapped-phase stage when its scheme accepts the set.
+    // The streaming decoder's wrapped-phase stage when its scheme accepts the set.
     if let Ok(plan) = DecodePlan::new(pattern, w, h, UnwrapMethod::Auto, th) {
         let mut decoded = Decoded::new(w, h);
         let mut inter = plan.new_intermediates();

@@ -52,6 +52,8 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Temporal) -> Result<DecodeR
     reference_heights(
         capture,
         ctx.suite,
+        o.frequency,
+        false,
         &o.phase,
         &o.valid,
         &mut panels,
