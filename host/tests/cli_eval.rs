@@ -137,7 +137,8 @@ fn reference_plane_heights_match_the_truth() {
     let dir = tempfile::tempdir().unwrap();
     let cap = simulate(dir.path(), "cap", "sphere", &[]);
     let (_, z) = fringe_recon::io::npy::read::<f32>(&cap.join("truth/depth.npy")).unwrap();
-    let heights = |name: &str, extra: &[&str]| -> (f64, f64) {
+    // Median and 95th percentile of |h − (L − z)|, and the sphere's height.
+    let heights = |name: &str, extra: &[&str]| -> (f64, f64, f64) {
         let mut args = vec!["--reference-plane"];
         args.extend(extra);
         let (m, _) = judge(&cap, name, &args);
@@ -145,22 +146,27 @@ fn reference_plane_heights_match_the_truth() {
         let rec = cap.with_file_name(format!("rec-{name}"));
         let (_, h) =
             fringe_recon::io::npy::read::<f32>(&rec.join("intermediate/height.npy")).unwrap();
-        let (mut se, mut n, mut top) = (0.0, 0usize, 0f64);
+        let mut e = Vec::new();
+        let mut top = 0f64;
         for (&h, &z) in h.iter().zip(&z) {
             if h.is_finite() && z.is_finite() {
                 let t = l - f64::from(z);
-                se += (f64::from(h) - t).powi(2);
-                n += 1;
+                e.push((f64::from(h) - t).abs());
                 top = top.max(t);
             }
         }
-        assert!(n > 40_000 && top > 30.0, "{name}: {n} pixels, highest {top} mm");
-        ((se / n as f64).sqrt(), top)
+        assert!(e.len() > 40_000 && top > 30.0, "{name}: {} pixels, highest {top} mm", e.len());
+        e.sort_by(f64::total_cmp);
+        (e[e.len() / 2], e[e.len() * 95 / 100], top)
     };
-    let (rms, top) = heights("rp", &[]);
-    eprintln!("reference-plane heights: RMS {rms:.3} mm against the truth (sphere {top:.1} mm)");
-    assert!(rms < 0.05 * top, "RMS {rms} mm of a {top} mm sphere");
-    let (filtered, _) = heights("rpf", &["--height-filter", "median:2"]);
-    eprintln!("with --height-filter median:2: RMS {filtered:.3} mm");
-    assert!(filtered < 0.05 * top, "filtered RMS {filtered} mm");
+    // Measured: median 0.04 mm, 95th percentile 1.7 mm on a 70 mm sphere (the Fig. 4 model is
+    // exact only for parallel optical axes; the default rig's projector is toed in).
+    let (median, p95, top) = heights("rp", &[]);
+    eprintln!(
+        "reference-plane heights: |error| median {median:.3} mm, p95 {p95:.3} mm ({top:.1} mm sphere)"
+    );
+    assert!(median < 0.5 && p95 < 3.0, "median {median} mm, p95 {p95} mm");
+    let (median, p95, _) = heights("rpf", &["--height-filter", "median:2"]);
+    eprintln!("with --height-filter median:2: median {median:.3} mm, p95 {p95:.3} mm");
+    assert!(median < 0.5 && p95 < 3.0, "filtered: median {median} mm, p95 {p95} mm");
 }

@@ -91,13 +91,18 @@ pub fn default_rig(width: u32, height: u32) -> Rig {
         aim_projector(&projector, [BASELINE_MM, 0.0, 0.0], [0.0, 0.0, REFERENCE_DISTANCE_MM]);
     // Fringe pitch of the highest paper frequency (73) on the plane, at the camera axis.
     let pitch = reference_pitch(&projector, &pose, REFERENCE_DISTANCE_MM, 73);
+    // The baseline is signed (`fringe_recon::refplane`): positive when the camera sits from the
+    // projector towards increasing phase. The camera is at x = 0, the projector at
+    // x = BASELINE_MM, and the phase grows with x when the projector's columns do.
+    let du_dx = column_slope(&projector, &pose, REFERENCE_DISTANCE_MM);
+    let baseline_mm = -BASELINE_MM * du_dx.signum();
     Rig {
         camera: default_camera(width, height),
         projector,
         pose,
         reference_plane: Some(ReferencePlane {
             distance_mm: REFERENCE_DISTANCE_MM,
-            baseline_mm: BASELINE_MM,
+            baseline_mm,
             pitch_mm: pitch,
         }),
     }
@@ -106,10 +111,14 @@ pub fn default_rig(width: u32, height: u32) -> Rig {
 /// Millimetres along x on the plane `z = distance` per fringe period of frequency `f`
 /// (vertical fringes), measured at the camera axis.
 fn reference_pitch(projector: &Intrinsics, pose: &Pose, distance: f64, f: u32) -> f64 {
-    let col = |x: f64| projector.project(pose.apply([x, 0.0, distance])).map_or(f64::NAN, |p| p.0);
-    let du_dx = (col(1.0) - col(-1.0)) / 2.0;
     let period_px = f64::from(projector.width) / f64::from(f);
-    period_px / du_dx.abs()
+    period_px / column_slope(projector, pose, distance).abs()
+}
+
+/// Projector columns per millimetre along x on the plane `z = distance`, at the camera axis.
+fn column_slope(projector: &Intrinsics, pose: &Pose, distance: f64) -> f64 {
+    let col = |x: f64| projector.project(pose.apply([x, 0.0, distance])).map_or(f64::NAN, |p| p.0);
+    (col(1.0) - col(-1.0)) / 2.0
 }
 
 #[cfg(test)]
