@@ -125,6 +125,7 @@ pub fn noise_row(sigma: u32) -> Result<NoiseRow, BenchError> {
         spec: sim.capture_spec(),
         frames: FrameSet { width: cw, height: ch, data: FrameData::U8(frames) },
         rig: None,
+        rig_warnings: Vec::new(),
     };
     let noise = f64::from(sigma);
     Ok(NoiseRow {
