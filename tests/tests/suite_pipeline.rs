@@ -98,16 +98,19 @@ fn ftp_through_the_pipeline_writes_spectrum_and_window() {
     let (shape, _) =
         fringe_recon::io::npy::read::<f32>(&out.join("intermediate/spectrum.npy")).unwrap();
     assert_eq!(shape, vec![192, 240]);
-    // The carrier from the simulator's truth: 64 periods over 912 projector columns, and the
-    // median projector columns per camera pixel along a row, over the 240-pixel-wide image.
+    // The carrier from the simulator's truth: 64 periods over 912 projector columns times the
+    // projector columns per camera pixel along a row, over the 240-pixel-wide image. A spectrum
+    // peaks where most pixels' local frequency lies: the mode of that frequency (1-bin histogram).
     let (_, x) = fringe_recon::io::npy::read::<f64>(&cap.join("truth/projector_x.npy")).unwrap();
-    let mut slope: Vec<f64> = (0..192 * 240)
-        .filter(|i| i % 240 != 239)
-        .map(|i| x[i + 1] - x[i])
-        .filter(|d| d.is_finite())
-        .collect();
-    slope.sort_by(f64::total_cmp);
-    let want = slope[slope.len() / 2] * 64.0 / 912.0 * 240.0;
+    let mut counts = vec![0usize; 121];
+    for i in (0..192 * 240).filter(|i| i % 240 != 239) {
+        let bins = (x[i + 1] - x[i]) * 64.0 / 912.0 * 240.0;
+        if bins.is_finite() && bins.abs() < 120.0 {
+            counts[bins.abs().round() as usize] += 1;
+        }
+    }
+    let mode = (0..counts.len()).max_by_key(|&b| counts[b]).unwrap();
+    let want = mode as f64;
     let u = m["ftp"]["window"]["center"][0].as_f64().unwrap();
     eprintln!("FTP lobe at u = {u} bins, truth's carrier {want:.2} bins");
     assert!((u.abs() - want.abs()).abs() < 0.1 * want.abs() + 1.0, "lobe at {u}, carrier {want}");

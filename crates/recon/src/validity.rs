@@ -3,6 +3,9 @@
 
 use crate::frames::FrameSet;
 
+/// The request options a no-valid-pixel message names, each written `(option NAME)`.
+pub const OPTIONS: [&str; 3] = ["saturation", "min_modulation", "min_confidence"];
+
 /// Counts, over `frames`, the pixels that each validity test rejects and names the dominant
 /// reasons, with the thresholds, in one sentence.
 pub fn explain_no_valid(

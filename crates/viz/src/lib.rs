@@ -10,11 +10,11 @@
 //!   [`downscale`] / [`downscale_max`] shrink a map for display.
 //!
 //! ```
-//! use fringe_viz::{self, Colormap, MapStyle, Range};
+//! use fringe_viz::{Colormap, MapStyle, Range};
 //! let (w, h) = (64, 48);
 //! let data: Vec<f32> = (0..w * h).map(|i| (i % w) as f32 * 0.1).collect();
 //! let style = MapStyle::new(Colormap::Viridis, "height", "mm").with_title("Height map");
-//! let img = viz::render_map(&data, w, h, &style).unwrap();
+//! let img = fringe_viz::render_map(&data, w, h, &style).unwrap();
 //! assert!(img.width() > w as u32 && img.height() > h as u32);
 //! # let _ = Range::Auto;
 //! ```

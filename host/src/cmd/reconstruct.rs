@@ -258,6 +258,20 @@ fn with_flag(e: ReconError) -> anyhow::Error {
             let f = flag(p.option());
             anyhow::Error::new(e).context(format!("invalid {f}"))
         }
+        ReconError::AllOrdersMasked { .. } => {
+            let hint = format!(
+                "fringe-order confidence ({}, {})",
+                flag("min_confidence"),
+                flag("noise_sigma")
+            );
+            anyhow::Error::new(e).context(hint)
+        }
+        ReconError::NoValidPixels(why) => {
+            let named = fringe_recon::validity::OPTIONS.iter().fold(why.clone(), |s, o| {
+                s.replace(&format!("(option {o})"), &format!("(option {})", flag(o)))
+            });
+            anyhow::anyhow!("{named}")
+        }
         _ => e.into(),
     }
 }
