@@ -18,7 +18,7 @@ pub(crate) mod temporal;
 
 use crate::error::ReconError;
 use crate::frames::{FrameData, FrameSet};
-use crate::pipeline::{Panel, ReconstructOptions, share};
+use crate::pipeline::{INTERMEDIATE_DIR, Panel, ReconstructOptions, share};
 
 /// Frame `i` of `frames` as `f32` grey levels.
 pub(crate) fn frame_f32(frames: &FrameSet, i: usize) -> Vec<f32> {
@@ -37,6 +37,18 @@ pub(crate) fn panel(
     data: Vec<f32>,
 ) -> Panel {
     Panel { file, kind: kind.into(), title, equation: equation.into(), data }
+}
+
+/// The wrapped-phase panel of frequency `f` (`corrected`: after gamma-ripple removal).
+pub(crate) fn wrapped_panel(f: u32, corrected: bool, data: Vec<f32>) -> Panel {
+    let note = if corrected { " (gamma ripple removed)" } else { "" };
+    panel(
+        format!("{INTERMEDIATE_DIR}/wrapped_f{f}.npy"),
+        "wrapped_phase",
+        format!("Wrapped phase, f = {f}{note}"),
+        "eq. 10",
+        data,
+    )
 }
 
 /// `nvalid` of `n` pixels passed the modulation and saturation tests: an error when none did,

@@ -4,7 +4,7 @@ use serde_json::json;
 
 use super::heights::reference_heights;
 use super::stage::{correct_gamma, wrapped_stage};
-use super::{highest, masked_share, panel, relative_phase, ripple_entry};
+use super::{highest, masked_share, panel, relative_phase, ripple_entry, wrapped_panel};
 use crate::error::ReconError;
 use crate::pipeline::{DecodeResult, INTERMEDIATE_DIR};
 use crate::plan::PlanError;
@@ -55,16 +55,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
     );
     let mut panels = Vec::new();
     if opts.intermediates {
-        panels.push(panel(
-            format!("{INTERMEDIATE_DIR}/wrapped_f{f}.npy"),
-            "wrapped_phase",
-            format!(
-                "Wrapped phase, f = {f}{}",
-                if corrected { " (gamma ripple removed)" } else { "" }
-            ),
-            "eq. 10",
-            std::mem::take(&mut st.wrapped[hi]),
-        ));
+        panels.push(wrapped_panel(f, corrected, std::mem::take(&mut st.wrapped[hi])));
         panels.push(panel(
             format!("{INTERMEDIATE_DIR}/unwrapped.npy"),
             "unwrapped_phase",

@@ -5,7 +5,7 @@
 
 use super::heights::reference_heights;
 use super::stage::correct_gamma;
-use super::{highest, masked_share, panel, ripple_entry};
+use super::{highest, masked_share, panel, ripple_entry, wrapped_panel};
 use crate::error::ReconError;
 use crate::pipeline::{DecodeResult, INTERMEDIATE_DIR, Panel};
 use crate::unwrapping::{Context, Orders, Stage, Temporal, decoded};
@@ -84,16 +84,7 @@ fn intermediates(
     let mut panels = Vec::new();
     for (fi, wr) in st.wrapped.wrapped.iter().enumerate() {
         let f = freqs[fi];
-        panels.push(panel(
-            format!("{INTERMEDIATE_DIR}/wrapped_f{f}.npy"),
-            "wrapped_phase",
-            format!(
-                "Wrapped phase, f = {f}{}",
-                if corrected { " (gamma ripple removed)" } else { "" }
-            ),
-            "eq. 10",
-            wr.clone(),
-        ));
+        panels.push(wrapped_panel(f, corrected, wr.clone()));
     }
     panels.push(panel(
         format!("{INTERMEDIATE_DIR}/order.npy"),
