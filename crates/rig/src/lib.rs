@@ -13,6 +13,7 @@ pub mod flash;
 pub mod open;
 pub mod projector;
 pub mod selftest;
+pub mod sequence;
 pub mod sequencer_clock;
 pub mod transcript;
 pub mod transport;

@@ -177,7 +177,7 @@ impl Cmd {
             DlpCommand::Led(a) => led(a),
             DlpCommand::Trigger(a) => trigger(a),
             DlpCommand::Decode(a) => decode(&a.file, a.quiet),
-            DlpCommand::Sequence(c) => c.run(),
+            DlpCommand::Sequence(c) => super::dlp_sequence::run(&c),
             DlpCommand::Selftest(a) => selftest(&a.device),
         }
     }
