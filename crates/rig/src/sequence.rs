@@ -17,7 +17,7 @@ use fringe_firmware::sequence::loads::{check_loads, needs_loads};
 use fringe_firmware::sequence::plan::{self, PlanError, PlanRequest, SequencePlan, Trigger};
 use fringe_firmware::sequence::send::{LutStyle, SendError, SendOptions, Sent, run};
 use fringe_firmware::sequence::timing::{
-    self, CameraTiming, SyncError, TRIG_OUT_ZERO, WORST_CASE_IMAGE_LOAD_US, plan_camera,
+    self, CameraTiming, SyncError, TRIG_OUT_ZERO, plan_camera,
 };
 use fringe_firmware::sequence::validate::{Validation, validate};
 use fringe_protocol::DeviceError;
@@ -100,7 +100,7 @@ pub struct SequenceArgs {
     /// whose loads cannot keep up is refused before it is configured.
     #[cfg_attr(
         feature = "clap",
-        arg(long, value_name = "US", default_value_t = WORST_CASE_IMAGE_LOAD_US)
+        arg(long, value_name = "US", default_value_t = timing::WORST_CASE_IMAGE_LOAD_US)
     )]
     pub image_load_us: u32,
     /// How 8-bit patterns are reduced to lower depths (with --capture).
