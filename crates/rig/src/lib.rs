@@ -10,6 +10,7 @@ pub mod devices;
 pub mod emulator;
 pub mod error;
 pub mod flash;
+pub mod flash_args;
 pub mod open;
 pub mod projector;
 pub mod selftest;

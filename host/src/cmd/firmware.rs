@@ -48,7 +48,7 @@ impl Cmd {
             FirmwareCommand::Extract(a) => a.run(),
             FirmwareCommand::New(a) => a.run(),
             FirmwareCommand::Build(a) => a.run(),
-            FirmwareCommand::Flash(a) => a.run(),
+            FirmwareCommand::Flash(a) => flash::run(&a),
         }
     }
 }
@@ -468,76 +468,17 @@ impl BuildArgs {
     }
 }
 
-/// `fringe firmware flash`: PROTOCOL.md §5 through `fringe_rig::flash`. On a device (or the
-/// emulator) the default is differential (only sectors whose device checksums differ are
-/// rewritten; TI's full sequence when they all differ); `--full` sends TI's upload routine
-/// message for message. A dry run records TI's full upload sequence; differential flashing
-/// needs the device's checksums (`--dry-run --differential` takes them from the emulator
-/// model, an erased flash unless `--emulator-flash` preloads one).
+/// `fringe firmware flash` (`fringe_rig::flash_args`), with a progress bar.
 mod flash {
-    use std::path::PathBuf;
     use std::time::Instant;
 
-    use anyhow::Context;
-    use clap::ValueEnum;
-    use fringe_firmware::image;
-    use fringe_protocol::{Device, Transport};
-    use fringe_rig::Emulator;
-    use fringe_rig::flash::{
-        FlashMode, FlashOptions, FlashProgress, FlashReport, FlashTiming, Phase, check_image, flash,
-    };
-    use fringe_rig::transport::Recorder;
-
-    use super::Finding;
+    use fringe_rig::flash::{FlashProgress, Phase};
     use indicatif::{ProgressBar, ProgressStyle};
 
-    use fringe_rig::open::{DeviceArgs, DeviceKind, open_transport};
-
-    #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-    enum Waits {
-        /// TI's waits on the real device and in a dry run (recorded as `delay` records, they
-        /// cost no time there), none on the emulator.
-        Auto,
-        /// TI's waits (5 s after entering programming mode, 5 s close→open, 5 s after open,
-        /// 1 s after the flash IDs, 5 s after exit, 5 s close→open).
-        Ti,
-        /// No waits.
-        None,
-    }
-
-    /// Arguments of `fringe firmware flash`.
-    #[derive(Debug, clap::Args)]
-    pub struct FlashArgs {
-        /// Firmware image to flash (whole flash image; the first 128 KiB, the bootloader
-        /// region, are never written).
-        image: PathBuf,
-        /// Erase and write every sector (TI's routine message for message) instead of only
-        /// the sectors whose device checksums differ. The default of --dry-run.
-        #[arg(long)]
-        full: bool,
-        /// Compare sector checksums with the device and rewrite only the sectors that
-        /// differ: the default on a device. A dry run records TI's full upload sequence;
-        /// differential flashing needs the device's checksums, so with --dry-run this flag
-        /// asks for it explicitly (the checksums then come from the emulator model).
-        #[arg(long, conflicts_with_all = ["full", "verify_only"])]
-        differential: bool,
-        /// Only compare the device's flash with IMAGE; nothing is erased or written.
-        #[arg(long, conflicts_with = "full")]
-        verify_only: bool,
-        /// Stay in programming mode at the end (no 0x0030 exit).
-        #[arg(long)]
-        no_exit: bool,
-        /// Re-enumeration waits.
-        #[arg(long, value_enum, default_value = "auto")]
-        waits: Waits,
-        /// Emulator: write its flash contents (first IMAGE-length bytes) to FILE afterwards.
-        #[arg(long, value_name = "FILE")]
-        emulator_flash_out: Option<PathBuf>,
-        #[command(flatten)]
-        device: DeviceArgs,
-    }
+    pub use fringe_rig::flash_args::FlashArgs;
 
     /// Progress bar: bytes, rate, time left.
+    #[derive(Default)]
     struct Bar {
         bar: Option<ProgressBar>,
     }
@@ -547,18 +488,13 @@ mod flash {
             if let Some(b) = self.bar.take() {
                 b.finish_and_clear();
             }
+            let bytes = "{msg:>11} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} {eta} left";
             let (name, template) = match phase {
-                Phase::Comparing => (
-                    "comparing",
-                    "{msg:>11} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} {eta} left",
-                ),
+                Phase::Comparing => ("comparing", bytes),
                 Phase::Erasing => {
                     ("erasing", "{msg:>11} [{bar:40}] {pos}/{len} sectors {eta} left")
                 }
-                Phase::Downloading => (
-                    "downloading",
-                    "{msg:>11} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} {eta} left",
-                ),
+                Phase::Downloading => ("downloading", bytes),
                 Phase::Verifying => ("verifying", "{msg:>11} {spinner}"),
             };
             let b = ProgressBar::new(total);
@@ -589,134 +525,23 @@ mod flash {
         }
     }
 
-    fn run_on<T: Transport>(
-        dev: &mut Device<T>,
-        image: &[u8],
-        opts: &FlashOptions,
-    ) -> anyhow::Result<FlashReport>
-    where
-        T::Error: std::error::Error + Send + Sync + 'static,
-    {
-        let mut bar = Bar { bar: None };
-        let r = flash(dev, image, opts, &mut bar);
-        drop(bar);
-        Ok(r?)
-    }
-
-    /// The throughput lines of an emulator run (virtual clock: 1 ms per 64-byte report).
-    pub(super) fn figures(r: &FlashReport, virtual_ms: u64) -> String {
-        let link = r.bytes_downloaded.div_ceil(64);
-        let erase = r.sectors_erased as u64 * fringe_rig::emulator::ERASE_MS;
-        let mut s = format!(
-            "emulator virtual time {virtual_ms} ms for {} downloaded bytes; link limit = downloaded bytes / 64 B per ms = {link} ms",
-            r.bytes_downloaded
+    /// Runs the flash.
+    pub fn run(args: &FlashArgs) -> anyhow::Result<()> {
+        let image = args.prepare()?;
+        for f in &image.warnings {
+            eprintln!("warning: {}: {f}", args.image.display());
+        }
+        println!(
+            "{}: {} bytes, {} splash images; {:?} flash",
+            args.image.display(),
+            image.check.len,
+            image.check.splash_count,
+            args.mode()
         );
-        if link > 0 {
-            s += &format!(" (x{:.3})", virtual_ms as f64 / link as f64);
-        }
-        if erase > 0 {
-            s += &format!(
-                "; + modelled erase busy {erase} ms ({} sectors) = {} ms (x{:.3})",
-                r.sectors_erased,
-                link + erase,
-                virtual_ms as f64 / (link + erase) as f64
-            );
-        }
-        s
-    }
-
-    impl FlashArgs {
-        /// Runs the flash.
-        pub fn run(self) -> anyhow::Result<()> {
-            let bytes = image::read_image(&self.image)
-                .with_context(|| format!("reading {}", self.image.display()))?;
-            // Refuse a bad image before any device is opened.
-            let check = check_image::<std::convert::Infallible>(&bytes)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", self.image.display()))?;
-            self.device.check_outputs(&[&self.image])?;
-            let parsed = super::FlashImage::parse(&bytes).with_context(|| {
-                format!("{} is not a valid firmware image", self.image.display())
-            })?;
-            super::check_plausible(&self.image, &parsed, Finding::blocks_flashing)?;
-            // The emulator as the device: no waits (it re-enumerates at once; its virtual
-            // clock measures the link). A dry run records TI's waits (virtual time).
-            let emulator = !self.device.dry_run && self.device.device == DeviceKind::Emulator;
-            let timing = match (self.waits, emulator) {
-                (Waits::Ti, _) | (Waits::Auto, false) => FlashTiming::ti(),
-                _ => FlashTiming::none(),
-            };
-            // A dry run has no device checksums to compare: TI's full sequence unless asked.
-            let mode = if self.full {
-                FlashMode::Full
-            } else if self.verify_only {
-                FlashMode::VerifyOnly
-            } else if self.differential || !self.device.dry_run {
-                FlashMode::Differential
-            } else {
-                FlashMode::Full
-            };
-            let opts =
-                FlashOptions { mode, timing, exit: !self.no_exit, ..FlashOptions::default() };
-            println!(
-                "{}: {} bytes, {} splash images; {:?} flash",
-                self.image.display(),
-                check.len,
-                check.splash_count,
-                mode
-            );
-            let start = Instant::now();
-            if self.device.device == DeviceKind::Emulator && !self.device.dry_run {
-                // Keep the emulator at hand for its virtual clock and flash contents.
-                let emu = self.device.emulator()?;
-                let finish = |emu: &Emulator, r: &FlashReport| -> anyhow::Result<()> {
-                    println!("{r}");
-                    println!("{}", figures(r, emu.elapsed_ms()));
-                    if let Some(out) = &self.emulator_flash_out {
-                        image::write_atomic(out, &emu.flash().to_vec(0, bytes.len()))
-                            .with_context(|| format!("writing {}", out.display()))?;
-                        println!("emulator flash written to {}", out.display());
-                    }
-                    Ok(())
-                };
-                match &self.device.record {
-                    Some(path) => {
-                        let mut rec = Recorder::create(
-                            emu,
-                            path,
-                            "fringe firmware flash",
-                            "synthetic: fringe DLPC350 emulator",
-                            true,
-                        )
-                        .with_context(|| format!("creating {}", path.display()))?;
-                        let r = {
-                            let mut dev = Device::new(&mut rec);
-                            dev.set_timeout_ms(self.device.timeout_ms);
-                            run_on(&mut dev, &bytes, &opts)?
-                        };
-                        rec.finish()?;
-                        finish(rec.inner(), &r)?;
-                    }
-                    None => {
-                        let mut emu = emu;
-                        let r = {
-                            let mut dev = Device::new(&mut emu);
-                            dev.set_timeout_ms(self.device.timeout_ms);
-                            run_on(&mut dev, &bytes, &opts)?
-                        };
-                        finish(&emu, &r)?;
-                    }
-                }
-            } else {
-                let mut dev = Device::new(open_transport(&self.device)?);
-                dev.set_timeout_ms(self.device.timeout_ms);
-                let r = run_on(&mut dev, &bytes, &opts)?;
-                println!("{r}");
-                if let Some(path) = &self.device.transcript {
-                    println!("transcript (dry run, nothing sent): {}", path.display());
-                }
-            }
-            println!("done in {:.1} s", start.elapsed().as_secs_f64());
-            Ok(())
-        }
+        let start = Instant::now();
+        let done = args.run(&image.bytes, &mut Bar::default())?;
+        print!("{done}");
+        println!("done in {:.1} s", start.elapsed().as_secs_f64());
+        Ok(())
     }
 }
