@@ -7,6 +7,8 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+#[cfg(feature = "folder")]
+pub mod build;
 pub mod controller;
 #[cfg(feature = "folder")]
 pub mod folder;

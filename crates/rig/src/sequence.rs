@@ -55,7 +55,7 @@ pub struct SequenceArgs {
     pub period_us: Option<u32>,
     /// What advances the sequence.
     #[cfg_attr(feature = "clap", arg(long, value_enum))]
-    pub trigger: TriggerArg,
+    pub trigger: Trigger,
     /// Where the bit planes come from.
     #[cfg_attr(feature = "clap", arg(long, value_enum))]
     pub source: SourceArg,
@@ -108,7 +108,7 @@ pub struct SequenceArgs {
         feature = "clap",
         arg(long, value_enum, default_value = "floyd-steinberg", conflicts_with = "count")
     )]
-    pub dither: DitherArg,
+    pub dither: Dither,
     /// Where the composites go (with --capture); default `DIR/composites`.
     #[cfg_attr(feature = "clap", arg(long, value_name = "DIR"))]
     pub composites: Option<PathBuf>,
@@ -127,31 +127,6 @@ pub struct SequenceArgs {
     /// The device to send to.
     #[cfg_attr(feature = "clap", command(flatten))]
     pub device: DeviceArgs,
-}
-
-/// What advances the sequence (`--trigger`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-pub enum TriggerArg {
-    /// The internal timer.
-    Internal,
-    /// TRIG_IN_1 rising edge.
-    ExternalPositive,
-    /// TRIG_IN_1 falling edge.
-    ExternalNegative,
-    /// Video-port VSYNC.
-    Vsync,
-}
-
-impl From<TriggerArg> for Trigger {
-    fn from(t: TriggerArg) -> Self {
-        match t {
-            TriggerArg::Internal => Trigger::Internal,
-            TriggerArg::ExternalPositive => Trigger::ExternalPositive,
-            TriggerArg::ExternalNegative => Trigger::ExternalNegative,
-            TriggerArg::Vsync => Trigger::Vsync,
-        }
-    }
 }
 
 /// Where the bit planes come from (`--source`).
@@ -190,28 +165,6 @@ impl From<LedArg> for LedSelect {
             LedArg::Magenta => LedSelect::MAGENTA,
             LedArg::Cyan => LedSelect::CYAN,
             LedArg::White => LedSelect::WHITE,
-        }
-    }
-}
-
-/// How 8-bit patterns are reduced to lower depths (`--dither`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-pub enum DitherArg {
-    /// Nearest level.
-    Round,
-    /// Ordered (Bayer) dither.
-    Ordered,
-    /// Floyd–Steinberg error diffusion.
-    FloydSteinberg,
-}
-
-impl From<DitherArg> for Dither {
-    fn from(d: DitherArg) -> Self {
-        match d {
-            DitherArg::Round => Dither::Round,
-            DitherArg::Ordered => Dither::Ordered,
-            DitherArg::FloydSteinberg => Dither::FloydSteinberg,
         }
     }
 }
@@ -315,7 +268,7 @@ impl SequenceArgs {
             count,
             depth,
             image_start: self.image_start,
-            trigger: self.trigger.into(),
+            trigger: self.trigger,
             trigger_first_only: self.trigger_first_only,
             source: match self.source {
                 SourceArg::Flash => PatternSource::Flash,
@@ -333,7 +286,7 @@ impl SequenceArgs {
 
     /// Combinations clap cannot see: value-dependent conflicts, named with both options.
     fn check_combinations(&self) -> Result<(), SequenceError> {
-        if self.trigger_first_only && self.trigger == TriggerArg::Internal {
+        if self.trigger_first_only && self.trigger == Trigger::Internal {
             return Err(SequenceError::Combination(
                 "--trigger-first-only needs an external trigger; with --trigger internal no \
                  pattern waits for one",
@@ -474,7 +427,7 @@ impl SequenceArgs {
         let Some(folder) = &r.folder else { return Ok(Vec::new()) };
         let depth = self.depth()?;
         let per = usize::from(depth.patterns_per_image());
-        let composites = folder.composites(depth, self.dither.into())?;
+        let composites = folder.composites(depth, self.dither)?;
         std::fs::create_dir_all(dir)
             .map_err(|source| SequenceError::Write { path: dir.to_owned(), source })?;
         let mut written = Vec::new();

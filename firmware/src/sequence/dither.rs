@@ -9,6 +9,7 @@ use super::depth::BitDepth;
 
 /// How to quantise.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[non_exhaustive]
 pub enum Dither {
     /// Round to the nearest level.

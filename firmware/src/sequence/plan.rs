@@ -29,6 +29,7 @@ use super::timing::{
 
 /// How the sequence advances.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Trigger {
     /// The internal timer advances every period.
     Internal,

@@ -4,19 +4,12 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use clap::{Subcommand, ValueEnum};
-use fringe_firmware::folder::{PatternFolder, QUANTISATION};
-use fringe_firmware::image::info::{describe, sector_summary};
-use fringe_firmware::image::layout::SECTOR_SIZE;
-use fringe_firmware::image::recipe::{self, NewSplash, Recipe};
+use clap::Subcommand;
+use fringe_firmware::build::{BuildArgs, NewArgs};
+use fringe_firmware::image::info::describe;
 use fringe_firmware::image::sanity::{Finding, check_plausible as check_plausible_image};
-use fringe_firmware::image::splash::{PATTERN_HEIGHT, PATTERN_WIDTH, brg_to_rgb_in_place};
-use fringe_firmware::image::synthetic::{SyntheticOptions, minimal_image};
-use fringe_firmware::image::{
-    self, Composite, Compression, CompressionChoice, FlashImage, SplashLayout,
-};
-use fringe_firmware::sequence::BitDepth;
-use fringe_firmware::sequence::plan::{PlanRequest, SequencePlan, Trigger, plan};
+use fringe_firmware::image::splash::brg_to_rgb_in_place;
+use fringe_firmware::image::{self, FlashImage};
 
 /// Arguments of `fringe firmware`.
 #[derive(Debug, clap::Args)]
@@ -46,8 +39,8 @@ impl Cmd {
         match self.command {
             FirmwareCommand::Info(a) => a.run(),
             FirmwareCommand::Extract(a) => a.run(),
-            FirmwareCommand::New(a) => a.run(),
-            FirmwareCommand::Build(a) => a.run(),
+            FirmwareCommand::New(a) => new(&a),
+            FirmwareCommand::Build(a) => build(&a),
             FirmwareCommand::Flash(a) => flash::run(&a),
         }
     }
@@ -81,23 +74,6 @@ pub fn check_plausible(
         Some(f) => bail!("{}: {f}", path.display()),
         None => Ok(()),
     }
-}
-
-/// Validates a default sequence with the rules of `fringe dlp sequence` (the sequencer's own
-/// validate): an error refuses the build, a warning is printed.
-fn check_default_sequence(p: &SequencePlan) -> anyhow::Result<()> {
-    let v = fringe_firmware::sequence::validate::validate(p);
-    if !v.is_ok() {
-        let first = v.findings.first().map(|f| f.to_string()).unwrap_or_default();
-        bail!(
-            "refusing to build: the default sequence fails offline validation (status 0x{:02x}): {first}",
-            v.status.0
-        );
-    }
-    for f in &v.findings {
-        eprintln!("warning: default sequence: {f}");
-    }
-    Ok(())
 }
 
 #[derive(Debug, clap::Args)]
@@ -160,312 +136,20 @@ impl ExtractArgs {
     }
 }
 
-/// Reads a 24-bit image file (PNG/BMP) as stored-order B,R,G bytes.
-fn read_rgb_image(path: &Path) -> anyhow::Result<(u16, u16, Vec<u8>)> {
-    let img = ::image::open(path).with_context(|| format!("reading {}", path.display()))?;
-    let rgb = img.to_rgb8();
-    let (w, h) = rgb.dimensions();
-    if (w, h) != (PATTERN_WIDTH as u32, PATTERN_HEIGHT as u32) {
-        bail!(
-            "{}: {w}x{h}, splash images must be {PATTERN_WIDTH}x{PATTERN_HEIGHT}",
-            path.display()
-        );
+fn new(a: &NewArgs) -> anyhow::Result<()> {
+    let (len, count) = a.run()?;
+    println!("{}: synthetic image, {len} bytes, {count} splash images", a.out.display());
+    Ok(())
+}
+
+fn build(a: &BuildArgs) -> anyhow::Result<()> {
+    let mut warnings = Vec::new();
+    let built = a.run(&mut warnings);
+    for w in &warnings {
+        eprintln!("warning: {w}");
     }
-    let mut px = rgb.into_raw();
-    image::splash::rgb_to_brg_in_place(&mut px);
-    Ok((w as u16, h as u16, px))
-}
-
-/// Vertical cosine stripes (period 36 px) in all 24 planes: the default splash image of `new`.
-fn default_splash() -> Vec<u8> {
-    let w = PATTERN_WIDTH as usize;
-    let row: Vec<u8> = (0..w)
-        .flat_map(|x| {
-            let v = 127.5 + 127.5 * (2.0 * std::f64::consts::PI * x as f64 / 36.0).cos();
-            [v.round() as u8; 3]
-        })
-        .collect();
-    row.repeat(PATTERN_HEIGHT as usize)
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum CompressionArg {
-    /// Smallest valid: 4-line, else RLE if smaller, else none.
-    Auto,
-    /// Uncompressed.
-    None,
-    /// Run-length encoded.
-    Rle,
-    /// First four lines only (image must repeat every 4 lines).
-    #[value(name = "4line")]
-    FourLine,
-}
-
-impl CompressionArg {
-    fn choice(self) -> CompressionChoice {
-        match self {
-            CompressionArg::Auto => CompressionChoice::Auto,
-            CompressionArg::None => CompressionChoice::Force(Compression::None),
-            CompressionArg::Rle => CompressionChoice::Force(Compression::Rle),
-            CompressionArg::FourLine => CompressionChoice::Force(Compression::FourLine),
-        }
-    }
-}
-
-#[derive(Debug, clap::Args)]
-struct NewArgs {
-    /// Output image.
-    out: PathBuf,
-    /// Splash images (912x1140 PNG/BMP, 24-bit); default: one image of vertical stripes.
-    #[arg(long = "splash")]
-    splash: Vec<PathBuf>,
-    /// Size of the placeholder application code. 256 gives a ~170 KiB image; 1276416 puts the
-    /// splash block at 0x15F170, near where TI's v4.4 image has it (0x15EFD0), for realistic
-    /// flash times.
-    #[arg(long, default_value_t = 256)]
-    app_code_bytes: usize,
-    /// Compression of the splash images.
-    #[arg(long, value_enum, default_value = "auto")]
-    compression: CompressionArg,
-}
-
-impl NewArgs {
-    fn run(self) -> anyhow::Result<()> {
-        if self.app_code_bytes > 16 * 1024 * 1024 {
-            bail!("--app-code-bytes {} is above the 16 MiB limit", self.app_code_bytes);
-        }
-        let mut pixels = Vec::new();
-        if self.splash.is_empty() {
-            pixels.push(default_splash());
-        }
-        for p in &self.splash {
-            pixels.push(read_rgb_image(p)?.2);
-        }
-        let comps: Vec<Composite> = pixels
-            .iter()
-            .map(|p| Composite::from_brg(PATTERN_WIDTH, PATTERN_HEIGHT, p))
-            .collect::<Result<_, _>>()?;
-        let opts = SyntheticOptions { app_code_len: self.app_code_bytes, ..Default::default() };
-        let bytes = minimal_image(&opts, &comps, self.compression.choice())?;
-        image::write_atomic(&self.out, &bytes)
-            .with_context(|| format!("writing {}", self.out.display()))?;
-        println!(
-            "{}: synthetic image, {} bytes, {} splash images",
-            self.out.display(),
-            bytes.len(),
-            comps.len()
-        );
-        Ok(())
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum LayoutArg {
-    /// On the flash's 128 KiB erase sectors, so a differential flash of a one-image change
-    /// rewrites as few sectors as possible. The splash block moves to the next sector
-    /// boundary when the 0xFF padding that needs is smaller than the base-image data it would
-    /// share that sector with. No image spans more sectors than its size needs (one that fits
-    /// in a sector never straddles a boundary). Gaps hold 0xFF; a full flash sends them, a
-    /// differential one skips runs of 4 KiB or more.
-    Sectors,
-    /// TI's builder: the splash block stays where the base has it, images back to back.
-    Packed,
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum TriggerArg {
-    /// Internal timer.
-    Internal,
-    /// TRIG_IN_1 rising edge.
-    ExternalPositive,
-    /// TRIG_IN_1 falling edge.
-    ExternalNegative,
-    /// Video-port VSYNC.
-    Vsync,
-}
-
-#[derive(Debug, clap::Args)]
-struct BuildArgs {
-    /// Base image (TI's DLPR350PROM_v4.4.0.bin, or one from `fringe firmware new`).
-    #[arg(long)]
-    base: PathBuf,
-    /// Pattern folder from `fringe patterns` (capture.toml + pattern PNGs): packed into
-    /// composites at --bit-depth, and the default sequence set to show them.
-    #[arg(long, conflicts_with = "images")]
-    capture: Option<PathBuf>,
-    /// 24-bit composite or plain images (912x1140 PNG/BMP), stored as they are.
-    #[arg(long, num_args = 1..)]
-    images: Vec<PathBuf>,
-    /// Bit depth of the patterns (1–8) with --capture.
-    #[arg(long, default_value_t = 8)]
-    bit_depth: u8,
-    /// Index of the first splash image to replace (later ones are appended past the end).
-    #[arg(long, default_value_t = 0)]
-    first_image: u8,
-    /// Drop the base image's splash images after the new ones.
-    #[arg(long)]
-    drop_others: bool,
-    /// Exposure per pattern (µs) of the default sequence; needed with --capture.
-    #[arg(long)]
-    exposure_us: Option<u32>,
-    /// Frame period (µs); default: the exposure (internal trigger) or exposure + 230.
-    #[arg(long)]
-    period_us: Option<u32>,
-    /// Trigger of the default sequence.
-    #[arg(long, value_enum, default_value = "internal")]
-    trigger: TriggerArg,
-    /// Play the sequence once instead of repeating.
-    #[arg(long)]
-    once: bool,
-    /// Do not start the sequence at power-up (DEFAULT.AUTOSTART 0).
-    #[arg(long)]
-    no_autostart: bool,
-    /// Compression of the new splash images.
-    #[arg(long, value_enum, default_value = "auto")]
-    compression: CompressionArg,
-    /// Placement of the splash images in flash (the padding is printed).
-    #[arg(long, value_enum, default_value = "sectors")]
-    layout: LayoutArg,
-    /// Output image.
-    #[arg(long)]
-    out: PathBuf,
-}
-
-impl BuildArgs {
-    /// Refuses, before any image is read or encoded, a build whose splash images would not fit
-    /// the flash's splash table.
-    fn check_splash_count(&self, depth: BitDepth) -> anyhow::Result<()> {
-        let patterns = match &self.capture {
-            Some(dir) => PatternFolder::open(dir)?.files().len(),
-            None => 0,
-        };
-        let per = depth.patterns_per_image() as usize;
-        let planned = self.images.len() + patterns.div_ceil(per);
-        let last = self.first_image as usize + planned;
-        if last > image::MAX_SPLASH {
-            bail!(
-                "{planned} new splash images from --first-image {} would end at image {last}; \
-                 the splash table holds at most {} images",
-                self.first_image,
-                image::MAX_SPLASH
-            );
-        }
-        Ok(())
-    }
-
-    /// The default sequence of `count` patterns of `depth`, planned and validated.
-    fn default_sequence(
-        &self,
-        count: usize,
-        depth: BitDepth,
-        exposure: u32,
-    ) -> anyhow::Result<SequencePlan> {
-        let mut req = PlanRequest::new(count, depth, exposure);
-        req.image_start = self.first_image;
-        req.period_us = self.period_us;
-        req.repeat = !self.once;
-        req.trigger = match self.trigger {
-            TriggerArg::Internal => Trigger::Internal,
-            TriggerArg::ExternalPositive => Trigger::ExternalPositive,
-            TriggerArg::ExternalNegative => Trigger::ExternalNegative,
-            TriggerArg::Vsync => Trigger::Vsync,
-        };
-        let p: SequencePlan = plan(&req).context("planning the default sequence")?;
-        check_default_sequence(&p)?;
-        Ok(p)
-    }
-
-    fn run(self) -> anyhow::Result<()> {
-        let base = load(&self.base)?;
-        let img = parse(&self.base, &base)?;
-        let depth = BitDepth::new(self.bit_depth)
-            .with_context(|| format!("--bit-depth {} is outside 1..=8", self.bit_depth))?;
-        self.check_splash_count(depth)?;
-        let mut splash = Vec::new();
-        let mut pattern_count = 0;
-        if let Some(dir) = &self.capture {
-            let folder = PatternFolder::open(dir)?;
-            pattern_count = folder.files().len();
-            splash
-                .extend(folder.composites(depth, QUANTISATION)?.into_iter().map(NewSplash::Planes));
-        }
-        for p in &self.images {
-            splash.push(NewSplash::Brg(read_rgb_image(p)?.2));
-        }
-        if splash.is_empty() && self.exposure_us.is_none() {
-            bail!("nothing to build: give --capture DIR or --images FILE…");
-        }
-        let first = self.first_image as usize;
-        let have = img.splash_block().count as usize;
-        if first > have {
-            bail!("--first-image {first}: the base image has only {have} splash images");
-        }
-        if self.capture.is_some() && self.exposure_us.is_none() {
-            bail!("--capture needs --exposure-us for the default sequence");
-        }
-        let count = if pattern_count > 0 {
-            pattern_count
-        } else {
-            splash.len() * depth.patterns_per_image() as usize
-        };
-        let startup = match self.exposure_us {
-            Some(exposure) => {
-                Some((self.default_sequence(count, depth, exposure)?, !self.no_autostart))
-            }
-            None => None,
-        };
-        let recipe = Recipe {
-            layout: match self.layout {
-                LayoutArg::Sectors => SplashLayout::LIGHTCRAFTER,
-                LayoutArg::Packed => SplashLayout::Packed,
-            },
-            first_image: first,
-            splash,
-            compression: self.compression.choice(),
-            drop_others: self.drop_others,
-            startup,
-        };
-        let built = recipe::build(&img, &recipe)?;
-        for (i, comp) in built.compressions.iter().enumerate() {
-            println!("splash image {}: {}", first + i, comp.name());
-        }
-        if let Some((p, _)) = &recipe.startup {
-            println!(
-                "default sequence: {} patterns of {} bit from images {}…, exposure {} µs, period {} µs",
-                count,
-                depth.bits(),
-                self.first_image,
-                p.exposure_us,
-                p.period_us
-            );
-        }
-        let out = built.bytes;
-        // Check what we wrote parses back.
-        let built = FlashImage::parse(&out).context("internal: the built image does not parse")?;
-        image::write_atomic(&self.out, &out)
-            .with_context(|| format!("writing {}", self.out.display()))?;
-        println!("{}: {} bytes", self.out.display(), out.len());
-        let moved = built.splash_block().offset as u64 - img.splash_block().offset as u64;
-        let u = built.sector_use(SECTOR_SIZE.try_into()?);
-        let padding = moved + u.padding_between;
-        println!(
-            "layout {}: splash block @0x{:X}{}; {padding} bytes of 0xFF padding ({moved} before the splash block, {} between images: ~{} ms of link time in a full flash; a differential one skips runs of 4 KiB or more)",
-            match self.layout {
-                LayoutArg::Sectors => "sectors",
-                LayoutArg::Packed => "packed",
-            },
-            u.block_offset,
-            if moved > 0 {
-                format!(" (moved from 0x{:X} to a sector boundary)", img.splash_block().offset)
-            } else {
-                String::new()
-            },
-            u.padding_between,
-            padding.div_ceil(64)
-        );
-        println!("  {}", sector_summary(&u));
-        Ok(())
-    }
+    print!("{}", built?);
+    Ok(())
 }
 
 /// `fringe firmware flash` (`fringe_rig::flash_args`), with a progress bar.
