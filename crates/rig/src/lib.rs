@@ -6,6 +6,7 @@
 
 pub mod analyse;
 pub mod camera;
+pub mod control;
 pub mod devices;
 pub mod emulator;
 pub mod error;
