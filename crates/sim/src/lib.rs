@@ -23,6 +23,7 @@ use std::path::PathBuf;
 pub mod args;
 pub mod calib;
 pub mod capture;
+pub mod demo;
 pub mod eval;
 #[cfg(feature = "clap")]
 pub mod pattern_args;
