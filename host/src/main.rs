@@ -123,29 +123,6 @@ impl fringe_recon::pipeline::Progress for Bar {
     }
 }
 
-/// Prints what a finished capture did.
-pub fn print_capture(done: &fringe_capture::session::Finished) {
-    let s = &done.plan.sync;
-    let t = done.plan.scan_time(0);
-    println!(
-        "  captured {} frames in {} attempt(s) ({} written, {} kept) into {}",
-        done.plan.frames(),
-        done.report.attempts,
-        done.report.written,
-        done.report.kept,
-        done.dir.display()
-    );
-    println!(
-        "  sync: pattern exposure {} µs, period {} µs ({:.1} fps), camera exposure {} µs from {:+.3} µs; one pass {:.1} ms",
-        s.exposure_us,
-        s.period_us,
-        1e6 / f64::from(s.period_us),
-        s.camera_exposure_us,
-        s.camera_start_ns as f64 / 1000.0,
-        t.total_us() as f64 / 1000.0
-    );
-}
-
 /// Set by SIGINT/SIGTERM: the capture stops after the current frame, leaving OUT.partial/.
 pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 

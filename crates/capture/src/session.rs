@@ -200,6 +200,33 @@ pub struct Finished {
     pub plan: CapturePlan,
 }
 
+impl std::fmt::Display for Finished {
+    /// What the capture did: frames, attempts and the sync it ran with.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (p, r) = (&self.plan, &self.report);
+        writeln!(
+            f,
+            "  captured {} frames in {} attempt(s) ({} written, {} kept) into {}",
+            p.frames(),
+            r.attempts,
+            r.written,
+            r.kept,
+            self.dir.display()
+        )?;
+        let s = &p.sync;
+        writeln!(
+            f,
+            "  sync: pattern exposure {} µs, period {} µs ({:.1} fps), camera exposure {} µs from {:+.3} µs; one pass {:.1} ms",
+            s.exposure_us,
+            s.period_us,
+            1e6 / f64::from(s.period_us),
+            s.camera_exposure_us,
+            s.camera_start_ns as f64 / 1000.0,
+            p.scan_time(0).total_us() as f64 / 1000.0
+        )
+    }
+}
+
 /// Starts a capture of `request` into `target` (through `target.partial/`).
 pub fn start(
     request: &CaptureRequest,

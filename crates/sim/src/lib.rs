@@ -25,6 +25,7 @@ pub mod calib;
 pub mod capture;
 pub mod demo;
 pub mod eval;
+pub mod guided;
 #[cfg(feature = "clap")]
 pub mod pattern_args;
 pub mod render;

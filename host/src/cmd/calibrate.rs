@@ -17,7 +17,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use fringe_calib::board::Board;
-use fringe_calib::detect::Image;
 use fringe_calib::model::DistortionModel;
 use fringe_calib::{CalibFolder, CalibOptions, calibrate, guided, report};
 use fringe_recon::io::atomic_write;
@@ -177,12 +176,7 @@ impl Cmd {
             ..Default::default()
         };
         sim.check()?;
-        let mut poses = sim.board_poses();
-        // The simulated user also holds the board out of view once.
-        let mut away = poses[0].clone();
-        away.translation[0] += 600.0;
-        poses.insert(poses.len().min(2), away);
-        let mut source = SimPoses { sim, rig: file.rig, poses, current: None, next: 0 };
+        let mut source = fringe_sim::guided::SimulatedUser::new(sim, file.rig);
         eprintln!(
             "guided capture on the simulated camera of {}: {} poses of a {}x{} board into {}",
             rig_path.display(),
@@ -194,36 +188,6 @@ impl Cmd {
         let opts = guided::GuidedOptions { poses: self.poses, max_frames: self.poses + 10 };
         guided::run(&mut source, &dir, &board, &opts, &mut |m| eprintln!("  {m}"))?;
         Ok(dir)
-    }
-}
-
-/// The simulated camera of the guided capture: a user who moves the board through `poses`,
-/// one live frame each.
-struct SimPoses {
-    sim: fringe_sim::calib::CalibSim,
-    rig: fringe_recon::rig::Rig,
-    poses: Vec<fringe_recon::rig::Pose>,
-    current: Option<usize>,
-    next: usize,
-}
-
-impl guided::PoseSource for SimPoses {
-    fn grab(&mut self) -> Result<Image, String> {
-        let k = self.next;
-        let pose = self.poses.get(k).ok_or("the simulated user has no more poses")?;
-        self.next += 1;
-        self.current = Some(k);
-        let g = self.sim.render_board(&self.rig, pose, self.sim.pose_seed(k));
-        Ok(Image {
-            width: g.width,
-            height: g.height,
-            data: g.data.iter().map(|&v| f32::from(v)).collect(),
-        })
-    }
-
-    fn capture_pose(&mut self, dir: &Path) -> Result<(), String> {
-        let k = self.current.ok_or("no live frame yet")?;
-        self.sim.write_pose(&self.rig, &self.poses[k], k, dir).map_err(|e| e.to_string())
     }
 }
 

@@ -13,7 +13,7 @@ use fringe_capture::session::{self, Hooks};
 
 use fringe_capture::args::{PatternFlags, RigFlags, request};
 
-use crate::{Bar, INTERRUPTED, catch_interrupts, print_capture};
+use crate::{Bar, INTERRUPTED, catch_interrupts};
 
 /// Arguments of `fringe capture`.
 #[derive(Debug, clap::Args)]
@@ -77,7 +77,7 @@ impl Cmd {
                 anyhow::bail!("give --out DIR, --resume DIR.partial or --discard DIR.partial")
             }
         };
-        print_capture(&done);
+        print!("{done}");
         Ok(())
     }
 }

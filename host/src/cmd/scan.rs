@@ -11,7 +11,7 @@ use fringe_capture::session::{self, Hooks};
 
 use fringe_capture::args::{PatternFlags, RigFlags, request};
 
-use crate::{Bar, INTERRUPTED, catch_interrupts, print_capture};
+use crate::{Bar, INTERRUPTED, catch_interrupts};
 
 /// Arguments of `fringe scan`.
 #[derive(Debug, clap::Args)]
@@ -52,7 +52,7 @@ impl Cmd {
         };
         let done = session::start(&req, &capture, hooks)
             .with_context(|| format!("capturing into {}", capture.display()))?;
-        print_capture(&done);
+        print!("{done}");
         let mut bar = Bar::new();
         let summary = reconstruct(&capture, &recon, &mut bar)
             .with_context(|| format!("reconstructing {}", capture.display()))?;
