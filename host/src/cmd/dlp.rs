@@ -13,6 +13,7 @@ use fringe_protocol::prelude::*;
 use fringe_rig::analyse::analyse;
 use fringe_rig::control::{Info, LedArgs, TriggerArgs, TriggerSettings, send};
 use fringe_rig::open::{DeviceArgs, DeviceKind, open_device};
+use fringe_rig::sequence::SequenceArgs;
 use fringe_rig::transcript::{self, Record};
 
 /// Arguments of `fringe dlp`.
@@ -50,7 +51,7 @@ enum DlpCommand {
     /// compared; exits non-zero on any unknown, malformed or non-identical message.
     Decode(DecodeArgs),
     /// Plan, validate and send a pattern sequence.
-    Sequence(super::dlp_sequence::Cmd),
+    Sequence(SequenceArgs),
     /// Check a projector: status, versions, flash IDs (via programming mode, nothing
     /// written), then a two-pattern sequence validated, started and stopped.
     Selftest(Simple),
@@ -83,7 +84,7 @@ impl Cmd {
             C::Led(a) => return led(&a),
             C::Trigger(a) => return trigger(&a),
             C::Decode(a) => return decode(&a.file, a.quiet),
-            C::Sequence(c) => return super::dlp_sequence::run(&c),
+            C::Sequence(c) => return sequence(&c),
             C::Selftest(a) => return selftest(&a.device),
             C::Standby(a) => (a, vec![stop, PowerControl::Standby.into()]),
             C::Wake(a) => (a, vec![PowerControl::Normal.into()]),
@@ -136,6 +137,33 @@ fn trigger(a: &TriggerArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     Ok(send(&a.device, &msgs)?)
+}
+
+/// `fringe dlp sequence`: plan, print, validate offline, write the composites (with
+/// `--capture`) and send in the device's order (PROTOCOL.md §3.5; `fringe_rig::sequence`).
+fn sequence(cmd: &SequenceArgs) -> anyhow::Result<()> {
+    let resolved = cmd.resolve()?;
+    print!("{}", cmd.describe(&resolved)?);
+    cmd.check_sendable(&resolved)?;
+    if let Some(dir) = cmd.composites_dir() {
+        for (stem, chunk) in cmd.write_composites(&resolved, &dir)? {
+            println!("wrote {}.bmp and .png ({chunk} patterns)", stem.display());
+        }
+    }
+    if cmd.plan_only {
+        return Ok(());
+    }
+    let sent = cmd.send(&resolved.plan)?;
+    if let Some(s) = sent.tightest {
+        println!("image loads measured on the device (0x1A3A): tightest {s}");
+    }
+    let status = sent.status;
+    println!(
+        "device validation: status 0x{:02x}{}; sequence started",
+        status.0,
+        status.reasons().map(|r| format!(", {r}")).collect::<String>()
+    );
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------

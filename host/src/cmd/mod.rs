@@ -6,7 +6,6 @@ pub mod capture;
 pub mod demo;
 pub mod devices;
 pub mod dlp;
-pub mod dlp_sequence;
 pub mod eval;
 pub mod firmware;
 pub mod patterns;
