@@ -13,27 +13,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::StudioError;
 
-/// Unwrapping of a phase-shifting capture.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Unwrap {
-    /// Heterodyne or hierarchical, as the frequency set allows; fused otherwise.
-    #[default]
-    Auto,
-    /// Multi-frequency heterodyne (paper eqs. 16–25).
-    Heterodyne,
-    /// Hierarchical from a unit frequency.
-    Hierarchical,
-    /// Fused maximum likelihood, with per-pixel order confidence.
-    Fused,
-    /// Number-theoretic (CRT lookup).
-    NumberTheoretic,
-    /// Spatial quality-guided unwrapping of the highest frequency (relative phase).
-    Quality,
-    /// Spatial least squares of the highest frequency (relative phase).
-    LeastSquares,
-}
-
 /// An FTP filter window chosen by hand on the spectrum.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -111,7 +90,7 @@ pub enum Method {
     PhaseShift {
         /// Unwrapping.
         #[serde(default)]
-        unwrap: Unwrap,
+        unwrap: plan::Unwrap,
     },
     /// Fourier transform profilometry of one frame (paper §2.2.1), spatially unwrapped.
     Ftp {
@@ -126,7 +105,7 @@ pub enum Method {
 
 impl Default for Method {
     fn default() -> Self {
-        Method::PhaseShift { unwrap: Unwrap::Auto }
+        Method::PhaseShift { unwrap: plan::Unwrap::Auto }
     }
 }
 
@@ -158,15 +137,7 @@ impl Method {
         match self {
             Method::PhaseShift { unwrap } => {
                 r.method = plan::Method::PhaseShift;
-                r.unwrap = match unwrap {
-                    Unwrap::Auto => plan::Unwrap::Auto,
-                    Unwrap::Heterodyne => plan::Unwrap::Heterodyne,
-                    Unwrap::Hierarchical => plan::Unwrap::Hierarchical,
-                    Unwrap::Fused => plan::Unwrap::Fused,
-                    Unwrap::NumberTheoretic => plan::Unwrap::NumberTheoretic,
-                    Unwrap::Quality => plan::Unwrap::Quality,
-                    Unwrap::LeastSquares => plan::Unwrap::LeastSquares,
-                };
+                r.unwrap = *unwrap;
             }
             Method::Ftp { window, quality } => {
                 r.method = plan::Method::Ftp;
@@ -178,5 +149,39 @@ impl Method {
             }
         }
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The page's unwrapping menu offers exactly the library's methods by their library names,
+    /// less Gray code (the studio's scans project no Gray-code frames).
+    #[test]
+    fn the_unwrapping_menu_is_the_library_vocabulary() {
+        let html = crate::assets::INDEX_HTML;
+        let start = html.find(r#"<select id="unwrap">"#).expect("unwrap menu");
+        let menu = &html[start..start + html[start..].find("</select>").expect("menu end")];
+        let offered: Vec<&str> =
+            menu.split(r#"value=""#).skip(1).filter_map(|s| s.split('"').next()).collect();
+        let expected: Vec<&str> = plan::Unwrap::ALL
+            .iter()
+            .filter(|u| **u != plan::Unwrap::Gray)
+            .map(|u| u.name())
+            .collect();
+        let mut sorted = offered.clone();
+        sorted.sort_unstable();
+        let mut want = expected.clone();
+        want.sort_unstable();
+        assert_eq!(sorted, want, "menu {offered:?}");
+        // And each parses as the page sends it.
+        for name in offered {
+            let m: Method = serde_json::from_value(
+                serde_json::json!({"method": "phase-shift", "unwrap": name}),
+            )
+            .unwrap();
+            assert_eq!(m.request().unwrap.name(), name);
+        }
     }
 }

@@ -201,7 +201,7 @@ async fn bad_messages_get_clear_errors_and_the_server_keeps_going() {
         (r#"{"type":"ftp","frame":0,"roi":[0,0,5000,5000]}"#, "roi:"),
         (
             r#"{"type":"scan","method":{"method":"phase-shift","unwrap":"spiral"}}"#,
-            "unknown variant",
+            "unknown unwrapping method 'spiral' (one of auto, heterodyne",
         ),
     ];
     for (msg, want) in cases {

@@ -113,6 +113,59 @@ impl Unwrap {
     pub fn from_name(name: &str) -> Option<Unwrap> {
         Unwrap::ALL.into_iter().find(|u| u.name() == name)
     }
+
+    /// One line on what the method does and needs (command-line help, the studio).
+    pub fn help(self) -> &'static str {
+        match self {
+            Unwrap::Auto => {
+                "Gray code when the capture has a [gray] table; quality-guided spatial \
+                 unwrapping for a single frequency of several periods; else hierarchical when \
+                 the set contains frequency 1, heterodyne when it plans, fused otherwise"
+            }
+            Unwrap::Heterodyne => "Multi-frequency heterodyne (paper eqs. 16–25), e.g. 73/64/56",
+            Unwrap::Hierarchical => "Hierarchical from a unit frequency, e.g. 1/4/16/64",
+            Unwrap::Fused => {
+                "Fused maximum likelihood over every frequency, with per-pixel order confidence"
+            }
+            Unwrap::NumberTheoretic => {
+                "Number-theoretic (CRT lookup) for frequencies coprime with the highest"
+            }
+            Unwrap::Gray => {
+                "Gray code + phase shift (needs the [gray] table of `fringe patterns --gray`)"
+            }
+            Unwrap::LeastSquares => {
+                "Spatial least squares (FTP, or the highest frequency of a phase-shift capture): \
+                 DCT Poisson solver, modulation-weighted PCG with a mask. Relative phase (up to 2πk)"
+            }
+            Unwrap::Quality => {
+                "Spatial quality-guided reliability sorting (FTP, or the highest frequency of a \
+                 phase-shift capture). Relative phase (up to 2πk)"
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for Unwrap {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Unwrap::from_name(s).ok_or_else(|| {
+            let names: Vec<&str> = Unwrap::ALL.iter().map(|u| u.name()).collect();
+            format!("unknown unwrapping method '{s}' (one of {})", names.join(", "))
+        })
+    }
+}
+
+impl serde::Serialize for Unwrap {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Unwrap {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = <std::borrow::Cow<'de, str>>::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
 }
 
 impl std::fmt::Display for Unwrap {
