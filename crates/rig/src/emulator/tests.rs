@@ -116,6 +116,73 @@ fn unknown_and_out_of_range_messages_are_nacked() {
 }
 
 #[test]
+fn nack_reasons_name_the_command_the_value_and_the_limit() {
+    let mut d = dev();
+    let f = Frame::new(Flags::write(true), 1, 0x1A99, &[0]).unwrap();
+    assert!(d.send_frame(&f, "unknown").unwrap_err().is_nack());
+    assert!(d.write(&LoadImage { index: 9 }).unwrap_err().is_nack());
+    assert!(d.write(&ImageLoadTiming { start: 6, count: 3 }).unwrap_err().is_nack());
+    d.write(&MailboxControl::ImageLut).unwrap();
+    d.write(&MailboxAddress::new(60).unwrap()).unwrap();
+    assert!(d.write(&MailboxData::images(&[0; 5]).unwrap()).unwrap_err().is_nack());
+    d.write(&MailboxControl::PatternLut).unwrap();
+    assert!(d.write(&MailboxData::new(&[0; 4]).unwrap()).unwrap_err().is_nack());
+    // A sequence below the 8-bit minimum exposure validates with bit 0 and cannot start.
+    let e = [entry(TriggerType::Internal, 0, 8).buffer_swap(true)];
+    assert_eq!(program(&mut d, 8332, 8332, &e, &[0]), 0x01);
+    assert!(d.write(&PatternDisplay::Start).unwrap_err().is_nack());
+    // A valid one starts; then exposure writes are refused.
+    assert_eq!(program(&mut d, 8333, 8333, &e, &[0]), 0);
+    d.write(&PatternDisplay::Start).unwrap();
+    assert!(d.write(&ExposurePeriod::new(9000, 9000).unwrap()).unwrap_err().is_nack());
+    let unknown = fringe_protocol::Error::UnknownCommand { code: 0x1A99, direction: "write" };
+    let want = [
+        Nack::Undecodable { code: 0x1A99, error: unknown },
+        Nack::ImageNotInFlash { code: 0x1A39, index: 9, images: 8 },
+        Nack::ImageRangeNotInFlash { code: 0x1A3A, start: 6, count: 3, images: 8 },
+        Nack::ImageLutOverflow { code: 0x1A34, offset: 60, entries: 5, max: 64 },
+        Nack::PatternLutPartialEntry { code: 0x1A34, bytes: 4 },
+        Nack::StartFailedValidation { code: 0x1A24, status: 0x01, errors: 0x01 },
+        Nack::SequenceNotStopped { code: 0x1A29, sequencer: state::Sequencer::Running },
+    ];
+    assert_eq!(d.transport().nacks(), &want[..]);
+    let codes: Vec<u16> = want.iter().map(Nack::code).collect();
+    assert_eq!(codes, [0x1A99, 0x1A39, 0x1A3A, 0x1A34, 0x1A34, 0x1A24, 0x1A29]);
+    assert_eq!(want[1].to_string(), "0x1A39: image 9 not in flash (8 images)");
+    assert_eq!(want[3].to_string(), "0x1A34: image LUT 60+5 entries exceed 64");
+}
+
+#[test]
+fn bootloader_refusals_and_overruns_carry_their_values() {
+    let mut d = Device::new(Emulator::new());
+    d.write(&EnterProgrammingMode).unwrap();
+    d.reconnect().unwrap();
+    assert!(d.write(&SetFlashType(1)).unwrap_err().is_nack());
+    d.write(&SetFlashAddress::new(0x20000).unwrap()).unwrap();
+    d.write(&SectorErase).unwrap();
+    assert!(d.write(&SectorErase).unwrap_err().is_nack());
+    while d.read(&BootloaderInfo(InfoSelector::Checksum)).unwrap().busy() {
+        d.delay_ms(50);
+    }
+    // Download data has no ACK: 6 bytes of a 4-byte download are accepted, 2 dropped.
+    d.write(&SetDownloadSize::new(4).unwrap()).unwrap();
+    d.write(&DownloadData::new(&[1, 2, 3, 4, 5, 6]).unwrap()).unwrap();
+    assert_eq!(d.transport().flash().to_vec(0x20000, 6), [1, 2, 3, 4, 0xFF, 0xFF]);
+    let n = d.transport().nacks();
+    assert_eq!(n.len(), 3, "{n:?}");
+    assert_eq!(n[0], Nack::FlashTypeUnsupported { code: 0x002F, flash_type: 1, supported: 0 });
+    match n[1] {
+        Nack::FlashBusy { code: 0x0028, now_ms, busy_until_ms } => {
+            assert!(now_ms < busy_until_ms && busy_until_ms - now_ms < 1000, "{:?}", n[1]);
+        }
+        other => panic!("expected a busy refusal of the second erase, got {other:?}"),
+    }
+    let overrun =
+        Nack::DownloadOverrun { code: 0x0025, bytes: 6, dropped: 2, remaining: 4, size: 4 };
+    assert_eq!(n[2], overrun);
+}
+
+#[test]
 fn configuration_needs_a_stopped_sequence_and_start_needs_validation() {
     let mut d = dev();
     let e = [entry(TriggerType::Internal, 0, 8).buffer_swap(true)];
