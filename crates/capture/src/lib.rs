@@ -40,9 +40,76 @@ pub use verify::{SyncFault, SyncVerifier};
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum CaptureError {
-    /// A request or option is invalid; the message names it and the limit.
-    #[error("{0}")]
-    Invalid(String),
+    /// The pattern set or its Gray code cannot be displayed (names the parameter and limit).
+    #[error(transparent)]
+    Patterns(#[from] fringe_recon::patterns::PatternError),
+    /// The pattern bit depth is outside what the projector displays.
+    #[error("bit depth {depth} is outside {min}…{max}")]
+    BitDepth {
+        /// The requested depth.
+        depth: u8,
+        /// Smallest depth (1).
+        min: u8,
+        /// Largest depth (8).
+        max: u8,
+    },
+    /// The virtual rig's scene name is not one of the built-in scenes.
+    #[error("unknown scene '{name}': choose one of {}", scene_names())]
+    UnknownScene {
+        /// The name asked for.
+        name: String,
+    },
+    /// The rig calibration file could not be read.
+    #[error(transparent)]
+    Calibration(#[from] fringe_recon::rig::RigError),
+    /// The capture folder exists already.
+    #[error("{} already exists; choose another --out or remove it", target.display())]
+    TargetExists {
+        /// The capture folder.
+        target: PathBuf,
+    },
+    /// An interrupted capture of the same folder is in the way.
+    #[error(
+        "{0} holds an interrupted capture: complete it with --resume {0} or remove it with \
+         --discard {0}",
+        partial.display()
+    )]
+    InterruptedInTheWay {
+        /// The `DIR.partial` folder.
+        partial: PathBuf,
+    },
+    /// A resume was asked for a folder whose name does not end in `.partial`.
+    #[error("{}: --resume takes a NAME.partial folder", path.display())]
+    NotPartialName {
+        /// The folder given.
+        path: PathBuf,
+    },
+    /// Discard was asked for a folder that is not an interrupted capture.
+    #[error(
+        "{} is not an interrupted capture (a NAME.partial folder with {})",
+        path.display(),
+        store::REQUEST_FILE
+    )]
+    NotInterrupted {
+        /// The folder given.
+        path: PathBuf,
+    },
+    /// Both the finished capture and its interrupted folder exist.
+    #[error("{} already exists next to {}; remove one of them", target.display(), partial.display())]
+    TargetBesidePartial {
+        /// The finished capture folder.
+        target: PathBuf,
+        /// The `DIR.partial` folder.
+        partial: PathBuf,
+    },
+    /// The request recorded in an interrupted capture does not parse.
+    #[error("{}: unreadable request: {source}", partial.display())]
+    UnreadableRequest {
+        /// The `DIR.partial` folder.
+        partial: PathBuf,
+        /// The parser's error.
+        source: serde_json::Error,
+    },
     /// The camera/projector timing cannot be planned.
     #[error("camera sync: {0}")]
     Sync(#[from] fringe_firmware::sequence::timing::SyncError),
@@ -101,4 +168,10 @@ pub enum CaptureError {
     /// Reconstruction failed.
     #[error("reconstruction: {0}")]
     Reconstruct(#[from] fringe_recon::ReconError),
+}
+
+/// The built-in scene names, for [`CaptureError::UnknownScene`].
+fn scene_names() -> String {
+    let names: Vec<&str> = fringe_sim::SceneKind::ALL.iter().map(|k| k.name()).collect();
+    names.join(", ")
 }

@@ -122,16 +122,16 @@ impl CaptureRequest {
     /// Checks and resolves the request (nothing touches a device or a file).
     pub fn prepare(&self) -> Result<Prepared, CaptureError> {
         let set = self.patterns.set();
-        set.check().map_err(|e| CaptureError::Invalid(e.to_string()))?;
-        BitDepth::new(set.bit_depth).ok_or_else(|| {
-            CaptureError::Invalid(format!("bit depth {} is outside 1…8", set.bit_depth))
+        set.check()?;
+        BitDepth::new(set.bit_depth).ok_or(CaptureError::BitDepth {
+            depth: set.bit_depth,
+            min: BitDepth::ONE.bits(),
+            max: BitDepth::EIGHT.bits(),
         })?;
         let ext = self.format.extension();
         let gray = match self.patterns.gray {
             true => {
-                let mut g = set
-                    .gray_spec(self.patterns.gray_frequency)
-                    .map_err(|e| CaptureError::Invalid(e.to_string()))?;
+                let mut g = set.gray_spec(self.patterns.gray_frequency)?;
                 g.files = g.files.iter().map(|f| with_extension(f, ext)).collect();
                 Some(g)
             }
@@ -154,7 +154,10 @@ impl CaptureRequest {
         gray: Option<&GraySpec>,
     ) -> Result<Simulator, CaptureError> {
         let r = &self.rig;
-        let kind: SceneKind = r.scene.parse().map_err(CaptureError::Invalid)?;
+        let kind: SceneKind = r
+            .scene
+            .parse()
+            .map_err(|_: String| CaptureError::UnknownScene { name: r.scene.clone() })?;
         let rig = match &r.rig_file {
             Some(path) => calibration(path)?,
             None => fringe_sim::setup::default_rig(r.camera[0], r.camera[1]),
@@ -172,7 +175,7 @@ impl CaptureRequest {
 
 /// The calibration of a `rig.toml` (its `[devices]` section is left to [`crate`]'s reader).
 fn calibration(path: &Path) -> Result<Rig, CaptureError> {
-    Rig::load(path).map_err(|e| CaptureError::Invalid(e.to_string()))
+    Ok(Rig::load(path)?)
 }
 
 /// Hooks of a capture run.
@@ -216,8 +219,8 @@ pub fn start(
 /// that are missing or were not verified.
 pub fn resume(partial: &Path, hooks: Hooks<'_>) -> Result<Finished, CaptureError> {
     let (mut store, json) = PartialCapture::resume(partial)?;
-    let request: CaptureRequest = serde_json::from_str(&json).map_err(|e| {
-        CaptureError::Invalid(format!("{}: unreadable request: {e}", partial.display()))
+    let request: CaptureRequest = serde_json::from_str(&json).map_err(|source| {
+        CaptureError::UnreadableRequest { partial: partial.to_owned(), source }
     })?;
     let prepared = request.prepare()?;
     store.set_files(prepared.files.clone());

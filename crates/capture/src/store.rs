@@ -199,10 +199,7 @@ pub fn target_of(partial: &Path) -> Option<PathBuf> {
 /// Removes an interrupted capture `DIR.partial/` (refusing any other folder).
 pub fn discard(partial: &Path) -> Result<(), CaptureError> {
     if target_of(partial).is_none() || !partial.join(REQUEST_FILE).is_file() {
-        return Err(CaptureError::Invalid(format!(
-            "{} is not an interrupted capture (a NAME.partial folder with {REQUEST_FILE})",
-            partial.display()
-        )));
+        return Err(CaptureError::NotInterrupted { path: partial.to_owned() });
     }
     std::fs::remove_dir_all(partial).map_err(io(partial))
 }
@@ -213,17 +210,10 @@ impl PartialCapture {
     pub fn create(target: &Path, files: Vec<String>, request: &str) -> Result<Self, CaptureError> {
         let dir = partial_path(target);
         if target.exists() {
-            return Err(CaptureError::Invalid(format!(
-                "{} already exists; choose another --out or remove it",
-                target.display()
-            )));
+            return Err(CaptureError::TargetExists { target: target.to_owned() });
         }
         if dir.exists() {
-            return Err(CaptureError::Invalid(format!(
-                "{} holds an interrupted capture: complete it with --resume {0} or remove it \
-                 with --discard {0}",
-                dir.display()
-            )));
+            return Err(CaptureError::InterruptedInTheWay { partial: dir });
         }
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         let path = dir.join(REQUEST_FILE);
@@ -233,20 +223,12 @@ impl PartialCapture {
 
     /// Reopens `partial` (a `DIR.partial/` folder); returns it and the recorded request.
     pub fn resume(partial: &Path) -> Result<(Self, String), CaptureError> {
-        let target = target_of(partial).ok_or_else(|| {
-            CaptureError::Invalid(format!(
-                "{}: --resume takes a NAME.partial folder",
-                partial.display()
-            ))
-        })?;
+        let target = target_of(partial)
+            .ok_or_else(|| CaptureError::NotPartialName { path: partial.to_owned() })?;
         let path = partial.join(REQUEST_FILE);
         let request = std::fs::read_to_string(&path).map_err(io(&path))?;
         if target.exists() {
-            return Err(CaptureError::Invalid(format!(
-                "{} already exists next to {}; remove one of them",
-                target.display(),
-                partial.display()
-            )));
+            return Err(CaptureError::TargetBesidePartial { target, partial: partial.to_owned() });
         }
         Ok((Self::open(partial.to_owned(), target, Vec::new())?, request))
     }
