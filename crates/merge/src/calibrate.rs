@@ -67,10 +67,9 @@ pub fn calibrate_from_views(
 pub fn store_axis(path: &Path, fit: &AxisFit) -> Result<(), MergeError> {
     let io = |source| MergeError::Io { path: path.to_path_buf(), source };
     let mut doc: toml::Table = match std::fs::read_to_string(path) {
-        Ok(text) => text.parse().map_err(|e: toml::de::Error| MergeError::Ply {
-            path: path.to_path_buf(),
-            message: format!("not TOML: {e}"),
-        })?,
+        Ok(text) => text
+            .parse()
+            .map_err(|source| MergeError::RigFileSyntax { path: path.to_path_buf(), source })?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => toml::Table::new(),
         Err(e) => return Err(io(e)),
     };
@@ -81,7 +80,8 @@ pub fn store_axis(path: &Path, fit: &AxisFit) -> Result<(), MergeError> {
     t.insert("target_circle_radius_mm".into(), fit.radius.into());
     t.insert("fit_rms_mm".into(), fit.rms_mm.into());
     doc.insert("turntable".into(), toml::Value::Table(t));
-    let text = toml::to_string(&doc).map_err(|e| MergeError::Invalid(e.to_string()))?;
+    let text = toml::to_string(&doc)
+        .map_err(|source| MergeError::RigFileEncode { path: path.to_path_buf(), source })?;
     let tmp = crate::cloud::temp_sibling(path);
     let written = std::fs::File::create_new(&tmp)
         .and_then(|mut f| {

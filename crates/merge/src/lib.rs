@@ -37,9 +37,42 @@ pub use scan::{AnglePlan, MergeOptions, ScanSummary, merge_views, run_multi_angl
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum MergeError {
-    /// A parameter is out of range; the message names it and the limit.
-    #[error("{0}")]
-    Invalid(String),
+    /// The number of table angles is out of range.
+    #[error("--angles {count} is out of range ({min}..={max})")]
+    AngleCount {
+        /// The count asked for.
+        count: u32,
+        /// Fewest angles (1).
+        min: u32,
+        /// Most angles (360, one per degree).
+        max: u32,
+    },
+    /// The angle step is out of range (or not a number).
+    #[error("--step-deg {step_deg} is out of range ({min}..={max})")]
+    AngleStep {
+        /// The step asked for, degrees.
+        step_deg: f64,
+        /// Smallest step, degrees (1).
+        min: f64,
+        /// Largest step, degrees (360).
+        max: f64,
+    },
+    /// An existing rig file is not TOML.
+    #[error("{}: not TOML: {source}", path.display())]
+    RigFileSyntax {
+        /// The file.
+        path: PathBuf,
+        /// The parser's error.
+        source: toml::de::Error,
+    },
+    /// The rig file with the turntable table could not be serialised.
+    #[error("{}: cannot write the turntable table: {source}", path.display())]
+    RigFileEncode {
+        /// The file.
+        path: PathBuf,
+        /// The serialiser's error.
+        source: toml::ser::Error,
+    },
     /// Too few or degenerate data for a fit.
     #[error("{0}")]
     Degenerate(String),

@@ -25,18 +25,18 @@ pub struct AnglePlan {
 impl AnglePlan {
     /// `count` angles evenly round the table (`--angles N`), 1..=360.
     pub fn count(count: u32) -> Result<Self, MergeError> {
-        if !(1..=360).contains(&count) {
-            return Err(MergeError::Invalid(format!("--angles {count} is out of range (1..=360)")));
+        let (min, max) = (1, 360);
+        if !(min..=max).contains(&count) {
+            return Err(MergeError::AngleCount { count, min, max });
         }
         Self::step(360.0 / f64::from(count))
     }
 
     /// Angles `0, step, 2·step, …` below 360° (`--step-deg`), step in `[1, 360]`.
     pub fn step(step_deg: f64) -> Result<Self, MergeError> {
-        if !(1.0..=360.0).contains(&step_deg) {
-            return Err(MergeError::Invalid(format!(
-                "--step-deg {step_deg} is out of range (1..=360)"
-            )));
+        let (min, max) = (1.0, 360.0);
+        if !(min..=max).contains(&step_deg) {
+            return Err(MergeError::AngleStep { step_deg, min, max });
         }
         let n = (360.0 / step_deg - 1e-9).floor() as usize + 1;
         Ok(Self { angles_deg: (0..n).map(|i| i as f64 * step_deg).collect() })
