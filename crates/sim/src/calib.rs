@@ -176,24 +176,19 @@ const VIGNETTING: f64 = 0.3;
 impl CalibSim {
     /// Checks the values; the message names the parameter and its limit.
     pub fn check(&self) -> Result<(), SimError> {
-        let bad = |m: String| Err(SimError::Invalid(m));
+        let bad = |option, value, limit| Err(SimError::OutOfRange { option, value, limit });
         if !(1..=200).contains(&self.poses) {
-            return bad(format!("poses must be 1..=200 (got {})", self.poses));
+            return bad("poses", self.poses as f64, "1..=200");
         }
-        if !(2..=100).contains(&self.cols) || !(2..=100).contains(&self.rows) {
-            return bad(format!(
-                "board must have 2..=100 inner corners per side (got {}x{})",
-                self.cols, self.rows
-            ));
+        let (min, max) = (2, 100);
+        if !(min..=max).contains(&self.cols) || !(min..=max).contains(&self.rows) {
+            return Err(SimError::BoardCorners { cols: self.cols, rows: self.rows, min, max });
         }
         if !(self.square_mm.is_finite() && self.square_mm > 0.5 && self.square_mm < 500.0) {
-            return bad(format!("square must be 0.5..500 mm (got {})", self.square_mm));
+            return bad("square", self.square_mm, "0.5..500 mm");
         }
         if !(self.distance_mm.is_finite() && self.distance_mm >= 50.0) {
-            return bad(format!(
-                "board distance must be at least 50 mm (got {})",
-                self.distance_mm
-            ));
+            return bad("board distance", self.distance_mm, "at least 50 mm");
         }
         Ok(())
     }
@@ -491,7 +486,8 @@ fn quantise(linear: &[f32], w: usize, h: usize, sigma: f64, seed: u64) -> Grid<u
 }
 
 fn write_png(path: &Path, img: &Grid<u8>) -> Result<(), SimError> {
-    let png = encode_png(img).map_err(|m| SimError::Invalid(format!("{}: {m}", path.display())))?;
+    let png =
+        encode_png(img).map_err(|message| SimError::Encode { path: path.to_owned(), message })?;
     atomic_write(path, &png).map_err(|source| SimError::Io { path: path.to_owned(), source })
 }
 

@@ -91,7 +91,7 @@ impl TruthInfo {
         let path = capture_dir.join(TRUTH_DIR).join("truth.toml");
         let text = std::fs::read_to_string(&path)
             .map_err(|source| SimError::Io { path: path.clone(), source })?;
-        toml::from_str(&text).map_err(|e| SimError::Invalid(format!("{}: {e}", path.display())))
+        toml::from_str(&text).map_err(|source| SimError::Toml { path, source })
     }
 }
 
@@ -215,14 +215,14 @@ impl Simulator {
             spec.images.files.par_iter().enumerate().try_for_each(|(i, name)| {
                 let path = staging.join(name);
                 let png = fringe_recon::patterns::encode_png(&self.render(i))
-                    .map_err(|m| SimError::Invalid(format!("{}: {m}", path.display())))?;
+                    .map_err(|message| SimError::Encode { path: path.clone(), message })?;
                 atomic_write(&path, &png).map_err(io(path.clone()))
             })?;
             let gray_files = gray.as_ref().map_or(&[][..], |g| &g.files[..]);
             gray_files.par_iter().enumerate().try_for_each(|(j, name)| {
                 let path = staging.join(name);
                 let png = fringe_recon::patterns::encode_png(&self.render_gray(j))
-                    .map_err(|m| SimError::Invalid(format!("{}: {m}", path.display())))?;
+                    .map_err(|message| SimError::Encode { path: path.clone(), message })?;
                 atomic_write(&path, &png).map_err(io(path.clone()))
             })?;
             self.write_truth(staging, &truth, &info)?;
@@ -246,10 +246,7 @@ pub fn write_folder(
     };
     if dir.exists() {
         if !dir.is_dir() {
-            return Err(SimError::Invalid(format!(
-                "{}: exists and is not a folder",
-                dir.display()
-            )));
+            return Err(SimError::NotAFolder { path: dir.to_owned() });
         }
         let manifest = dir.join(CAPTURE_FILE);
         match std::fs::remove_file(&manifest) {

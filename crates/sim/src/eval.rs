@@ -19,7 +19,7 @@
 //! never reads `truth/`.
 
 use std::f64::consts::{PI, TAU};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use fringe_recon::io::npy;
 use fringe_recon::manifest::{MANIFEST_FILE, Manifest};
@@ -46,19 +46,20 @@ impl TruthMaps {
     /// Reads `DIR/truth/{depth,projector_x,modulation}.npy`.
     pub fn load(capture_dir: &Path) -> Result<Self, SimError> {
         let dir = capture_dir.join(TRUTH_DIR);
-        let read_err =
-            |p: &Path, e: npy::NpyError| SimError::Invalid(format!("{}: {e}", p.display()));
+        let read_err = |path: PathBuf| move |source| SimError::Npy { path, source };
         let p = dir.join("depth.npy");
-        let (shape, depth) = npy::read::<f32>(&p).map_err(|e| read_err(&p, e))?;
+        let (shape, depth) = npy::read::<f32>(&p).map_err(read_err(p))?;
         let p = dir.join("projector_x.npy");
-        let (shape_x, projector_x) = npy::read::<f64>(&p).map_err(|e| read_err(&p, e))?;
+        let (shape_x, projector_x) = npy::read::<f64>(&p).map_err(read_err(p))?;
         let p = dir.join("modulation.npy");
-        let (shape_b, modulation) = npy::read::<f32>(&p).map_err(|e| read_err(&p, e))?;
+        let (shape_b, modulation) = npy::read::<f32>(&p).map_err(read_err(p))?;
         if shape.len() != 2 || shape != shape_x || shape != shape_b {
-            return Err(SimError::Invalid(format!(
-                "{}: truth maps have different shapes {shape:?}, {shape_x:?}, {shape_b:?}",
-                dir.display()
-            )));
+            return Err(SimError::TruthShapes {
+                dir,
+                depth: shape,
+                projector_x: shape_x,
+                modulation: shape_b,
+            });
         }
         Ok(Self { width: shape[1], height: shape[0], depth, projector_x, modulation })
     }
@@ -215,20 +216,22 @@ pub struct Evaluation {
     pub phase_error: Vec<f32>,
 }
 
-fn invalid(path: &Path, what: impl std::fmt::Display) -> SimError {
-    SimError::Invalid(format!("{}: {what}", path.display()))
+fn read_map(path: &Path) -> Result<Vec<f32>, SimError> {
+    npy::read::<f32>(path)
+        .map(|(_, d)| d)
+        .map_err(|source| SimError::Npy { path: path.to_owned(), source })
 }
 
-fn read_map(path: &Path) -> Result<Vec<f32>, SimError> {
-    npy::read::<f32>(path).map(|(_, d)| d).map_err(|e| invalid(path, e))
+fn missing(path: PathBuf, field: &'static str) -> SimError {
+    SimError::MissingField { path, field }
 }
 
 /// The manifest fields the evaluation needs: phase frequency and whether it is relative.
 fn manifest_phase(recon_dir: &Path) -> Result<(u32, bool), SimError> {
-    let m = Manifest::load(recon_dir).map_err(|e| SimError::Invalid(e.to_string()))?;
+    let m = Manifest::load(recon_dir)?;
     let f = m
         .phase_frequency
-        .ok_or_else(|| invalid(&recon_dir.join(MANIFEST_FILE), "no phase_frequency"))?;
+        .ok_or_else(|| missing(recon_dir.join(MANIFEST_FILE), "phase_frequency"))?;
     Ok((f, m.is_relative()))
 }
 
@@ -237,10 +240,11 @@ fn truth_noise_sigma(capture_dir: &Path) -> Result<f64, SimError> {
     let path = capture_dir.join(TRUTH_DIR).join("truth.toml");
     let text = std::fs::read_to_string(&path)
         .map_err(|source| SimError::Io { path: path.clone(), source })?;
-    let t: toml::Table = text.parse().map_err(|e| invalid(&path, e))?;
+    let t: toml::Table =
+        text.parse().map_err(|source| SimError::Toml { path: path.clone(), source })?;
     t.get("noise_sigma")
         .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
-        .ok_or_else(|| invalid(&path, "no noise_sigma"))
+        .ok_or_else(|| missing(path, "noise_sigma"))
 }
 
 /// Compares the reconstruction folder `recon_dir` (its `phase.npy`, `depth.npy` when present
@@ -251,22 +255,20 @@ pub fn evaluate(
     strong_modulation: f64,
 ) -> Result<Evaluation, SimError> {
     let truth = TruthMaps::load(capture_dir)?;
-    let spec = fringe_recon::CaptureSpec::load(capture_dir)
-        .map_err(|e| SimError::Invalid(e.to_string()))?;
+    let spec = fringe_recon::CaptureSpec::load(capture_dir)?;
     let (frequency, relative) = manifest_phase(recon_dir)?;
     let phase_path = recon_dir.join("phase.npy");
     let mut phase = read_map(&phase_path)?;
     if phase.len() != truth.projector_x.len() {
-        return Err(invalid(
-            &phase_path,
-            format!("{} pixels but the truth has {}x{}", phase.len(), truth.width, truth.height),
-        ));
+        let (width, height) = (truth.width, truth.height);
+        return Err(SimError::MapSize { path: phase_path, pixels: phase.len(), width, height });
     }
     let depth_path = recon_dir.join("depth.npy");
     // The depth of a relative phase is offset by its unknown 2πk: not comparable.
     let depth = if depth_path.is_file() && !relative { Some(read_map(&depth_path)?) } else { None };
-    if depth.as_ref().is_some_and(|d| d.len() != phase.len()) {
-        return Err(invalid(&depth_path, "size differs from phase.npy"));
+    if let Some(d) = depth.as_ref().filter(|d| d.len() != phase.len()) {
+        let (width, height) = (truth.width, truth.height);
+        return Err(SimError::MapSize { path: depth_path, pixels: d.len(), width, height });
     }
     let extent = spec.pattern.extent();
     let aligned_orders =
@@ -366,7 +368,10 @@ impl Evaluation {
             .with_range(Range::Symmetric);
         let png = viz::render_map(&self.phase_error, w, h, &style)
             .and_then(|img| viz::encode_png(&img))
-            .map_err(|e| invalid(&recon_dir.join(PHASE_ERROR_PNG), e))?;
+            .map_err(|source| SimError::Picture {
+                path: recon_dir.join(PHASE_ERROR_PNG),
+                source,
+            })?;
         let json = serde_json::to_vec_pretty(&self.to_json(capture_dir)).expect("json serialises");
         for (name, bytes) in
             [(PHASE_ERROR_NPY, npy_bytes), (PHASE_ERROR_PNG, png), (EVALUATION_FILE, json)]

@@ -124,29 +124,29 @@ impl Default for SimOptions {
 impl SimOptions {
     /// Checks the values; the message names the option and the limit.
     pub fn check(&self) -> Result<(), SimError> {
-        let bad = |m: String| Err(SimError::Invalid(m));
+        let bad = |option, value, limit| Err(SimError::OutOfRange { option, value, limit });
         if !(self.noise_sigma.is_finite() && (0.0..=100.0).contains(&self.noise_sigma)) {
-            return bad(format!("noise must be 0..=100 grey levels (got {})", self.noise_sigma));
+            return bad("noise", self.noise_sigma, "0..=100 grey levels");
         }
         if !(self.full_well.is_finite() && self.full_well >= 1.0) {
-            return bad(format!("full well must be at least 1 electron (got {})", self.full_well));
+            return bad("full well", self.full_well, "at least 1 electron");
         }
         if !(self.gamma.is_finite() && (0.1..=10.0).contains(&self.gamma)) {
-            return bad(format!("gamma must be between 0.1 and 10 (got {})", self.gamma));
+            return bad("gamma", self.gamma, "between 0.1 and 10");
         }
         if !(self.gain.is_finite() && self.gain > 0.0 && self.gain <= 1e4) {
-            return bad(format!("gain must be in (0, 10000] grey levels (got {})", self.gain));
+            return bad("gain", self.gain, "in (0, 10000] grey levels");
         }
         if !(self.ambient.is_finite() && (0.0..=10.0).contains(&self.ambient)) {
-            return bad(format!("ambient must be 0..=10 (got {})", self.ambient));
+            return bad("ambient", self.ambient, "0..=10");
         }
         if let Some(a) = self.albedo
             && !(a.is_finite() && (0.0..=1.0).contains(&a))
         {
-            return bad(format!("albedo must be 0..=1 (got {a})"));
+            return bad("albedo", a, "0..=1");
         }
         if !(self.blur_sigma.is_finite() && (0.0..=20.0).contains(&self.blur_sigma)) {
-            return bad(format!("blur must be 0..=20 camera pixels (got {})", self.blur_sigma));
+            return bad("blur", self.blur_sigma, "0..=20 camera pixels");
         }
         Ok(())
     }
@@ -334,21 +334,24 @@ impl Simulator {
         options: SimOptions,
     ) -> Result<Self, SimError> {
         options.check()?;
-        patterns.check().map_err(|e| SimError::Invalid(e.to_string()))?;
-        rig.camera.check("camera").map_err(SimError::Invalid)?;
-        rig.projector.check("projector").map_err(SimError::Invalid)?;
-        rig.pose.check().map_err(SimError::Invalid)?;
-        if (patterns.width, patterns.height) != (rig.projector.width, rig.projector.height) {
-            return Err(SimError::Invalid(format!(
-                "pattern size {}x{} does not match the projector's {}x{}",
-                patterns.width, patterns.height, rig.projector.width, rig.projector.height
-            )));
+        patterns.check()?;
+        rig.camera.check("camera").map_err(SimError::RigModel)?;
+        rig.projector.check("projector").map_err(SimError::RigModel)?;
+        rig.pose.check().map_err(SimError::RigModel)?;
+        let projector = (rig.projector.width, rig.projector.height);
+        if (patterns.width, patterns.height) != projector {
+            return Err(SimError::PatternSize {
+                patterns: (patterns.width, patterns.height),
+                projector,
+            });
         }
-        let (cw, ch) = (rig.camera.width, rig.camera.height);
-        if u64::from(cw) * u64::from(ch) > 64 << 20 || cw > 32768 || ch > 32768 {
-            return Err(SimError::Invalid(format!(
-                "camera {cw}x{ch} is too large: at most 32768 per side and 64 Mpixel"
-            )));
+        let (width, height) = (rig.camera.width, rig.camera.height);
+        let (max_side, max_pixels) = (32768, 64 << 20);
+        if u64::from(width) * u64::from(height) > max_pixels
+            || width > max_side
+            || height > max_side
+        {
+            return Err(SimError::CameraTooLarge { width, height, max_side, max_pixels });
         }
         let geometry = trace(&scene, &rig, &options);
         let harmonic = first_harmonic(&patterns, options.gamma);
@@ -360,7 +363,7 @@ impl Simulator {
     /// Also shows the Gray code `spec` (after the fringes), which must fit the pattern set
     /// ([`PatternSet::check_gray`]: one of its frequencies, enough bits, a file per frame).
     pub fn with_gray(mut self, spec: GraySpec) -> Result<Self, SimError> {
-        self.patterns.check_gray(&spec).map_err(|e| SimError::Invalid(e.to_string()))?;
+        self.patterns.check_gray(&spec)?;
         let images = (self.options.sampling == Sampling::Pixels).then(|| {
             PixelPatterns::new(
                 (0..spec.frame_count()).map(|j| self.patterns.render_gray(&spec, j)).collect(),
