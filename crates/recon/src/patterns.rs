@@ -44,9 +44,113 @@ pub const MAX_STEPS: u32 = 64;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PatternError {
-    /// A parameter is outside what can be displayed; the message names it and the limit.
-    #[error("{0}")]
-    Invalid(String),
+    /// The pattern width or height is out of range.
+    #[error("pattern size {width}x{height} is out of range: width and height must be 1..={max}")]
+    Size {
+        /// Width asked for.
+        width: u32,
+        /// Height asked for.
+        height: u32,
+        /// Largest side ([`MAX_SIDE`]).
+        max: u32,
+    },
+    /// The number of phase steps is out of range.
+    #[error("steps must be 1..={max} (got {steps})")]
+    Steps {
+        /// Steps asked for.
+        steps: u32,
+        /// Most steps ([`MAX_STEPS`]).
+        max: u32,
+    },
+    /// The set lists no frequency.
+    #[error("at least one frequency is needed")]
+    NoFrequency,
+    /// A frequency of 0 periods.
+    #[error("frequency 0 has no fringes: frequencies must be at least 1")]
+    ZeroFrequency,
+    /// A frequency whose period is shorter than 2 pixels.
+    #[error(
+        "frequency {frequency} is beyond the Nyquist limit of {limit} periods for a pattern \
+         {axis} of {extent} pixels (a period needs at least 2 pixels)"
+    )]
+    BeyondNyquist {
+        /// The frequency (periods across the pattern).
+        frequency: u32,
+        /// Most periods the axis holds (`extent / 2`).
+        limit: u32,
+        /// `"width"` or `"height"`: the phase axis.
+        axis: &'static str,
+        /// Pixels along the phase axis.
+        extent: u32,
+    },
+    /// A frequency listed twice.
+    #[error("frequency {frequency} is listed twice")]
+    DuplicateFrequency {
+        /// The frequency.
+        frequency: u32,
+    },
+    /// The shift direction is neither 1 nor -1.
+    #[error("shift must be 1 or -1 (got {shift})")]
+    Shift {
+        /// The shift given.
+        shift: i8,
+    },
+    /// The phase offset is not finite.
+    #[error("offset must be a finite number of radians (got {offset})")]
+    Offset {
+        /// The offset given.
+        offset: f64,
+    },
+    /// The pre-compensation gamma is out of range.
+    #[error("gamma must be between {min} and {max} (got {gamma})")]
+    Gamma {
+        /// The gamma given.
+        gamma: f64,
+        /// Smallest gamma.
+        min: f64,
+        /// Largest gamma.
+        max: f64,
+    },
+    /// The bit depth is out of range.
+    #[error("bit depth must be 1..={max} (got {depth})")]
+    BitDepth {
+        /// The depth given.
+        depth: u8,
+        /// Deepest (8).
+        max: u8,
+    },
+    /// The Gray code's frequency is not one of the set's.
+    #[error(
+        "Gray-code frequency {frequency} is not one of the pattern frequencies {frequencies:?}"
+    )]
+    GrayFrequency {
+        /// The Gray code's frequency.
+        frequency: u32,
+        /// The set's frequencies.
+        frequencies: Vec<u32>,
+    },
+    /// The Gray code's bits cannot number the half periods, or exceed 16.
+    #[error("Gray code of frequency {frequency} needs {min}..={max} bits (got {bits})")]
+    GrayBits {
+        /// The Gray code's frequency.
+        frequency: u32,
+        /// Its bits.
+        bits: u32,
+        /// Bits needed for `2 * frequency` half periods.
+        min: u32,
+        /// Most bits (16).
+        max: u32,
+    },
+    /// The Gray code names a different number of files than it has frames.
+    #[error("Gray code of {bits} bits needs {needed} file names (got {got})")]
+    GrayFiles {
+        /// Its bits.
+        bits: u32,
+        /// Frames (files needed).
+        needed: usize,
+        /// Files named.
+        got: usize,
+    },
     /// A file could not be written.
     #[error("{path}: cannot write: {source}")]
     Io {
@@ -123,18 +227,15 @@ impl PatternSet {
 
     /// Checks every parameter; the error names the parameter and its limit.
     pub fn check(&self) -> Result<(), PatternError> {
-        let bad = |m: String| Err(PatternError::Invalid(m));
-        if !(1..=MAX_SIDE).contains(&self.width) || !(1..=MAX_SIDE).contains(&self.height) {
-            return bad(format!(
-                "pattern size {}x{} is out of range: width and height must be 1..={MAX_SIDE}",
-                self.width, self.height
-            ));
+        let (width, height) = (self.width, self.height);
+        if !(1..=MAX_SIDE).contains(&width) || !(1..=MAX_SIDE).contains(&height) {
+            return Err(PatternError::Size { width, height, max: MAX_SIDE });
         }
         if !(1..=MAX_STEPS).contains(&self.steps) {
-            return bad(format!("steps must be 1..={MAX_STEPS} (got {})", self.steps));
+            return Err(PatternError::Steps { steps: self.steps, max: MAX_STEPS });
         }
         if self.frequencies.is_empty() {
-            return bad("at least one frequency is needed".into());
+            return Err(PatternError::NoFrequency);
         }
         let extent = self.extent();
         let axis = match self.orientation {
@@ -143,31 +244,30 @@ impl PatternSet {
         };
         for (i, &f) in self.frequencies.iter().enumerate() {
             if f == 0 {
-                return bad("frequency 0 has no fringes: frequencies must be at least 1".into());
+                return Err(PatternError::ZeroFrequency);
             }
             if 2 * u64::from(f) > u64::from(extent) {
-                return bad(format!(
-                    "frequency {f} is beyond the Nyquist limit of {} periods for a pattern {axis} of {extent} pixels (a period needs at least 2 pixels)",
-                    extent / 2
-                ));
+                let limit = extent / 2;
+                return Err(PatternError::BeyondNyquist { frequency: f, limit, axis, extent });
             }
             if self.frequencies[..i].contains(&f) {
-                return bad(format!("frequency {f} is listed twice"));
+                return Err(PatternError::DuplicateFrequency { frequency: f });
             }
         }
         if self.shift != 1 && self.shift != -1 {
-            return bad(format!("shift must be 1 or -1 (got {})", self.shift));
+            return Err(PatternError::Shift { shift: self.shift });
         }
         if !self.offset.is_finite() {
-            return bad("offset must be a finite number of radians".into());
+            return Err(PatternError::Offset { offset: self.offset });
         }
-        if let Some(g) = self.gamma
-            && !(g.is_finite() && (0.1..=10.0).contains(&g))
+        let (min, max) = (0.1, 10.0);
+        if let Some(gamma) = self.gamma
+            && !(gamma.is_finite() && (min..=max).contains(&gamma))
         {
-            return bad(format!("gamma must be between 0.1 and 10 (got {g})"));
+            return Err(PatternError::Gamma { gamma, min, max });
         }
         if !(1..=8).contains(&self.bit_depth) {
-            return bad(format!("bit depth must be 1..=8 (got {})", self.bit_depth));
+            return Err(PatternError::BitDepth { depth: self.bit_depth, max: 8 });
         }
         Ok(())
     }
@@ -282,13 +382,10 @@ impl PatternSet {
     /// (`None`: the highest, whose absolute phase is the most precise and is what the decoder
     /// reports), with the conventional file names ([`GraySpec::new`]).
     pub fn gray_spec(&self, frequency: Option<u32>) -> Result<GraySpec, PatternError> {
-        let f =
-            match frequency {
-                Some(f) => f,
-                None => *self.frequencies.iter().max().ok_or_else(|| {
-                    PatternError::Invalid("at least one frequency is needed".into())
-                })?,
-            };
+        let f = match frequency {
+            Some(f) => f,
+            None => *self.frequencies.iter().max().ok_or(PatternError::NoFrequency)?,
+        };
         let spec = GraySpec::new(f);
         self.check_gray(&spec)?;
         Ok(spec)
@@ -297,27 +394,18 @@ impl PatternSet {
     /// Checks that `gray` can be displayed with this set: its frequency is one of the set's,
     /// its bits (at most 16) can number the `2f` half periods, and it names a file per frame.
     pub fn check_gray(&self, gray: &GraySpec) -> Result<(), PatternError> {
-        let bad = |m: String| Err(PatternError::Invalid(m));
-        if !self.frequencies.contains(&gray.frequency) {
-            return bad(format!(
-                "Gray-code frequency {} is not one of the pattern frequencies {:?}",
-                gray.frequency, self.frequencies
-            ));
+        let frequency = gray.frequency;
+        if !self.frequencies.contains(&frequency) {
+            let frequencies = self.frequencies.clone();
+            return Err(PatternError::GrayFrequency { frequency, frequencies });
         }
-        let need = GraySpec::bits_for(gray.frequency);
-        if !(need..=16).contains(&gray.bits) {
-            return bad(format!(
-                "Gray code of frequency {} needs {need}..=16 bits (got {})",
-                gray.frequency, gray.bits
-            ));
+        let (min, max) = (GraySpec::bits_for(frequency), 16);
+        if !(min..=max).contains(&gray.bits) {
+            return Err(PatternError::GrayBits { frequency, bits: gray.bits, min, max });
         }
-        if gray.files.len() != gray.frame_count() {
-            return bad(format!(
-                "Gray code of {} bits needs {} file names (got {})",
-                gray.bits,
-                gray.frame_count(),
-                gray.files.len()
-            ));
+        let (needed, got) = (gray.frame_count(), gray.files.len());
+        if got != needed {
+            return Err(PatternError::GrayFiles { bits: gray.bits, needed, got });
         }
         Ok(())
     }
@@ -510,6 +598,22 @@ mod tests {
         assert!(err(PatternSet { steps: 0, ..Default::default() }).contains("steps"));
         assert!(err(PatternSet { gamma: Some(-1.0), ..Default::default() }).contains("gamma"));
         assert!(err(PatternSet { width: 0, ..Default::default() }).contains("0x1140"));
+        // The typed reasons carry the value and the limit.
+        let check = |s: PatternSet| s.check().unwrap_err();
+        let e = check(PatternSet { frequencies: vec![457], ..Default::default() });
+        let want =
+            PatternError::BeyondNyquist { frequency: 457, limit: 456, axis: "width", extent: 912 };
+        assert_eq!(format!("{e:?}"), format!("{want:?}"));
+        let e = check(PatternSet { steps: 65, ..Default::default() });
+        assert!(matches!(e, PatternError::Steps { steps: 65, max: 64 }), "{e:?}");
+        let e = check(PatternSet { shift: 2, ..Default::default() });
+        assert!(matches!(e, PatternError::Shift { shift: 2 }), "{e:?}");
+        let e = PatternSet::default().check_gray(&GraySpec { bits: 17, ..GraySpec::new(73) });
+        let e = e.unwrap_err();
+        assert!(
+            matches!(e, PatternError::GrayBits { frequency: 73, bits: 17, max: 16, .. }),
+            "{e:?}"
+        );
     }
 
     #[test]
