@@ -167,3 +167,19 @@ fn union(views: &[View], keep: impl Fn(usize) -> bool) -> View {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn angle_plans_out_of_range_name_the_value_and_the_limit() {
+        let e = AnglePlan::count(361).unwrap_err();
+        assert!(matches!(e, MergeError::AngleCount { count: 361, min: 1, max: 360 }), "{e:?}");
+        assert_eq!(e.to_string(), "--angles 361 is out of range (1..=360)");
+        let e = AnglePlan::step(0.5).unwrap_err();
+        assert!(matches!(e, MergeError::AngleStep { step_deg: 0.5, .. }), "{e:?}");
+        assert!(matches!(AnglePlan::step(f64::NAN), Err(MergeError::AngleStep { .. })));
+        assert_eq!(AnglePlan::count(360).unwrap().angles_deg.len(), 360);
+    }
+}

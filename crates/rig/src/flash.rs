@@ -519,6 +519,138 @@ struct Flasher<'d, 'p, T: Transport> {
 }
 
 impl<T: Transport> Flasher<'_, '_, T> {
+    /// S2 step 4: the flash IDs, the part they name and the sectors `first..=last` an image
+    /// of `len` bytes covers; then waits out an operation an interrupted run left running.
+    fn identify(
+        &mut self,
+        len: u32,
+    ) -> Result<(&'static FlashPart, u32, u32), FlashError<T::Error>> {
+        let man = self.dev.read(&BootloaderInfo(InfoSelector::ManufacturerId))?;
+        let manufacturer = man
+            .manufacturer_id()
+            .ok_or(FlashError::ShortReply { what: "manufacturer ID", len: man.0.len() })?;
+        let devr = self.dev.read(&BootloaderInfo(InfoSelector::DeviceId))?;
+        let device = devr
+            .device_id()
+            .ok_or(FlashError::ShortReply { what: "device ID", len: devr.0.len() })?;
+        let part = FlashPart::lookup(manufacturer, device)
+            .ok_or(FlashError::UnknownFlash { manufacturer, device })?;
+        if len > part.size() {
+            return Err(FlashError::TooLarge {
+                len: len as usize,
+                part: part.name,
+                size: part.size(),
+            });
+        }
+        let first = part.sector_of(FLASH_START);
+        if part.sector_start(first) != FLASH_START {
+            return Err(FlashError::BootloaderSector {
+                part: part.name,
+                start: part.sector_start(first),
+            });
+        }
+        let mut last = part.sector_of(len);
+        if part.sector_start(last) == len {
+            last -= 1;
+        }
+        wait(self.dev, self.opts.timing.after_ids_ms);
+        // Not S2, and only after an interrupted run: an erase or checksum still running
+        // (status bit 3 of the latest ID reply) would swallow the messages without ACK that
+        // follow.
+        if devr.busy() {
+            self.progress.note("flash busy with an operation an interrupted run started: waiting");
+            self.wait_ready("previous operation")?;
+        }
+        Ok((part, first, last))
+    }
+
+    /// Compares sector `s` (flash offsets `a..e`) with `image`: `None` when it holds the
+    /// same bytes, else `(s, needs erase)`.
+    fn compare_sector(
+        &mut self,
+        image: &[u8],
+        s: u32,
+        a: u32,
+        e: u32,
+        images: &[(u32, u32)],
+    ) -> Result<Option<(u32, bool)>, FlashError<T::Error>> {
+        let n = e - a;
+        let whole = self.device_sum(a, n)?;
+        if whole != byte_sum(&image[a as usize..e as usize]) {
+            // A sum of 0xFF per byte means every byte is 0xFF (no byte exceeds it, no wrap
+            // below 16 MiB): already erased, program without erasing.
+            return Ok(Some((s, whole as u64 != 0xFF * n as u64)));
+        }
+        // Same sum: confirm with window sums (content that moved, or a pattern replaced by
+        // one of the same sum).
+        let mut from = a;
+        for c in probe_cuts(a, e, s, images) {
+            if self.device_sum(from, c - from)? != byte_sum(&image[from as usize..c as usize]) {
+                return Ok(Some((s, true)));
+            }
+            from = c;
+        }
+        Ok(None)
+    }
+
+    /// S2 steps 6–8 for the `dirty` sectors `(sector, needs erase)`: erase, then address,
+    /// size and download. Returns whether the last range set is the whole `[0x20000, end)`.
+    fn write_sectors(
+        &mut self,
+        image: &[u8],
+        part: &FlashPart,
+        dirty: &mut [(u32, bool)],
+        report: &mut FlashReport,
+    ) -> Result<bool, FlashError<T::Error>> {
+        let len = image.len() as u32;
+        if dirty.len() as u32 == report.sectors_total {
+            // Every sector differs (or Full): exactly TI's steps — erase every sector, even
+            // one found blank, and one address/size/download run over the whole range.
+            dirty.iter_mut().for_each(|d| d.1 = true);
+        }
+        // S2 step 6: erase.
+        let erase: Vec<u32> = dirty.iter().filter(|d| d.1).map(|d| d.0).collect();
+        self.progress.begin(Phase::Erasing, erase.len() as u64);
+        for &s in &erase {
+            self.erase(part, s)?;
+            self.progress.advance(1);
+        }
+        report.sectors_erased = erase.len() as u32;
+        let dirty: Vec<u32> = dirty.iter().map(|d| d.0).collect();
+        report.sectors_written = dirty.len() as u32;
+        // S2 steps 7–8: address, size, download. Every sector rewritten: one run over
+        // [0x20000, end), as S2. Otherwise one run per group of adjacent sectors, without
+        // their long 0xFF stretches.
+        let partial = (dirty.len() as u32) < report.sectors_total;
+        let mut runs: Vec<(u32, u32)> = Vec::new();
+        for &s in &dirty {
+            let (a, e) = (part.sector_start(s).max(FLASH_START), part.sector_end(s).min(len));
+            let before = runs.len();
+            if partial {
+                data_pieces(image, a, e, &mut runs);
+            } else {
+                runs.push((a, e));
+            }
+            report.bytes_skipped +=
+                (e - a) as u64 - runs[before..].iter().map(|r| (r.1 - r.0) as u64).sum::<u64>();
+            // Join with the previous sector's last piece when they touch.
+            if before > 0 && runs.len() > before && runs[before - 1].1 == runs[before].0 {
+                runs[before - 1].1 = runs[before].1;
+                runs.remove(before);
+            }
+        }
+        let total: u64 = runs.iter().map(|r| (r.1 - r.0) as u64).sum();
+        self.progress.begin(Phase::Downloading, total);
+        let mut whole_range_set = false;
+        for &(a, e) in &runs {
+            self.set_address(a)?;
+            self.set_size(e - a)?;
+            self.download(&image[a as usize..e as usize], report)?;
+            whole_range_set = (a, e) == (FLASH_START, len);
+        }
+        Ok(whole_range_set)
+    }
+
     fn status(&mut self) -> Result<BootloaderReply, FlashError<T::Error>> {
         Ok(self.dev.read(&BootloaderInfo(InfoSelector::Checksum))?)
     }
@@ -748,37 +880,7 @@ pub fn flash<T: Transport>(
     let resumed = f.enter()?;
     f.dev.write(&EnterProgrammingMode)?;
 
-    // S2 step 4: flash IDs.
-    let man = f.dev.read(&BootloaderInfo(InfoSelector::ManufacturerId))?;
-    let manufacturer = man
-        .manufacturer_id()
-        .ok_or(FlashError::ShortReply { what: "manufacturer ID", len: man.0.len() })?;
-    let devr = f.dev.read(&BootloaderInfo(InfoSelector::DeviceId))?;
-    let device =
-        devr.device_id().ok_or(FlashError::ShortReply { what: "device ID", len: devr.0.len() })?;
-    let part = FlashPart::lookup(manufacturer, device)
-        .ok_or(FlashError::UnknownFlash { manufacturer, device })?;
-    if len > part.size() {
-        return Err(FlashError::TooLarge { len: image.len(), part: part.name, size: part.size() });
-    }
-    let first = part.sector_of(FLASH_START);
-    if part.sector_start(first) != FLASH_START {
-        return Err(FlashError::BootloaderSector {
-            part: part.name,
-            start: part.sector_start(first),
-        });
-    }
-    let mut last = part.sector_of(len);
-    if part.sector_start(last) == len {
-        last -= 1;
-    }
-    wait(f.dev, t.after_ids_ms);
-    // Not S2, and only after an interrupted run: an erase or checksum still running (status
-    // bit 3 of the latest ID reply) would swallow the messages without ACK that follow.
-    if devr.busy() {
-        f.progress.note("flash busy with an operation an interrupted run started: waiting");
-        f.wait_ready("previous operation")?;
-    }
+    let (part, first, last) = f.identify(len)?;
 
     let host_sum = byte_sum(&image[FLASH_START as usize..]);
     let mut report = FlashReport {
@@ -823,27 +925,8 @@ pub fn flash<T: Transport>(
             f.progress.begin(Phase::Comparing, (len - FLASH_START) as u64);
             for s in first..=last {
                 let (a, e) = sector_part(s);
-                let n = e - a;
-                let whole = f.device_sum(a, n)?;
-                if whole == byte_sum(&image[a as usize..e as usize]) {
-                    // Same sum: confirm with window sums (content that moved, or a pattern
-                    // replaced by one of the same sum).
-                    let mut from = a;
-                    for c in probe_cuts(a, e, s, &images) {
-                        if f.device_sum(from, c - from)?
-                            != byte_sum(&image[from as usize..c as usize])
-                        {
-                            dirty.push((s, true));
-                            break;
-                        }
-                        from = c;
-                    }
-                } else {
-                    // A sum of 0xFF per byte means every byte is 0xFF (no byte exceeds it, no
-                    // wrap below 16 MiB): already erased, program without erasing.
-                    dirty.push((s, whole as u64 != 0xFF * n as u64));
-                }
-                f.progress.advance(n as u64);
+                dirty.extend(f.compare_sector(image, s, a, e, &images)?);
+                f.progress.advance((e - a) as u64);
             }
         }
     }
@@ -859,50 +942,7 @@ pub fn flash<T: Transport>(
             });
         }
     } else {
-        if dirty.len() as u32 == report.sectors_total {
-            // Every sector differs (or Full): exactly TI's steps — erase every sector, even
-            // one found blank, and one address/size/download run over the whole range.
-            dirty.iter_mut().for_each(|d| d.1 = true);
-        }
-        // S2 step 6: erase.
-        let erase: Vec<u32> = dirty.iter().filter(|d| d.1).map(|d| d.0).collect();
-        f.progress.begin(Phase::Erasing, erase.len() as u64);
-        for &s in &erase {
-            f.erase(part, s)?;
-            f.progress.advance(1);
-        }
-        report.sectors_erased = erase.len() as u32;
-        let dirty: Vec<u32> = dirty.iter().map(|d| d.0).collect();
-        report.sectors_written = dirty.len() as u32;
-        // S2 steps 7–8: address, size, download. Every sector rewritten: one run over
-        // [0x20000, end), as S2. Otherwise one run per group of adjacent sectors, without
-        // their long 0xFF stretches.
-        let partial = (dirty.len() as u32) < report.sectors_total;
-        let mut runs: Vec<(u32, u32)> = Vec::new();
-        for &s in &dirty {
-            let (a, e) = sector_part(s);
-            let before = runs.len();
-            if partial {
-                data_pieces(image, a, e, &mut runs);
-            } else {
-                runs.push((a, e));
-            }
-            report.bytes_skipped +=
-                (e - a) as u64 - runs[before..].iter().map(|r| (r.1 - r.0) as u64).sum::<u64>();
-            // Join with the previous sector's last piece when they touch.
-            if before > 0 && runs.len() > before && runs[before - 1].1 == runs[before].0 {
-                runs[before - 1].1 = runs[before].1;
-                runs.remove(before);
-            }
-        }
-        let total: u64 = runs.iter().map(|r| (r.1 - r.0) as u64).sum();
-        f.progress.begin(Phase::Downloading, total);
-        for &(a, e) in &runs {
-            f.set_address(a)?;
-            f.set_size(e - a)?;
-            f.download(&image[a as usize..e as usize], &mut report)?;
-            whole_range_set = (a, e) == (FLASH_START, len);
-        }
+        whole_range_set = f.write_sectors(image, part, &mut dirty, &mut report)?;
     }
 
     // S2 step 9: checksum of the whole range. After a single run over the whole range (Full,
