@@ -2,6 +2,8 @@
 //! exposure/period rules, trigger sync, offline validation) and the firmware-image format.
 //!
 //! `no_std`, no USB; works on caller-supplied buffers.
+
+#![forbid(unsafe_code)]
 #![cfg_attr(not(feature = "std"), no_std)]
 
 #[cfg(feature = "alloc")]

@@ -27,9 +27,20 @@ fn every_bench_case_runs_and_reports_json() {
     ] {
         assert!(names.contains(&want), "case {want} missing from {names:?}");
     }
+    // The NumPy peer runs, or says why it could not (no python3 or NumPy here).
+    let peer = rows.iter().find(|r| r["name"] == "numpy-heterodyne").expect("the NumPy peer");
+    if peer["available"] == false {
+        eprintln!("NumPy peer unavailable: {}", peer["reason"]);
+        assert!(peer["reason"].as_str().is_some_and(|r| !r.is_empty()), "{peer}");
+    } else {
+        assert!(peer["default_decoder_speedup"].as_f64().is_some_and(|s| s > 0.0), "{peer}");
+    }
     for r in &rows {
         assert_eq!((r["width"].as_u64(), r["height"].as_u64()), (Some(150), Some(97)), "{r}");
         assert_eq!(r["repeat"].as_u64(), Some(2), "{r}");
+        if r["available"] == false {
+            continue;
+        }
         let m = r["median_ms"].as_f64().unwrap_or(f64::NAN);
         assert!(m > 0.0 && m.is_finite(), "{r}");
         assert!(r["min_ms"].as_f64() <= Some(m) && Some(m) <= r["max_ms"].as_f64(), "{r}");

@@ -309,6 +309,8 @@ fn bad_confidence_options_are_errors() {
         (&["--noise-sigma", "0"], &["--noise-sigma", "positive"]),
         (&["--min-confidence", "NaN"], &["--min-confidence", "finite"]),
         (&["--min-confidence", "1e9"], &["masked every one", "--min-confidence"]),
+        (&["--max-wrong-rate", "0"], &["--max-wrong-rate", "above 0 and below 1"]),
+        (&["--max-wrong-rate", "1.5"], &["--max-wrong-rate", "above 0 and below 1", "1.5"]),
     ] {
         let args: Vec<&str> = base.iter().chain(extra).copied().collect();
         fails_with(&args, needles);

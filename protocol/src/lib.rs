@@ -37,6 +37,8 @@
 //! With a transport: `Device::new(transport)` then `device.write(&DisplayMode::Pattern)?`,
 //! `device.get::<LedCurrent>()?`, `device.read(&GetMainStatus)?`, `device.send(&message)?`.
 //! Programming-mode (bootloader) commands are in [`command::bootloader`].
+
+#![forbid(unsafe_code)]
 #![cfg_attr(not(feature = "std"), no_std)]
 
 #[cfg(feature = "alloc")]

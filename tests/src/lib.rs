@@ -1,5 +1,7 @@
 //! Shared helpers for the workspace-level integration tests in `tests/tests/`.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 /// The project's `shared/` folder (sibling of the checkout), if present.

@@ -25,7 +25,8 @@ struct FusedStats {
     rms: f64,
     bound: f64,
     wrong: f64,
-    wrong_unflagged: usize,
+    /// Share of the lit pixels wrong and kept.
+    wrong_unflagged: f64,
     flagged: f64,
 }
 
@@ -39,22 +40,25 @@ fn fused_stats(sigma: f64) -> FusedStats {
     let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
     let n = w * h;
     let fused = FusedPlan::new(&spec.frequencies).unwrap();
-    // The streaming decode `fringe reconstruct --unwrap fused` runs, with its confidence test...
+    // The streaming decode `fringe reconstruct --unwrap fused` runs, with its default
+    // confidence test (an expected wrong-order share of at most 1e-4)...
     let mut conf = vec![0f32; n];
-    let test = ConfidenceTest { sigma: None, min_llr: 12.0 };
+    let test = ConfidenceTest::default();
     let s = plan.decode_fused(&fused, &refs, &mut dec, &mut conf, test, None);
     let valid: Vec<bool> = dec.mask.iter().map(|&m| m != 0).collect();
     // ...and without it (every decoded pixel's phase, to count wrong orders among them).
     let mut all = Decoded::new(w, h);
     let mut conf_all = vec![0f32; n];
-    let keep = ConfidenceTest { sigma: None, min_llr: f32::NEG_INFINITY };
+    let keep = ConfidenceTest::keep_all(None);
     let s_all = plan.decode_fused(&fused, &refs, &mut all, &mut conf_all, keep, None);
     assert_eq!((s_all.flagged, s_all.valid, s_all.kappa), (0, s.valid, s.kappa));
     assert_eq!(conf_all, conf, "the confidence map does not depend on the threshold");
     let before: Vec<bool> = all.mask.iter().map(|&m| m != 0).collect();
+    let p_max = fringe_recon::fused::wrong_order_probability(s.min_llr);
     for p in 0..n {
-        // The test masks exactly the pixels whose confidence is below the threshold.
-        assert_eq!(valid[p], before[p] && conf[p] >= 12.0, "pixel {p}");
+        // The test masks exactly the pixels whose probability of a wrong order is above the
+        // threshold.
+        assert_eq!(valid[p], before[p] && conf[p] <= p_max, "pixel {p}");
         if valid[p] {
             assert_eq!(dec.phase[p].to_bits(), all.phase[p].to_bits(), "pixel {p}");
         } else {
@@ -85,11 +89,19 @@ fn fused_stats(sigma: f64) -> FusedStats {
         let b = f64::from(dec.modulation[p]);
         sb += 2.0 / 4.0 * sigma * sigma / (b * b) * 73.0 * 73.0 / f2;
     }
+    eprintln!(
+        "σ={sigma}: {lit} lit, {wrong} wrong with no test (expected {:.1}), {} flagged, \
+         {wrong_unflagged} wrong kept (expected {:.2}), Λ threshold {:.2}",
+        s.expected_wrong * s.valid as f64,
+        s.flagged,
+        s.expected_wrong_kept * s.valid as f64,
+        s.min_llr
+    );
     FusedStats {
         rms: (se / ok as f64).sqrt(),
         bound: (sb / ok as f64).sqrt(),
         wrong: wrong as f64 / lit as f64,
-        wrong_unflagged,
+        wrong_unflagged: wrong_unflagged as f64 / lit as f64,
         flagged: s.flagged as f64 / s.valid.max(1) as f64,
     }
 }
@@ -107,6 +119,8 @@ fn fused_sigma_2_is_at_the_bound_with_no_wrong_orders() {
     );
     assert!(s.rms <= 1.05 * s.bound, "RMS {} vs bound {}", s.rms, s.bound);
     assert_eq!(s.wrong, 0.0);
+    // Nothing is wrong, so (almost) nothing is lost to the test.
+    assert!(s.flagged <= 1e-3, "flagged {}", s.flagged);
 }
 
 #[test]
@@ -122,7 +136,15 @@ fn fused_sigma_4_and_8_wrong_orders_are_few_and_all_flagged() {
             100.0 * s.flagged
         );
         assert!(s.wrong <= limit, "σ={sigma}: wrong {} > {limit}", s.wrong);
-        assert_eq!(s.wrong_unflagged, 0, "σ={sigma}: wrong pixels not flagged");
+        // The default rate: at most 1e-4 of the pixels wrong and kept, and at most three
+        // times as many pixels flagged as would be wrong with no test.
+        assert!(s.wrong_unflagged <= 1e-4, "σ={sigma}: {} wrong and kept", s.wrong_unflagged);
+        assert!(
+            s.flagged <= 3.0 * s.wrong,
+            "σ={sigma}: flagged {} vs wrong {}",
+            s.flagged,
+            s.wrong
+        );
         assert!(s.rms <= 1.10 * s.bound, "σ={sigma}: RMS {} vs bound {}", s.rms, s.bound);
     }
 }

@@ -49,6 +49,12 @@ fn fused_through_the_pipeline_writes_order_and_confidence_panels() {
         assert!(kinds.contains(&k), "{k} missing from {kinds:?}");
     }
     assert!((m["fused"]["noise_sigma"].as_f64().unwrap() - 2.0).abs() < 0.3);
+    // The confidence test's shares, at the default wrong-order rate.
+    assert_eq!(m["fused"]["max_wrong_rate"], 1e-4);
+    let kept = m["fused"]["expected_wrong_share_kept"].as_f64().unwrap();
+    assert!((0.0..=1e-4).contains(&kept), "{kept}");
+    assert!(m["fused"]["flagged_share"].as_f64().unwrap() < 0.01, "{}", m["fused"]);
+    assert!(m["fused"]["expected_wrong_share"].as_f64().is_some());
 }
 
 #[test]

@@ -21,6 +21,8 @@
 //! * [`report`]: the text summary and the HTML report;
 //! * [`guided`]: the pose-by-pose capture loop of a real rig.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 pub mod board;

@@ -19,6 +19,8 @@
 //! * [`scan`]: capture + reconstruction (+ evaluation on the virtual rig);
 //! * [`bench`]: host overhead per frame.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 pub mod bench;

@@ -3,6 +3,8 @@
 //! (`fringe_firmware::sequence::dither`), so that both dither the same way.
 //!
 //! `no_std` with no dependencies: it builds for the microcontroller targets too.
+
+#![forbid(unsafe_code)]
 #![no_std]
 
 /// 8×8 Bayer index matrix `M[row][column]`, values `0..64`, each once: thresholding a level

@@ -17,6 +17,8 @@
 //! The merged model is a point cloud with normals (a mesh — Poisson or ball pivoting — is a
 //! later step over it).
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 pub mod axis;

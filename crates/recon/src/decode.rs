@@ -11,9 +11,12 @@
 //!   memory is the input plus the outputs;
 //! * steps are accumulated four frames per pass, so the `cos`/`sin` sums stay in registers;
 //! * `atan2` and rounding are branch-free polynomials ([`crate::fastmath`]) that auto-vectorise;
-//! * the same generic code is compiled twice: once with AVX2 enabled (picked at run time with
-//!   `is_x86_feature_detected!`) and once for the baseline target. Both are plain IEEE
-//!   arithmetic in the same order, so they agree bit for bit (tested).
+//! * the same generic code is compiled once per instruction set by [`crate::simd::run`]
+//!   (AVX-512, AVX2 + FMA, the baseline target; picked at run time). All are plain IEEE
+//!   arithmetic in the same order, so they agree bit for bit (tested);
+//! * the common capture (three frequencies, four steps, heterodyne, no intermediates) has a
+//!   kernel of its own, `block_het3`, with the frames handed over in the scheme's order, so no
+//!   array of a block is indexed at run time (see below).
 //!
 //! Intermediates (wrapped phases, beats, orders, background) are only written when the caller
 //! passes an [`Intermediates`] to fill.
@@ -43,7 +46,12 @@ use rayon::prelude::*;
 use crate::capture::PatternSpec;
 use crate::error::ReconError;
 use crate::fastmath::{TAU, atan2, round, wrap_positive};
-use crate::fused::{ConfidenceSummary, ConfidenceTest, FusedPlan};
+use crate::fused::{
+    ConfidenceSummary, ConfidenceTest, FusedPlan, LLR_BINNED, WrongOrderHistogram,
+    wrong_order_probability,
+};
+use crate::simd;
+pub use crate::simd::SimdPath;
 use crate::unwrap::{Scheme, UnwrapMethod};
 
 /// Pixels per block of the inner loops on the AVX2 and portable builds: one AVX2 vector, so
@@ -94,7 +102,7 @@ mod private {
             path: SimdPath,
             frames: &[&[Self]],
             bands: Vec<Band<'_>>,
-        ) -> (usize, usize);
+        ) -> super::PassCounts;
     }
     /// The kernel entry for each sample type (the same body, compiled per type here).
     macro_rules! sealed {
@@ -106,7 +114,7 @@ mod private {
                     path: SimdPath,
                     frames: &[&[$t]],
                     bands: Vec<Band<'_>>,
-                ) -> (usize, usize) {
+                ) -> super::PassCounts {
                     super::run_bands(plan, path, frames, bands)
                 }
             }
@@ -115,78 +123,55 @@ mod private {
     sealed!(u8, u16);
 }
 
-/// Runs every band; returns the fused confidence test's counts summed over the bands
-/// (`(0, 0)` without the fused decoder).
+/// What the fused confidence test found in a pass: valid pixels, pixels masked in the pass
+/// (below [`ConfidenceTest::min_llr`]) and the valid pixels by confidence.
+#[derive(Default)]
+struct PassCounts {
+    valid: usize,
+    flagged: usize,
+    hist: WrongOrderHistogram,
+}
+
+impl PassCounts {
+    fn merge(mut self, o: PassCounts) -> PassCounts {
+        self.valid += o.valid;
+        self.flagged += o.flagged;
+        self.hist = self.hist.merge(&o.hist);
+        self
+    }
+}
+
+/// Runs every band; returns the fused confidence test's counts over all bands (zero without
+/// the fused decoder).
 fn run_bands<T: Sample>(
     plan: &DecodePlan,
     path: SimdPath,
     frames: &[&[T]],
     bands: Vec<Band<'_>>,
-) -> (usize, usize) {
+) -> PassCounts {
     bands
         .into_par_iter()
-        .map(|mut band| match path {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `decode_with` asserted that this CPU supports AVX2 and FMA.
-            SimdPath::Avx2 => unsafe { band_avx2(plan, frames, &mut band) },
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `decode_with` asserted that this CPU supports AVX-512 F/BW/VL/DQ, AVX2,
-            // FMA.
-            SimdPath::Avx512 => unsafe { band_avx512(plan, frames, &mut band) },
-            _ => band_portable(plan, frames, &mut band),
+        .fold(PassCounts::default, |mut acc, mut band| {
+            let k = BandKernel { plan, frames, band: &mut band, counts: &mut acc };
+            simd::run(path, k);
+            acc
         })
-        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+        .reduce(PassCounts::default, PassCounts::merge)
 }
 
-/// Which compiled version of the kernel runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[non_exhaustive]
-pub enum SimdPath {
-    /// The baseline target (SSE2 on x86-64), portable everywhere.
-    Portable,
-    /// AVX2 + FMA instructions enabled (x86-64 only).
-    Avx2,
-    /// AVX-512 F/BW/VL/DQ on top of AVX2 + FMA (x86-64 only): 16 lanes and mask registers,
-    /// about twice the work per instruction of AVX2 on this compute-bound kernel.
-    Avx512,
+/// One band of the decode as a [`simd::Kernel`]: blocks of one vector.
+struct BandKernel<'p, 'f, 'b, 'o, T> {
+    plan: &'p DecodePlan,
+    frames: &'f [&'f [T]],
+    band: &'b mut Band<'o>,
+    counts: &'b mut PassCounts,
 }
 
-impl SimdPath {
-    /// Every path, slowest first.
-    pub const ALL: [SimdPath; 3] = [SimdPath::Portable, SimdPath::Avx2, SimdPath::Avx512];
-
-    /// The best path this CPU supports.
-    pub fn detect() -> Self {
-        if SimdPath::Avx512.is_supported() {
-            SimdPath::Avx512
-        } else if SimdPath::Avx2.is_supported() {
-            SimdPath::Avx2
-        } else {
-            SimdPath::Portable
-        }
-    }
-
-    /// True when this CPU can run the path.
-    pub fn is_supported(self) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            let avx2 = has!("avx2") && has!("fma");
-            match self {
-                SimdPath::Portable => true,
-                SimdPath::Avx2 => avx2,
-                SimdPath::Avx512 => {
-                    avx2 && has!("avx512f")
-                        && has!("avx512bw")
-                        && has!("avx512vl")
-                        && has!("avx512dq")
-                }
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            self == SimdPath::Portable
-        }
+impl<T: Sample> simd::Kernel for BandKernel<'_, '_, '_, '_, T> {
+    type Output = ();
+    #[inline(always)]
+    fn run<const LANES: usize>(self) {
+        band_generic::<T, LANES>(self.plan, self.frames, self.band, self.counts)
     }
 }
 
@@ -426,9 +411,13 @@ impl DecodePlan {
     /// streaming pass, so no full-size wrapped-phase or margin map is ever built.
     ///
     /// `out.phase` is the fused phase of the highest frequency and `confidence` receives every
-    /// pixel's fringe-order confidence `Λ` (log-likelihood ratio against the runner-up order,
-    /// nats). A pixel whose `Λ` is below `test.min_llr` is masked like one that fails the
-    /// modulation test (mask 0, phase NaN; its `Λ` is still written). The inverse-variance
+    /// pixel's probability of a wrong fringe order ([`crate::fused::wrong_order_probability`]
+    /// of its log-likelihood ratio `Λ` against the runner-up order). The pass also bins the
+    /// valid pixels by `Λ`; from those bins follows the smallest `Λ` that keeps the expected
+    /// wrong orders within `test.max_wrong_rate` of the valid pixels, and one more pass over
+    /// the probabilities masks the pixels below it (and below `test.min_llr`) like ones that
+    /// fail the modulation test (mask 0, phase NaN; their probability is still written). The
+    /// inverse-variance
     /// weights are each frequency's own modulation `B_i²`. When `test.sigma` is `None` the
     /// noise is first estimated on a sample of whole rows spread over the image (about 2^15
     /// pixels: the median residual of its valid pixels), so the whole image is read once more
@@ -483,10 +472,21 @@ impl DecodePlan {
         let k = ConfidenceTest::summary(kappa, self.steps, 0, 0).llr_per_margin;
         out.width = self.width;
         out.height = self.height;
-        let fz = FusedArgs { plan: fused, confidence, llr: Some((k, test.min_llr)) };
+        let fz =
+            FusedArgs { plan: fused, confidence: &mut *confidence, llr: Some((k, test.min_llr)) };
         let bands = split_bands(self, out, inter, Some(fz));
-        let (valid, flagged) = T::run_bands(self, path, frames, bands);
-        ConfidenceTest::summary(kappa, self.steps, valid, flagged)
+        let pass = T::run_bands(self, path, frames, bands);
+        // The rate threshold from the whole image's confidences, then the pixels below it.
+        let (rate_llr, wrong, kept) = pass.hist.threshold(test.max_wrong_rate, pass.valid);
+        let mut flagged = pass.flagged;
+        if rate_llr > test.min_llr {
+            flagged += mask_doubtful(confidence, out, wrong_order_probability(rate_llr));
+        }
+        let mut s = ConfidenceTest::summary(kappa, self.steps, pass.valid, flagged);
+        s.min_llr = rate_llr.max(test.min_llr);
+        s.expected_wrong = wrong;
+        s.expected_wrong_kept = kept;
+        s
     }
 
     /// The noise pre-pass of [`Self::decode_fused`]: `κ` from the median residual of the
@@ -540,6 +540,26 @@ impl DecodePlan {
             rows = (rows * 4).min(h);
         }
     }
+}
+
+/// Masks the valid pixels of `out` whose probability of a wrong order (`prob`) is above `p_max`
+/// (mask 0, phase NaN); returns how many.
+fn mask_doubtful(prob: &[f32], out: &mut Decoded, p_max: f32) -> usize {
+    const CHUNK: usize = 1 << 14;
+    prob.par_chunks(CHUNK)
+        .zip(out.mask.par_chunks_mut(CHUNK).zip(out.phase.par_chunks_mut(CHUNK)))
+        .map(|(p, (m, ph))| {
+            let mut n = 0u32;
+            for ((&p, m), ph) in p.iter().zip(m.iter_mut()).zip(ph.iter_mut()) {
+                // `!(p <= p_max)`: NaN is masked too. Branch-free, so it vectorises.
+                let doubtful = (*m != 0) & !(p <= p_max);
+                n += u32::from(doubtful);
+                *m = if doubtful { 0 } else { *m };
+                *ph = if doubtful { f32::NAN } else { *ph };
+            }
+            n as usize
+        })
+        .sum()
 }
 
 /// Synthetic 8-bit frames of `pattern` for a `width × height` camera, straight from the formula
@@ -698,43 +718,43 @@ fn split_bands<'a>(
     bands
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn band_avx2<T: Sample>(
-    plan: &DecodePlan,
-    frames: &[&[T]],
-    band: &mut Band<'_>,
-) -> (usize, usize) {
-    band_generic::<T, BLOCK>(plan, frames, band)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,avx2,fma")]
-unsafe fn band_avx512<T: Sample>(
-    plan: &DecodePlan,
-    frames: &[&[T]],
-    band: &mut Band<'_>,
-) -> (usize, usize) {
-    band_generic::<T, BLOCK_AVX512>(plan, frames, band)
-}
-
-fn band_portable<T: Sample>(
-    plan: &DecodePlan,
-    frames: &[&[T]],
-    band: &mut Band<'_>,
-) -> (usize, usize) {
-    band_generic::<T, BLOCK>(plan, frames, band)
-}
-
-/// Decodes one band; returns the fused confidence test's `(valid, flagged)` pixel counts.
+/// Decodes one band, adding the fused confidence test's findings to `counts`.
 #[inline(always)]
 fn band_generic<T: Sample, const B: usize>(
     plan: &DecodePlan,
     frames: &[&[T]],
     band: &mut Band<'_>,
-) -> (usize, usize) {
+    counts: &mut PassCounts,
+) {
     let w = plan.width;
-    let mut counts = (0, 0);
+    // The common case on its own kernel: three frequencies, four steps, heterodyne, nothing
+    // but phase, modulation and mask written.
+    if let (Scheme::Heterodyne3 { idx, swap, .. }, Some(sign), None, None) =
+        (&plan.scheme, plan.four_step, &band.inter, &band.fused)
+    {
+        for r in 0..band.rows {
+            let y = band.y0 + r;
+            // The frames in the scheme's order `f1, f2, f3`, so every index is a constant.
+            let rows: [&[T]; 12] =
+                std::array::from_fn(|i| &frames[idx[i / 4] * 4 + i % 4][y * w..(y + 1) * w]);
+            let o = r * w..(r + 1) * w;
+            let mut out = Het3Out {
+                phase: &mut band.phase[o.clone()],
+                modulation: &mut band.modulation[o.clone()],
+                mask: &mut band.mask[o],
+            };
+            let mut x0 = 0;
+            while x0 + B <= w {
+                block_het3::<T, B>(plan, &rows, sign, *swap, x0, &mut out);
+                x0 += B;
+            }
+            while x0 < w {
+                block_het3::<T, 1>(plan, &rows, sign, *swap, x0, &mut out);
+                x0 += 1;
+            }
+        }
+        return;
+    }
     let mut rows: Vec<&[T]> = Vec::with_capacity(frames.len());
     for r in 0..band.rows {
         let y = band.y0 + r;
@@ -752,7 +772,7 @@ fn band_generic<T: Sample, const B: usize>(
                 background: &mut ib.background[o.clone()],
             }),
             fused: band.fused.as_mut().map(|fb| fb.part(o.clone())),
-            counts: (0, 0),
+            counts: &mut *counts,
         };
         // Fixed-size variants: only as many wrapped-phase rows as frequencies (no zeroing of
         // unused ones), and no intermediate stores when none are asked for.
@@ -762,10 +782,7 @@ fn band_generic<T: Sample, const B: usize>(
             (false, false) => row::<T, B, MAX_FREQUENCIES, false>(plan, &rows, &mut out),
             (false, true) => row::<T, B, MAX_FREQUENCIES, true>(plan, &rows, &mut out),
         }
-        counts.0 += out.counts.0;
-        counts.1 += out.counts.1;
     }
-    counts
 }
 
 /// One row: full blocks, then the tail pixel by pixel.
@@ -793,8 +810,8 @@ struct RowOut<'a> {
     mask: &'a mut [u8],
     inter: Option<InterRow<'a>>,
     fused: Option<FusedSlices<'a>>,
-    /// Pixels valid before the fused confidence test, and of those masked by it.
-    counts: (usize, usize),
+    /// The fused confidence test's findings.
+    counts: &'a mut PassCounts,
 }
 
 struct InterRow<'a> {
@@ -812,6 +829,68 @@ fn arr<T, const B: usize>(s: &[T], x0: usize) -> &[T; B] {
 #[inline(always)]
 fn arr_mut<T, const B: usize>(s: &mut [T], x0: usize) -> &mut [T; B] {
     (&mut s[x0..x0 + B]).try_into().expect("block in range")
+}
+
+/// The outputs of one row for [`block_het3`].
+struct Het3Out<'a> {
+    phase: &'a mut [f32],
+    modulation: &'a mut [f32],
+    mask: &'a mut [u8],
+}
+
+/// [`block`] for three frequencies of four steps, heterodyne-unwrapped, without
+/// intermediates: `rows` in the scheme's order (`f1`'s four frames first), so every array is
+/// indexed by constants and stays in registers. The same operations in the same order as
+/// [`block`], so the same bits.
+#[inline(always)]
+fn block_het3<T: Sample, const B: usize>(
+    p: &DecodePlan,
+    rows: &[&[T]; 12],
+    sign: f32,
+    swap: bool,
+    x0: usize,
+    out: &mut Het3Out<'_>,
+) {
+    let mut wr = [[0.0f32; B]; 3];
+    let mut c2s2_least = [f32::INFINITY; B];
+    let mut vmax = [0.0f32; B];
+    let (mut c2s2_hi, mut sum_hi) = ([0.0f32; B], [0.0f32; B]);
+    for (slot, w) in wr.iter_mut().enumerate() {
+        let (mut c, mut s, mut sum) = ([0.0f32; B], [0.0f32; B], [0.0f32; B]);
+        let fr: [&[T; B]; 4] = std::array::from_fn(|k| arr(rows[4 * slot + k], x0));
+        four_step::<T, B>(fr, sign, &mut c, &mut s, &mut sum, &mut vmax);
+        let mut c2s2 = [0.0f32; B];
+        for j in 0..B {
+            c2s2[j] = c[j] * c[j] + s[j] * s[j];
+            c2s2_least[j] = if c2s2[j] < c2s2_least[j] { c2s2[j] } else { c2s2_least[j] };
+            let ph = wrap_positive(atan2(s[j], c[j]) - p.offset);
+            w[j] = if ph >= TAU { ph - TAU } else { ph };
+        }
+        if slot == 0 {
+            (c2s2_hi, sum_hi) = (c2s2, sum);
+        }
+    }
+    const INV_TAU: f32 = 1.0 / TAU;
+    let [r12, r1] = p.het;
+    let phase: &mut [f32; B] = arr_mut(out.phase, x0);
+    let modulation: &mut [f32; B] = arr_mut(out.modulation, x0);
+    let mask: &mut [u8; B] = arr_mut(out.mask, x0);
+    let [w1, w2, w3] = &wr;
+    for j in 0..B {
+        let p12 = wrap_positive(w1[j] - w2[j]); // eq. 16
+        let p23 = wrap_positive(w2[j] - w3[j]); // eq. 17
+        let d = if swap { p23 - p12 } else { p12 - p23 };
+        let p123 = wrap_positive(d); // eq. 18
+        let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
+        let u12 = p12 + TAU * k12; // eq. 23
+        let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
+        let abs = w1[j] + TAU * k1; // eq. 25
+        let valid =
+            (c2s2_least[j] >= p.c2s2_min) & (vmax[j] < p.saturation) & (sum_hi[j] >= p.sum_min);
+        phase[j] = if valid { abs } else { f32::NAN };
+        modulation[j] = c2s2_hi[j].sqrt() * p.b_scale;
+        mask[j] = u8::from(valid).wrapping_neg();
+    }
 }
 
 /// Accumulates `G` frames into the sums of one block.
@@ -976,6 +1055,8 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
     const INV_TAU: f32 = 1.0 / TAU;
     // The fused confidence test (true where it passes or is not run).
     let mut confident = [true; B];
+    // Its confidence `Λ` (nats), when it is run.
+    let mut llr = [f32::INFINITY; B];
     if let Some(fr) = out.fused.as_mut() {
         let nf = p.nfreq;
         let (mut margin, mut resid) = ([0f32; B], [0f32; B]);
@@ -994,8 +1075,9 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
         match fr.llr {
             Some((k, min)) => {
                 for j in 0..B {
-                    conf[j] = margin[j] * k;
-                    confident[j] = conf[j] >= min; // false for NaN too
+                    llr[j] = margin[j] * k;
+                    conf[j] = wrong_order_probability(llr[j]);
+                    confident[j] = llr[j] >= min; // false for NaN too
                 }
             }
             None => *conf = margin,
@@ -1069,13 +1151,26 @@ fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
         mask[j] = u8::from(valid).wrapping_neg();
     }
     if fused {
-        let (mut v, mut f) = (0u32, 0u32);
+        let (mut v, mut f, mut doubtful) = (0u32, 0u32, 0u32);
         for j in 0..B {
             v += u32::from(measured[j]);
-            f += u32::from(measured[j] && !confident[j]);
+            f += u32::from(measured[j] & !confident[j]);
+            // `!(Λ >= cap)`: NaN is binned (as never kept) too.
+            doubtful += u32::from(measured[j] & !(llr[j] >= LLR_BINNED));
         }
-        out.counts.0 += v as usize;
-        out.counts.1 += f as usize;
+        let c = &mut *out.counts;
+        c.valid += v as usize;
+        c.flagged += f as usize;
+        // Most pixels are far from doubtful: only the rare ones are binned one by one.
+        c.hist.add_above(u64::from(v - doubtful));
+        if doubtful > 0 {
+            let conf: &[f32; B] = arr(out.fused.as_ref().expect("fused").confidence, x0);
+            for j in 0..B {
+                if measured[j] && !(llr[j] >= LLR_BINNED) {
+                    c.hist.add(llr[j], conf[j]);
+                }
+            }
+        }
     }
     if let Some(ir) = out.inter.as_mut().filter(|_| INTER) {
         for (fi, dst) in ir.wrapped.iter_mut().enumerate() {
@@ -1249,7 +1344,7 @@ mod tests {
                 let mut conf = vec![0f32; n];
                 let mut inter2 = plan.new_intermediates();
                 // A known σ and no threshold: the confidence is the margin times 1/2κ².
-                let test = ConfidenceTest { sigma: Some(300.0), min_llr: f32::NEG_INFINITY };
+                let test = ConfidenceTest::keep_all(Some(300.0));
                 let s = plan.decode_fused_with(
                     path,
                     &fused,
@@ -1265,27 +1360,35 @@ mod tests {
                 assert_eq!(d.mask, d0.mask, "{freqs:?} {path:?}");
                 assert_eq!(inter2.wrapped, inter.wrapped, "{freqs:?} {path:?}");
                 assert_eq!(inter2.order, or0, "{freqs:?} {path:?}: orders");
-                let mg: Vec<f32> = conf.iter().map(|c| c / s.llr_per_margin).collect();
+                // The confidence is the probability of a wrong order, e^−Λ / (1 + e^−Λ).
+                let llr0: Vec<f64> = mg0.iter().map(|&m| f64::from(m * s.llr_per_margin)).collect();
                 for i in 0..n {
                     // The weights differ a little (per-frequency B_i² against one map).
                     let dp = (d.phase[i] - ph0[i]).abs();
                     assert!(dp < 3e-4, "{freqs:?} {path:?} px {i}: {} vs {}", d.phase[i], ph0[i]);
                     let e = (f64::from(d.phase[i]) - hf * phi1[i]).abs();
                     assert!(e < 2e-4, "{freqs:?} {path:?} px {i}: error {e}");
-                    let rel = (mg[i] - mg0[i]).abs() / mg0[i].abs().max(1.0);
-                    assert!(
-                        rel < 1e-3,
-                        "{freqs:?} {path:?} px {i}: margin {} vs {}",
-                        mg[i],
-                        mg0[i]
-                    );
+                    let p = f64::from(conf[i]);
+                    if p == 0.0 {
+                        // e^−Λ is flushed to 0 beyond Λ = 87.
+                        assert!(llr0[i] > 86.9, "{freqs:?} {path:?} px {i}: Λ {}", llr0[i]);
+                    } else {
+                        // Λ from the probability, against the separate kernel's margin.
+                        let llr = ((1.0 - p) / p).ln();
+                        assert!(
+                            (llr - llr0[i]).abs() < 1e-3 * llr0[i].max(1.0),
+                            "{freqs:?} {path:?} px {i}: Λ {llr} vs {}",
+                            llr0[i]
+                        );
+                    }
                 }
             }
         }
     }
 
     /// The confidence test inside the pass: the noise pre-pass finds the camera's σ, the mask
-    /// is exactly "measured and Λ ≥ threshold", a known σ gives the same result, and a small
+    /// is exactly "measured and p ≤ threshold", the threshold keeps the expected wrong orders
+    /// within the rate and no further, a known σ gives the same result, and a small
     /// object (few valid pixels in the sampled rows) makes the pre-pass take more rows.
     #[test]
     fn fused_confidence_test_in_the_pass() {
@@ -1314,30 +1417,59 @@ mod tests {
                 let s = plan.decode_fused(&fused, &refs, &mut d, &mut conf, test, None);
                 (d, conf, s)
             };
-            let (d, conf, s) = decode(ConfidenceTest { sigma: None, min_llr: 12.0 });
+            let (d_all, conf_all, s_all) = decode(ConfidenceTest::keep_all(None));
+            assert_eq!(s_all.flagged, 0);
+            // A rate of a quarter of what no test would give: something must be masked.
+            let rate = s_all.expected_wrong / 4.0;
+            let test = ConfidenceTest { max_wrong_rate: rate, ..ConfidenceTest::default() };
+            let (d, conf, s) = decode(test);
             let lit_px = lit.len() * w;
             assert_eq!(s.valid, lit_px, "{w}x{h}: every lit pixel is measured");
             assert!((s.sigma - sigma as f32).abs() < 0.05 * sigma as f32, "σ {}", s.sigma);
             assert!(s.flagged > 0 && s.flagged < lit_px / 5, "{} flagged", s.flagged);
-            let (d_all, conf_all, s_all) =
-                decode(ConfidenceTest { sigma: None, min_llr: f32::NEG_INFINITY });
-            assert_eq!((s_all.kappa, s_all.flagged), (s.kappa, 0));
+            assert_eq!(s_all.kappa, s.kappa);
             assert_eq!(conf_all, conf);
-            let mut flagged = 0;
+            let p_max = wrong_order_probability(s.min_llr);
+            let (mut flagged, mut kept_sum, mut all_sum, mut near_sum) = (0, 0f64, 0f64, 0f64);
             for i in 0..n {
                 let measured = d_all.mask[i] != 0;
-                let keep = measured && conf[i] >= 12.0;
+                let keep = measured && conf[i] <= p_max;
                 assert_eq!(d.mask[i] != 0, keep, "px {i}");
                 assert_eq!(d.phase[i].is_nan(), !keep, "px {i}");
                 flagged += usize::from(measured && !keep);
+                if measured {
+                    let p = f64::from(conf[i]);
+                    all_sum += p;
+                    kept_sum += if keep { p } else { 0.0 };
+                    // The pixels of the next bin (1/8 nat) below the threshold.
+                    let llr = ((1.0 - p) / p).ln();
+                    if !keep && llr >= f64::from(s.min_llr) - 0.125 {
+                        near_sum += p;
+                    }
+                }
             }
             assert_eq!(flagged, s.flagged);
+            // The kept pixels' expected wrong orders are within the rate, and one bin more
+            // would exceed it (the threshold is not stricter than it needs to be).
+            let budget = rate * s.valid as f64;
+            assert!(kept_sum <= budget * 1.0001, "{kept_sum} > {budget}");
+            assert!(kept_sum + near_sum > budget * 0.9999, "{kept_sum} + {near_sum} vs {budget}");
+            assert!((s.expected_wrong - all_sum / s.valid as f64).abs() < 1e-3 * s.expected_wrong);
+            assert!((s.expected_wrong_kept - kept_sum / s.valid as f64).abs() < 1e-6);
             // The same σ given: the same test.
-            let (d_known, conf_known, _) =
-                decode(ConfidenceTest { sigma: Some(s.sigma), min_llr: 12.0 });
+            let (d_known, conf_known, _) = decode(ConfidenceTest { sigma: Some(s.sigma), ..test });
             assert_eq!(d_known.mask, d.mask);
             for (x, y) in conf_known.iter().zip(&conf) {
-                assert!((x - y).abs() <= 1e-5 * y.abs().max(1.0), "{x} vs {y}");
+                assert!((x - y).abs() <= 1e-4 * y.abs() + 1e-30, "{x} vs {y}");
+            }
+            // A floor on Λ masks exactly what is below it, on top of the rate.
+            let floor = ConfidenceTest { min_llr: s.min_llr + 2.0, ..test };
+            let (d_floor, _, s_floor) = decode(floor);
+            let p_floor = wrong_order_probability(s.min_llr + 2.0);
+            assert_eq!(s_floor.min_llr, s.min_llr + 2.0);
+            for i in 0..n {
+                let keep = d_all.mask[i] != 0 && conf[i] <= p_floor;
+                assert_eq!(d_floor.mask[i] != 0, keep, "px {i}");
             }
         }
     }
@@ -1351,7 +1483,7 @@ mod tests {
         let fused = FusedPlan::new(&[73, 56, 64]).unwrap();
         let frames = vec![vec![0u8; 4]; 12];
         let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
-        let test = ConfidenceTest { sigma: None, min_llr: 12.0 };
+        let test = ConfidenceTest::default();
         plan.decode_fused(&fused, &refs, &mut Decoded::new(4, 1), &mut [0f32; 4], test, None);
     }
 
@@ -1474,6 +1606,13 @@ mod tests {
                 assert_eq!(bits(&o1.modulation), bits(&o2.modulation), "{path:?}");
                 assert_eq!(o1.mask, o2.mask, "{path:?}");
                 assert_eq!(i1, i2, "{path:?}");
+                // Without intermediates (the three-frequency kernel of its own): the same.
+                let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
+                let mut o3 = Decoded::new(w, h);
+                plan.decode_with(path, &refs, &mut o3, None);
+                assert_eq!(bits(&o1.phase), bits(&o3.phase), "{path:?} without intermediates");
+                assert_eq!(bits(&o1.modulation), bits(&o3.modulation), "{path:?}");
+                assert_eq!(o1.mask, o3.mask, "{path:?}");
             }
             // The mask really masks something here (dark, low-B and saturated pixels).
             let f = o1.valid_fraction();

@@ -1,4 +1,4 @@
-//! Branch-free `f32` kernels that vectorise: `atan2`, rounding, wrapping.
+//! Branch-free `f32` kernels that vectorise: `atan2`, `e^-x`, rounding, wrapping.
 //!
 //! Written here rather than taken from `libm` because the decoder needs them to auto-vectorise
 //! inside `#[target_feature]` loops: `f32::atan2` is a scalar library call, and on the baseline
@@ -60,6 +60,39 @@ pub fn wrap_positive(x: f32) -> f32 {
     if x < 0.0 { x + TAU } else { x }
 }
 
+/// Largest `x` for which [`exp_neg`] is not flushed to 0 (`e^-87` is near the smallest normal
+/// `f32`).
+const EXP_NEG_MAX: f32 = 87.0;
+
+/// `ln 2` in two parts (Cody–Waite): `n · LN2_HI` is exact for `n < 2^15`.
+const LN2_HI: f32 = 0.693_359_4;
+const LN2_LO: f32 = -2.121_944_4e-4;
+
+/// `e^-x` for `x >= 0` (0 beyond 87; NaN stays NaN), relative error below 3e-7.
+///
+/// `x = n ln2 + r` with an integer `n` and `|r| ≤ ln2/2` (Cody–Waite reduction, so `r` keeps
+/// its precision for large `x`); `e^−r` is a degree-6 Taylor polynomial and `2^−n` is built in
+/// the exponent bits. Written here, like [`atan2`], because `f32::exp` is a scalar library call
+/// that keeps loops scalar.
+#[inline(always)]
+pub fn exp_neg(x: f32) -> f32 {
+    let big = x > EXP_NEG_MAX;
+    let x = if big { EXP_NEG_MAX } else { x };
+    let x = if x > 0.0 || x.is_nan() { x } else { 0.0 };
+    let n = round(x * std::f32::consts::LOG2_E);
+    let g = (n * LN2_HI - x) + n * LN2_LO;
+    let p = 1.0 / 720.0;
+    let p = 1.0 / 120.0 + g * p;
+    let p = 1.0 / 24.0 + g * p;
+    let p = 1.0 / 6.0 + g * p;
+    let p = 0.5 + g * p;
+    let p = 1.0 + g * p;
+    let p = 1.0 + g * p;
+    // n ∈ [0, 126]: 2^−n is a normal f32 (a NaN x gives n = NaN, cast to 0, and p = NaN).
+    let scale = f32::from_bits(((127 - n as i32) as u32) << 23);
+    if big { 0.0 } else { p * scale }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -106,5 +139,21 @@ mod tests {
     fn wrap_positive_range() {
         assert_eq!(wrap_positive(-1.0), TAU - 1.0);
         assert_eq!(wrap_positive(1.0), 1.0);
+    }
+
+    #[test]
+    fn exp_neg_matches_std() {
+        let mut worst = 0.0f64;
+        for i in 0..200_000 {
+            let x = i as f32 * (87.0 / 200_000.0);
+            let want = (-f64::from(x)).exp();
+            let got = f64::from(exp_neg(x));
+            worst = worst.max((got - want).abs() / want);
+        }
+        assert!(worst < 3e-7, "max relative error {worst}");
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert_eq!(exp_neg(88.0), 0.0);
+        assert_eq!(exp_neg(f32::INFINITY), 0.0);
+        assert!(exp_neg(f32::NAN).is_nan());
     }
 }

@@ -795,39 +795,8 @@ impl Stats {
     }
 }
 
-/// Defines `$name(path, args…)`, which runs the `#[inline(always)]` kernel `$kernel` compiled
-/// for the instruction set `path` names (as [`crate::decode`] does). `path` must be supported
-/// by this CPU: [`SimdPath::detect`], or a path checked with [`SimdPath::is_supported`].
-macro_rules! simd_dispatch {
-    ($(#[$doc:meta])* fn $name:ident = $kernel:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?) => {
-        $(#[$doc])*
-        #[allow(clippy::too_many_arguments)]
-        fn $name(path: SimdPath, $($arg: $ty),*) $(-> $ret)? {
-            debug_assert!(path.is_supported());
-            #[cfg(target_arch = "x86_64")]
-            #[target_feature(enable = "avx2,fma")]
-            #[allow(clippy::too_many_arguments)]
-            unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
-                $kernel($($arg),*)
-            }
-            #[cfg(target_arch = "x86_64")]
-            #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,avx2,fma")]
-            #[allow(clippy::too_many_arguments)]
-            unsafe fn avx512($($arg: $ty),*) $(-> $ret)? {
-                $kernel($($arg),*)
-            }
-            match path {
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: `path` is supported (see above): this CPU has AVX2 and FMA.
-                SimdPath::Avx2 => unsafe { avx2($($arg),*) },
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: as above, with AVX-512 F/BW/VL/DQ.
-                SimdPath::Avx512 => unsafe { avx512($($arg),*) },
-                _ => $kernel($($arg),*),
-            }
-        }
-    };
-}
+// The dispatch of every kernel of the crate: [`crate::simd::run`].
+use crate::simd::simd_fn as simd_dispatch;
 
 simd_dispatch! {
     /// [`Stats`] of whole rows of `frame` (and the difference to `second`), vectorised.

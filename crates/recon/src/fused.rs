@@ -41,6 +41,7 @@ use rayon::prelude::*;
 
 use crate::error::ReconError;
 use crate::fastmath::round;
+use crate::simd::SimdPath;
 
 /// Most frequencies the fused decoder handles (3^(n−1) candidates per pixel).
 pub const MAX_FUSED: usize = 6;
@@ -70,7 +71,7 @@ pub struct FusedOut<'a> {
     /// Fringe order of the highest frequency.
     pub order: &'a mut [f32],
     /// `(d₂² − d₁²)·B²`: squared-distance gap to the runner-up times the smallest weight,
-    /// cycles² × grey² (turned into a log-likelihood ratio by [`finish_confidence`]).
+    /// cycles² × grey² (turned into a probability of a wrong order by [`finish_confidence`]).
     pub margin: &'a mut [f32],
     /// Squared residual times the effective modulation², cycles² × grey².
     pub resid: &'a mut [f32],
@@ -432,51 +433,26 @@ impl FusedPlan {
             .enumerate()
             .for_each(|(ci, (((ph, or), mg), rs))| {
                 let start = ci * CHUNK;
-                run_chunk(self, wrapped, weight, start, ph, or, mg, rs);
+                run_chunk_on(SimdPath::detect(), self, wrapped, weight, start, ph, or, mg, rs);
             });
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run_chunk(
-    plan: &FusedPlan,
-    wrapped: &[&[f32]],
-    weight: &[&[f32]],
-    start: usize,
-    ph: &mut [f32],
-    or: &mut [f32],
-    mg: &mut [f32],
-    rs: &mut [f32],
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            unsafe { chunk_avx2(plan, wrapped, weight, start, ph, or, mg, rs) };
-            return;
-        }
-    }
-    chunk_generic(plan, wrapped, weight, start, ph, or, mg, rs);
+crate::simd::simd_fn! {
+    /// [`chunk_generic`] on the best SIMD path of this CPU.
+    fn run_chunk_on = chunk_generic(
+        plan: &FusedPlan,
+        wrapped: &[&[f32]],
+        weight: &[&[f32]],
+        start: usize,
+        ph: &mut [f32],
+        or: &mut [f32],
+        mg: &mut [f32],
+        rs: &mut [f32],
+    )
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn chunk_avx2(
-    plan: &FusedPlan,
-    wrapped: &[&[f32]],
-    weight: &[&[f32]],
-    start: usize,
-    ph: &mut [f32],
-    or: &mut [f32],
-    mg: &mut [f32],
-    rs: &mut [f32],
-) {
-    chunk_generic(plan, wrapped, weight, start, ph, or, mg, rs);
-}
-
-/// The portable build of the per-chunk loop (also the body of the AVX2 build).
+/// The per-chunk loop of [`FusedPlan::decode`] (compiled per SIMD path by [`run_chunk_on`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn chunk_generic(
@@ -513,6 +489,10 @@ pub(crate) fn chunk_generic(
     }
 }
 
+/// The default of [`ConfidenceTest::max_wrong_rate`]: at most one wrong fringe order in
+/// 10 000 measured pixels is expected among the pixels kept.
+pub const DEFAULT_MAX_WRONG_RATE: f64 = 1e-4;
+
 /// Summary of the confidence pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConfidenceSummary {
@@ -522,18 +502,35 @@ pub struct ConfidenceSummary {
     pub sigma: f32,
     /// Valid pixels before the confidence test.
     pub valid: usize,
-    /// Pixels masked because their confidence was below the threshold.
+    /// Pixels masked because their probability of a wrong order was too high.
     pub flagged: usize,
-    /// Log-likelihood ratio per unit of raw margin, `1 / 2κ²` ([`Self::to_llr`]).
+    /// Log-likelihood ratio per unit of raw margin, `1 / 2κ²`.
     pub llr_per_margin: f32,
+    /// The smallest confidence `Λ` (nats) kept: the rate threshold, or the caller's
+    /// [`ConfidenceTest::min_llr`] when that is higher (−∞: nothing was flagged).
+    pub min_llr: f32,
+    /// Expected share of the valid pixels with a wrong order and no test (the sum of their
+    /// probabilities of a wrong order over their count).
+    pub expected_wrong: f64,
+    /// Expected share of the valid pixels that are wrong and kept: at most the rate asked for
+    /// (an upper bound when [`ConfidenceTest::min_llr`] masks more).
+    pub expected_wrong_kept: f64,
 }
 
 impl ConfidenceSummary {
-    /// Turns raw margins into confidences `Λ` (log-likelihood ratio, nats), in place.
-    pub fn to_llr(&self, margin: &mut [f32]) {
-        let k = self.llr_per_margin;
-        margin.par_chunks_mut(1 << 14).for_each(|c| c.iter_mut().for_each(|m| *m *= k));
+    /// Share of the valid pixels masked by the test.
+    pub fn flagged_share(&self) -> f64 {
+        self.flagged as f64 / self.valid.max(1) as f64
     }
+}
+
+/// The probability that the chosen orders are wrong given their confidence `Λ` (nats):
+/// `e^−Λ / (1 + e^−Λ)`, the runner-up's posterior share when the two hypotheses are equally
+/// likely a priori (more distant alternatives add terms below `e^−4Λ`). NaN stays NaN.
+#[inline(always)]
+pub fn wrong_order_probability(llr: f32) -> f32 {
+    let e = crate::fastmath::exp_neg(llr);
+    e / (1.0 + e)
 }
 
 /// Median of `χ²` with `k` degrees of freedom (Wilson–Hilferty).
@@ -543,16 +540,37 @@ fn chi2_median(k: usize) -> f32 {
 }
 
 /// The confidence test of the fused decoder: the camera noise (known, or estimated from the
-/// residuals) and the smallest confidence `Λ` (log-likelihood ratio, nats) a pixel keeps.
+/// residuals) and the wrong-order rate the kept pixels may have.
+///
+/// Each valid pixel's probability of a wrong order `p` follows from its confidence `Λ`
+/// ([`wrong_order_probability`]). The test keeps the pixels of smallest `p` for as long as
+/// the sum of their `p` (the expected number of wrong orders among them) stays within
+/// `max_wrong_rate` × the valid pixels, and masks the rest: a threshold on `Λ` chosen from
+/// the image, so a clean image loses nothing and a noisy one loses only its doubtful pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConfidenceTest {
     /// Camera noise σ in grey levels if known; `None` estimates it from the median residual.
     pub sigma: Option<f32>,
-    /// Pixels whose confidence is below this are masked.
+    /// Largest expected share of the valid pixels with a wrong order that may be kept
+    /// (`0 < rate < 1`; [`DEFAULT_MAX_WRONG_RATE`]).
+    pub max_wrong_rate: f64,
+    /// Pixels whose confidence `Λ` (nats) is below this are masked as well
+    /// (`f32::NEG_INFINITY`: no such floor).
     pub min_llr: f32,
 }
 
+impl Default for ConfidenceTest {
+    fn default() -> Self {
+        Self { sigma: None, max_wrong_rate: DEFAULT_MAX_WRONG_RATE, min_llr: f32::NEG_INFINITY }
+    }
+}
+
 impl ConfidenceTest {
+    /// No test: every valid pixel is kept (the confidence map is still computed).
+    pub fn keep_all(sigma: Option<f32>) -> Self {
+        Self { sigma, max_wrong_rate: 1.0, min_llr: f32::NEG_INFINITY }
+    }
+
     /// `sqrt(2/N)/2π`: phase noise in cycles per grey level of camera noise, times `B`.
     pub(crate) fn phase_factor(steps: usize) -> f32 {
         (2.0 / steps as f32).sqrt() / TAU
@@ -575,7 +593,8 @@ impl ConfidenceTest {
         if kappa.is_finite() && kappa > 0.0 { kappa } else { 1e-6 }
     }
 
-    /// The summary of a test run with `kappa` that found `valid` pixels and masked `flagged`.
+    /// The summary of a test run with `kappa` that found `valid` pixels and masked `flagged`
+    /// (the shares and threshold left for the caller to fill).
     pub(crate) fn summary(
         kappa: f32,
         steps: usize,
@@ -588,31 +607,111 @@ impl ConfidenceTest {
             valid,
             flagged,
             llr_per_margin: 1.0 / (2.0 * kappa * kappa),
+            min_llr: f32::NEG_INFINITY,
+            expected_wrong: 0.0,
+            expected_wrong_kept: 0.0,
         }
     }
 }
 
-/// Clears `valid` where the confidence `Λ` (log-likelihood ratio, nats) of the raw `margin` is
-/// below `min_llr`; [`ConfidenceSummary::to_llr`] turns the margins themselves into `Λ` when
-/// a confidence map is wanted (a separate pass: the mask alone only reads the margins).
-/// (The streaming decode applies the same test in its pass:
+/// Bins of [`WrongOrderHistogram`] per nat of `Λ`.
+const BINS_PER_NAT: f32 = 8.0;
+/// `Λ` at and above which pixels are not binned: their probability of a wrong order is below
+/// `e^−40` ≈ 4e-18, so even all of them together never reach a rate worth a threshold.
+pub(crate) const LLR_BINNED: f32 = 40.0;
+const BINS: usize = (LLR_BINNED * BINS_PER_NAT) as usize;
+
+/// Valid pixels by confidence `Λ` (bins of 1/8 nat below [`LLR_BINNED`]): their count and the
+/// sum of their probabilities of a wrong order, from which the rate threshold follows.
+#[derive(Debug, Clone)]
+pub(crate) struct WrongOrderHistogram {
+    count: Vec<u32>,
+    psum: Vec<f64>,
+    /// Valid pixels with `Λ ≥ LLR_BINNED` (or a NaN `Λ`, which is never kept).
+    above: u64,
+    nan: u64,
+}
+
+impl Default for WrongOrderHistogram {
+    fn default() -> Self {
+        Self { count: vec![0; BINS], psum: vec![0.0; BINS], above: 0, nan: 0 }
+    }
+}
+
+impl WrongOrderHistogram {
+    /// Adds one valid pixel of confidence `llr` and wrong-order probability `p`.
+    #[inline]
+    pub(crate) fn add(&mut self, llr: f32, p: f32) {
+        if llr.is_nan() {
+            self.nan += 1;
+        } else if llr < LLR_BINNED {
+            // Λ ≥ 0 (the runner-up is never nearer), so the bin is in range.
+            let b = ((llr.max(0.0) * BINS_PER_NAT) as usize).min(BINS - 1);
+            self.count[b] += 1;
+            self.psum[b] += f64::from(p);
+        } else {
+            self.above += 1;
+        }
+    }
+
+    /// Adds pixels with `Λ ≥ LLR_BINNED` without binning them.
+    pub(crate) fn add_above(&mut self, n: u64) {
+        self.above += n;
+    }
+
+    /// Both histograms' pixels.
+    pub(crate) fn merge(mut self, o: &Self) -> Self {
+        for b in 0..BINS {
+            self.count[b] += o.count[b];
+            self.psum[b] += o.psum[b];
+        }
+        self.above += o.above;
+        self.nan += o.nan;
+        self
+    }
+
+    /// The smallest `Λ` to keep for an expected wrong-order share of at most `rate` of the
+    /// `valid` pixels: `(threshold, expected wrong share with no test, kept)`. The threshold is
+    /// a bin edge (−∞ when every pixel fits, NaN pixels aside).
+    pub(crate) fn threshold(&self, rate: f64, valid: usize) -> (f32, f64, f64) {
+        let n = valid.max(1) as f64;
+        let budget = rate * n;
+        // Upper bound of what the unbinned pixels contribute.
+        let above = self.above as f64 * f64::from(wrong_order_probability(LLR_BINNED));
+        let total = above + self.psum.iter().sum::<f64>();
+        if total <= budget {
+            return (f32::NEG_INFINITY, total / n, total / n);
+        }
+        let mut kept = above;
+        for b in (0..BINS).rev() {
+            if kept + self.psum[b] > budget {
+                return ((b + 1) as f32 / BINS_PER_NAT, total / n, kept / n);
+            }
+            kept += self.psum[b];
+        }
+        (0.0, total / n, kept / n)
+    }
+}
+
+/// Applies the confidence test to whole maps: turns the raw `margin`s into probabilities of a
+/// wrong order in place (the confidence map) and clears `valid` where the test masks the
+/// pixel. (The streaming decode applies the same test in its pass:
 /// [`crate::decode::DecodePlan::decode_fused`].)
 ///
-/// `sigma`: the camera noise in grey levels if known; otherwise it is estimated from the median
-/// residual of the valid pixels (`n_freq − 1` degrees of freedom). `steps` is N of the N-step.
+/// `test.sigma`: the camera noise in grey levels if known; otherwise it is estimated from the
+/// median residual of the valid pixels (`n_freq − 1` degrees of freedom). `steps` is N of the
+/// N-step.
 pub fn finish_confidence(
-    margin: &[f32],
+    margin: &mut [f32],
     resid: &[f32],
     valid: &mut [bool],
     n_freq: usize,
     steps: usize,
-    sigma: Option<f32>,
-    min_llr: f32,
+    test: ConfidenceTest,
 ) -> ConfidenceSummary {
-    let test = ConfidenceTest { sigma, min_llr };
     // Median over a regular subsample of at most ~2^15 pixels (relative standard error about
-    // 1%, for a threshold in nats that hardly moves the mask).
-    let mut sample: Vec<f32> = match sigma {
+    // 1%).
+    let mut sample: Vec<f32> = match test.sigma {
         Some(_) => Vec::new(),
         None => {
             let stride = (resid.len() >> 15).max(1) | 1;
@@ -624,22 +723,59 @@ pub fn finish_confidence(
         }
     };
     let kappa = test.kappa(&mut sample, n_freq, steps);
-    let inv = 1.0 / (2.0 * kappa * kappa);
-    // Chunks with branch-free inner loops (they vectorise; a per-pixel `if` chain did not).
+    let k = 1.0 / (2.0 * kappa * kappa);
     const CHUNK: usize = 1 << 14;
-    let (v, f) = margin
-        .par_chunks(CHUNK)
-        .zip(valid.par_chunks_mut(CHUNK))
+    let hist = margin
+        .par_chunks_mut(CHUNK)
+        .zip(valid.par_chunks(CHUNK))
         .map(|(m, ok)| {
-            let before = ok.iter().filter(|&&b| b).count();
-            for (&m, ok) in m.iter().zip(ok.iter_mut()) {
-                *ok &= m * inv >= min_llr; // false for NaN too
+            let mut h = WrongOrderHistogram::default();
+            for (m, &ok) in m.iter_mut().zip(ok) {
+                let llr = *m * k;
+                *m = wrong_order_probability(llr);
+                if ok {
+                    h.add(llr, *m);
+                }
             }
-            let after = ok.iter().filter(|&&b| b).count();
-            (before, before - after)
+            h
         })
-        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-    ConfidenceTest::summary(kappa, steps, v, f)
+        .reduce(WrongOrderHistogram::default, |a, b| a.merge(&b));
+    let nvalid = valid.iter().filter(|&&v| v).count();
+    let (rate_llr, wrong, kept) = hist.threshold(test.max_wrong_rate, nvalid);
+    let min_llr = rate_llr.max(test.min_llr);
+    let p_min = wrong_order_probability(min_llr);
+    let flagged = flag_doubtful(margin, valid, p_min, |v: &bool| *v, |v: &mut bool| *v = false);
+    let mut s = ConfidenceTest::summary(kappa, steps, nvalid, flagged);
+    s.min_llr = min_llr;
+    s.expected_wrong = wrong;
+    s.expected_wrong_kept = kept;
+    s
+}
+
+/// Masks (with `clear`) every pixel `is_valid` and with a probability of a wrong order above
+/// `p_max` (or NaN); returns how many it masked. Runs on every core.
+pub(crate) fn flag_doubtful<V: Send>(
+    prob: &[f32],
+    valid: &mut [V],
+    p_max: f32,
+    is_valid: impl Fn(&V) -> bool + Sync,
+    clear: impl Fn(&mut V) + Sync,
+) -> usize {
+    const CHUNK: usize = 1 << 14;
+    prob.par_chunks(CHUNK)
+        .zip(valid.par_chunks_mut(CHUNK))
+        .map(|(p, v)| {
+            let mut n = 0;
+            for (&p, v) in p.iter().zip(v) {
+                // `!(p <= p_max)`: NaN fails too.
+                if is_valid(v) && !(p <= p_max) {
+                    clear(v);
+                    n += 1;
+                }
+            }
+            n
+        })
+        .sum()
 }
 
 /// LLL reduction (δ = 0.99) of integer vectors under the metric of their projections.
@@ -852,10 +988,12 @@ mod tests {
         let mut margin: Vec<f32> = out.iter().map(|o| o.2).collect();
         let resid: Vec<f32> = out.iter().map(|o| o.3).collect();
         let mut valid = vec![true; ts.len()];
-        let s = finish_confidence(&margin, &resid, &mut valid, 3, 4, None, 12.0);
-        s.to_llr(&mut margin);
-        // The mask is exactly the confidence map's threshold.
-        assert!(margin.iter().zip(&valid).all(|(&m, &v)| v == (m >= 12.0)));
+        let test = ConfidenceTest { min_llr: 12.0, ..ConfidenceTest::default() };
+        let s = finish_confidence(&mut margin, &resid, &mut valid, 3, 4, test);
+        // The mask is exactly the probability map's threshold.
+        let p_max = wrong_order_probability(s.min_llr);
+        assert!(s.min_llr >= 12.0);
+        assert!(margin.iter().zip(&valid).all(|(&p, &v)| v == (p <= p_max)));
         // Estimated kappa ≈ noise / 2π (weights are 1, so B_eff = 1).
         let want = (noise / std::f64::consts::TAU) as f32;
         assert!((s.kappa - want).abs() < 0.1 * want, "kappa {} vs {want}", s.kappa);

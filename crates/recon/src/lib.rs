@@ -9,6 +9,9 @@
 //! `Phi / (2*pi*f) * W` is the projector column. Captured frame `k` of `N` obeys
 //! `I_k = A + B*cos(Phi + offset + shift*2*pi*k/N)` (see [`capture::PatternSpec`]).
 
+// The only unsafe operation is the call of a `#[target_feature]` kernel ([`simd`]).
+#![deny(unsafe_code)]
+
 pub mod capture;
 pub mod decode;
 pub mod error;
@@ -28,6 +31,7 @@ pub mod pipeline;
 pub mod plan;
 pub mod refplane;
 pub mod rig;
+pub mod simd;
 pub mod spatial;
 pub mod suite;
 pub mod triangulate;

@@ -336,6 +336,15 @@ pub(crate) fn check(s: &SuiteOptions) -> Result<(), PlanError> {
             limit: "a finite number >= 0 (0 keeps every pixel)",
         });
     }
+    if let Some(v) = s.max_wrong_rate
+        && !(v > 0.0 && v < 1.0)
+    {
+        return Err(PlanError::OutOfRange {
+            option: "max_wrong_rate",
+            value: v as f32,
+            limit: "a share of pixels above 0 and below 1 (e.g. 1e-4)",
+        });
+    }
     Ok(())
 }
 

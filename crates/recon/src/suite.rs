@@ -19,7 +19,10 @@ use crate::fastmath::TAU;
 use crate::filters::Filter;
 use crate::frames::{FrameData, FrameSet, image_path};
 use crate::ftp::{Ftp, FtpParams, WindowShape, ZeroOrder};
-use crate::fused::{ConfidenceSummary, ConfidenceTest, FusedOut, FusedPlan, finish_confidence};
+use crate::fused::{
+    ConfidenceSummary, ConfidenceTest, DEFAULT_MAX_WRONG_RATE, FusedOut, FusedPlan,
+    finish_confidence, wrong_order_probability,
+};
 use crate::gamma::{RippleCorrection, ripple_amplitude};
 use crate::graycode::GraySpec;
 use crate::number_theory::NumberTheoreticPlan;
@@ -77,9 +80,13 @@ pub struct SuiteOptions {
     pub spatial: Spatial,
     /// Fused: camera noise σ in grey levels if known (else estimated).
     pub noise_sigma: Option<f32>,
-    /// Minimum confidence: fused log-likelihood ratio (nats), or 0..1 for number-theoretic and
-    /// Gray code. `None`: 12 for fused, 0.3 for the others.
+    /// Minimum confidence: 0..1 for number-theoretic and Gray code (`None`: 0.3); for fused a
+    /// floor on the log-likelihood ratio (nats) on top of `max_wrong_rate` (`None`: no floor).
     pub min_confidence: Option<f32>,
+    /// Fused: the largest expected share of wrong fringe orders among the kept pixels; the
+    /// most doubtful pixels are masked until it is met (`None`:
+    /// [`crate::fused::DEFAULT_MAX_WRONG_RATE`]).
+    pub max_wrong_rate: Option<f64>,
     /// Estimate the gamma from the harmonics and remove the ripple.
     pub gamma_correct: bool,
     /// Noise filter on the phase (through sin/cos).
@@ -100,6 +107,7 @@ impl Default for SuiteOptions {
             spatial: Spatial::LeastSquares,
             noise_sigma: None,
             min_confidence: None,
+            max_wrong_rate: None,
             gamma_correct: false,
             phase_filter: None,
             height_filter: None,
@@ -752,8 +760,11 @@ pub fn decode_temporal(
         Temporal::Fused => FusedPlan::new(&freqs).ok(),
         _ => None,
     };
-    let test =
-        ConfidenceTest { sigma: suite.noise_sigma, min_llr: suite.min_confidence.unwrap_or(12.0) };
+    let test = ConfidenceTest {
+        sigma: suite.noise_sigma,
+        max_wrong_rate: suite.max_wrong_rate.unwrap_or(DEFAULT_MAX_WRONG_RATE),
+        min_llr: suite.min_confidence.unwrap_or(f32::NEG_INFINITY),
+    };
     let streamed = fused_plan
         .as_ref()
         .filter(|_| !suite.gamma_correct)
@@ -788,7 +799,6 @@ pub fn decode_temporal(
                 Some(p) => p,
                 None => FusedPlan::new(&freqs)?,
             };
-            let min = test.min_llr;
             let s = if let Some(fp) = streamed.take() {
                 (phase, order, confidence) = (fp.phase, fp.order, fp.confidence);
                 fp.summary
@@ -807,31 +817,29 @@ pub fn decode_temporal(
                         resid: &mut resid,
                     },
                 );
-                let s = finish_confidence(
-                    &confidence,
-                    &resid,
-                    &mut valid,
-                    freqs.len(),
-                    steps,
-                    test.sigma,
-                    min,
-                );
-                // The confidence map is only written with the intermediates.
-                if opts.intermediates {
-                    s.to_llr(&mut confidence);
-                }
-                s
+                finish_confidence(&mut confidence, &resid, &mut valid, freqs.len(), steps, test)
             };
             if s.flagged > 0 {
                 warnings.push(format!(
-                    "{} of valid pixels masked: fringe-order confidence (log-likelihood ratio) below {min}",
-                    pct(s.flagged, s.valid)
+                    "{} of valid pixels masked: probability of a wrong fringe order above {:.2e} \
+                     (log-likelihood ratio below {:.2} nats), for an expected wrong-order share \
+                     of at most {:.1e} (--max-wrong-rate)",
+                    pct(s.flagged, s.valid),
+                    wrong_order_probability(s.min_llr),
+                    s.min_llr,
+                    test.max_wrong_rate
                 ));
             }
+            let finite = |x: f32| if x.is_finite() { Some(x) } else { None };
             extra.insert(
                 "fused".into(),
                 json!({"noise_sigma": s.sigma, "kappa": s.kappa, "flagged": s.flagged,
-                       "min_confidence": min, "min_lattice_distance_cycles": plan.min_distance()}),
+                       "min_confidence": finite(s.min_llr),
+                       "max_wrong_rate": test.max_wrong_rate,
+                       "flagged_share": s.flagged_share(),
+                       "expected_wrong_share": s.expected_wrong,
+                       "expected_wrong_share_kept": s.expected_wrong_kept,
+                       "min_lattice_distance_cycles": plan.min_distance()}),
             );
         }
         Temporal::NumberTheoretic => {
@@ -906,8 +914,8 @@ pub fn decode_temporal(
     if !valid.iter().any(|&v| v) {
         return Err(ReconError::Option(format!(
             "{} masked every one of the {nvalid0} pixels that passed the modulation test \
-             (fringe-order confidence below {}): nothing to output; lower --min-confidence or \
-             check --noise-sigma",
+             (fringe-order confidence below {}): nothing to output; lower --min-confidence, \
+             raise --max-wrong-rate or check --noise-sigma",
             method.name(),
             suite.min_confidence.map_or_else(|| "the default".to_owned(), |m| m.to_string())
         )));
@@ -945,9 +953,9 @@ pub fn decode_temporal(
             format!("{INTERMEDIATE_DIR}/confidence.npy"),
             "confidence",
             match method {
-                Temporal::Fused => {
-                    "Fringe-order confidence: log-likelihood ratio vs the runner-up (nats)".into()
-                }
+                Temporal::Fused => "Probability of a wrong fringe order (from the log-likelihood \
+                                     ratio vs the runner-up and the estimated noise)"
+                    .into(),
                 _ => format!("Fringe-order confidence ({})", method.name()),
             },
             "",

@@ -15,6 +15,8 @@
 //! Panels are rendered generically by their manifest `kind` ([`kinds::describe`]), so the
 //! intermediates of new methods show up without changes here.
 
+#![forbid(unsafe_code)]
+
 pub mod cloud;
 pub mod example;
 pub mod guard;

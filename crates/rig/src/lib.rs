@@ -4,6 +4,8 @@
 //! DLPC350 transports all implement [`fringe_protocol::Transport`] with
 //! [`TransportError`]; use [`DynTransport`] for a boxed one chosen at run time.
 
+#![forbid(unsafe_code)]
+
 pub mod camera;
 pub mod devices;
 pub mod emulator;

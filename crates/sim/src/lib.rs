@@ -17,6 +17,8 @@
 //! * [`capture`]: writing a capture folder with `truth/` and `rig.toml`;
 //! * [`eval`]: error of a reconstruction against the truth.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 pub mod calib;

@@ -12,6 +12,8 @@
 //!  scan      ──► scan::run: capture folder + reconstruction + scan.json under SCANS/
 //! ```
 
+#![forbid(unsafe_code)]
+
 pub mod assets;
 pub mod config;
 pub mod error;

@@ -272,6 +272,7 @@ impl Cmd {
         let floor_bytes = (floor_case.input_bytes + floor_case.output_bytes) as f64;
         let ms_per_byte = floor[1] / floor_bytes;
         let mut worst = None;
+        let mut default_ms = None;
         let (mut ran, mut matched) = (0, 0);
         for case in std::iter::once(floor_case).chain(all) {
             let wanted = self.filter.as_deref().is_none_or(|f| case.name.contains(f));
@@ -285,6 +286,7 @@ impl Cmd {
             let ratio = med / floor_ms;
             if case.name == DEFAULT_DECODER_CASE {
                 worst = Some(ratio);
+                default_ms = Some(med);
             }
             if self.json {
                 let line = serde_json::json!({
@@ -303,10 +305,66 @@ impl Cmd {
                 );
             }
         }
+        // The NumPy peer of the default decoder, timed in the same run.
+        let peer = super::bench_numpy::NUMPY_CASE;
+        if self.filter.as_deref().is_none_or(|f| peer.contains(f)) {
+            matched += 1;
+            self.numpy_peer(w, h, ms_per_byte, default_ms)?;
+        }
         if matched == 0 {
             bail!("no bench case matches --filter {:?}", self.filter.unwrap_or_default());
         }
         self.check_floor(worst)
+    }
+
+    /// Times the NumPy peer ([`super::bench_numpy`]) and prints it like a case, with the
+    /// default decoder's speed-up over it (when that ran too); says so when it cannot run.
+    fn numpy_peer(
+        &self,
+        w: usize,
+        h: usize,
+        ms_per_byte: f64,
+        default_ms: Option<f64>,
+    ) -> anyhow::Result<()> {
+        let name = super::bench_numpy::NUMPY_CASE;
+        let bytes = 12 * w * h + DECODE_OUT_BYTES * w * h;
+        let floor_ms = bytes as f64 * ms_per_byte;
+        match super::bench_numpy::time_numpy(w, h, self.repeat) {
+            Ok([min, med, max]) => {
+                let speedup = default_ms.map(|d| round3(med / d));
+                if self.json {
+                    let line = serde_json::json!({
+                        "name": name, "width": w, "height": h, "frames": 12,
+                        "median_ms": round3(med), "min_ms": round3(min), "max_ms": round3(max),
+                        "repeat": self.repeat, "available": true,
+                        "floor_case": FLOOR_CASE, "memory_floor_ms": round3(floor_ms),
+                        "ratio_to_floor": round3(med / floor_ms),
+                        "default_decoder_speedup": speedup,
+                    });
+                    println!("{line}");
+                } else {
+                    println!(
+                        "{name:<34} 12 frames  median {med:>8.2} ms  (min {min:.2}, max {max:.2})  {:.2}x memory floor ({floor_ms:.1} ms){}",
+                        med / floor_ms,
+                        speedup.map_or_else(String::new, |s| format!(
+                            "; {DEFAULT_DECODER_CASE} is {s:.1}x faster"
+                        ))
+                    );
+                }
+            }
+            Err(e) => {
+                if self.json {
+                    let line = serde_json::json!({
+                        "name": name, "width": w, "height": h, "frames": 12,
+                        "repeat": self.repeat, "available": false, "reason": format!("{e:#}"),
+                    });
+                    println!("{line}");
+                } else {
+                    println!("{name:<34} unavailable: {e:#}");
+                }
+            }
+        }
+        Ok(())
     }
 
     /// `[min, median, max]` ms of `repeat` timed runs of `case` after one warm-up run.

@@ -59,7 +59,7 @@ impl FusedBench {
 
     /// One decode of `frames`.
     pub fn run(&mut self, frames: &[&[u8]]) {
-        let test = ConfidenceTest { sigma: None, min_llr: 12.0 };
+        let test = ConfidenceTest::default();
         let (fused, out, conf) = (&self.fused, &mut self.out, &mut self.confidence);
         self.plan.decode_fused_with(self.path, fused, frames, out, conf, test, None);
     }

@@ -130,10 +130,15 @@ pub struct Cmd {
     /// Fused: camera noise sigma in grey levels [default: estimated from the residuals].
     #[arg(long, allow_hyphen_values = true)]
     pub noise_sigma: Option<f32>,
-    /// Minimum fringe-order confidence (fused: log-likelihood ratio, default 12; number-theoretic
-    /// and gray: 0..1, default 0.3); lower pixels are masked.
+    /// Minimum fringe-order confidence (number-theoretic and gray: 0..1, default 0.3; fused:
+    /// a log-likelihood-ratio floor in nats on top of --max-wrong-rate, default none); lower
+    /// pixels are masked.
     #[arg(long, allow_hyphen_values = true)]
     pub min_confidence: Option<f32>,
+    /// Fused: the largest expected share of wrong fringe orders among the kept pixels; the
+    /// pixels most likely wrong are masked until it is met [default: 1e-4].
+    #[arg(long, allow_hyphen_values = true)]
+    pub max_wrong_rate: Option<f64>,
     /// Estimate the projector-camera gamma from the harmonics (N >= 4) and remove the ripple.
     #[arg(long)]
     pub gamma_correct: bool,
@@ -217,6 +222,7 @@ impl Cmd {
         s.ftp.radius = self.window_radius;
         s.noise_sigma = self.noise_sigma;
         s.min_confidence = self.min_confidence;
+        s.max_wrong_rate = self.max_wrong_rate;
         s.gamma_correct = self.gamma_correct;
         s.phase_filter = self.filter;
         s.height_filter = self.height_filter;
