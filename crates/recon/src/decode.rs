@@ -38,6 +38,15 @@
 //! Together these took the AVX2 kernel from about 74 to about 44 CPU-ms per 12-frame
 //! 2448×2048 decode (task-clock of the decode alone, same machine, same load), with outputs
 //! bit-identical to before: the block size and the branch-free form change no arithmetic.
+//!
+//! What remained in the general `block` was a frequency loop of run-time length (3 of up to
+//! [`MAX_FREQUENCIES`]) and run-time scheme indices (`wr[idx[0]]`…), so the wrapped phases
+//! still went through the stack and every block branched on the scheme and the step count.
+//! `block_het3` takes the frames in the scheme's order with constant indices, the same
+//! operations in the same order (bit-identical, tested). One loaded run on a 2-core Intel Xeon
+//! with AVX-512 (`fringe bench --filter phase-shift`, medians of 5): heterodyne 1.79× the
+//! read+write floor on AVX-512, 4.38× on AVX2, 6.18× portable; the machine was shared, so
+//! only ratios of that one run count.
 
 use std::f64::consts::TAU as TAU64;
 
