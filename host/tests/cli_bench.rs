@@ -27,13 +27,17 @@ fn every_bench_case_runs_and_reports_json() {
     ] {
         assert!(names.contains(&want), "case {want} missing from {names:?}");
     }
-    // The NumPy peer runs, or says why it could not (no python3 or NumPy here).
-    let peer = rows.iter().find(|r| r["name"] == "numpy-heterodyne").expect("the NumPy peer");
-    if peer["available"] == false {
-        eprintln!("NumPy peer unavailable: {}", peer["reason"]);
-        assert!(peer["reason"].as_str().is_some_and(|r| !r.is_empty()), "{peer}");
-    } else {
-        assert!(peer["default_decoder_speedup"].as_f64().is_some_and(|s| s > 0.0), "{peer}");
+    // Each NumPy peer runs beside its case of ours, or says why it could not (no python3 or
+    // NumPy here).
+    for name in ["numpy-heterodyne", "numpy-ftp"] {
+        let peer = rows.iter().find(|r| r["name"] == name).expect("the NumPy peer");
+        assert!(names.contains(&peer["ours"].as_str().unwrap_or("?")), "{peer}");
+        if peer["available"] == false {
+            eprintln!("{name} unavailable: {}", peer["reason"]);
+            assert!(peer["reason"].as_str().is_some_and(|r| !r.is_empty()), "{peer}");
+        } else {
+            assert!(peer["speedup"].as_f64().is_some_and(|s| s > 0.0), "{peer}");
+        }
     }
     for r in &rows {
         assert_eq!((r["width"].as_u64(), r["height"].as_u64()), (Some(150), Some(97)), "{r}");

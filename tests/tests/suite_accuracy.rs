@@ -54,7 +54,7 @@ fn fused_stats(sigma: f64) -> FusedStats {
     assert_eq!((s_all.flagged, s_all.valid, s_all.kappa), (0, s.valid, s.kappa));
     assert_eq!(conf_all, conf, "the confidence map does not depend on the threshold");
     let before: Vec<bool> = all.mask.iter().map(|&m| m != 0).collect();
-    let p_max = fringe_recon::fused::wrong_order_probability(s.min_llr);
+    let p_max = s.max_kept_probability();
     for p in 0..n {
         // The test masks exactly the pixels whose probability of a wrong order is above the
         // threshold.
@@ -86,7 +86,8 @@ fn fused_stats(sigma: f64) -> FusedStats {
         }
         ok += 1;
         se += e * e;
-        let b = f64::from(dec.modulation[p]);
+        // The bound from the simulator's true modulation B, not the decoded one.
+        let b = f64::from(truth.modulation[p]);
         sb += 2.0 / 4.0 * sigma * sigma / (b * b) * 73.0 * 73.0 / f2;
     }
     eprintln!(
@@ -117,7 +118,14 @@ fn fused_sigma_2_is_at_the_bound_with_no_wrong_orders() {
         100.0 * s.wrong,
         100.0 * s.flagged
     );
-    assert!(s.rms <= 1.05 * s.bound, "RMS {} vs bound {}", s.rms, s.bound);
+    // At the bound: not above it, and not below it either (a bound that low would mean the
+    // errors or the bound are computed wrongly).
+    assert!(
+        s.rms <= 1.05 * s.bound && s.rms >= 0.85 * s.bound,
+        "RMS {} vs bound {}",
+        s.rms,
+        s.bound
+    );
     assert_eq!(s.wrong, 0.0);
     // Nothing is wrong, so (almost) nothing is lost to the test.
     assert!(s.flagged <= 1e-3, "flagged {}", s.flagged);

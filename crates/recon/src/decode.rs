@@ -59,6 +59,7 @@ use crate::fused::{
     ConfidenceSummary, ConfidenceTest, FusedPlan, LLR_BINNED, WrongOrderHistogram,
     wrong_order_probability,
 };
+use crate::plan::PlanError;
 use crate::simd;
 pub use crate::simd::SimdPath;
 use crate::unwrap::{Scheme, UnwrapMethod};
@@ -280,26 +281,21 @@ impl DecodePlan {
     ) -> Result<Self, ReconError> {
         let n = pattern.steps as usize;
         if n < 3 {
-            return Err(ReconError::Option(format!(
-                "N-step phase shifting needs pattern.steps >= 3 (got {n})"
-            )));
+            return Err(PlanError::TooFewSteps { steps: pattern.steps }.into());
         }
         if pattern.frequencies.len() > MAX_FREQUENCIES {
-            return Err(ReconError::Option(format!(
-                "at most {MAX_FREQUENCIES} frequencies are supported (got {})",
-                pattern.frequencies.len()
-            )));
+            let count = pattern.frequencies.len();
+            return Err(PlanError::TooManyFrequencies { count, max: MAX_FREQUENCIES }.into());
         }
-        for (name, v) in [
-            ("min modulation", thresholds.min_modulation),
+        for (option, v) in [
+            ("min_modulation", thresholds.min_modulation),
             ("saturation", thresholds.saturation),
-            ("min background", thresholds.min_background),
+            ("min_background", thresholds.min_background),
         ] {
             // Saturation may be +inf (never saturated); everything else must be finite.
-            if v.is_nan() || v < 0.0 || (v.is_infinite() && name != "saturation") {
-                return Err(ReconError::Option(format!(
-                    "{name} must be a finite number >= 0 (got {v})"
-                )));
+            if v.is_nan() || v < 0.0 || (v.is_infinite() && option != "saturation") {
+                let limit = "a finite number >= 0";
+                return Err(PlanError::OutOfRange { option, value: v.into(), limit }.into());
             }
         }
         let scheme = Scheme::plan(&pattern.frequencies, method)?;
@@ -485,8 +481,11 @@ impl DecodePlan {
             FusedArgs { plan: fused, confidence: &mut *confidence, llr: Some((k, test.min_llr)) };
         let bands = split_bands(self, out, inter, Some(fz));
         let pass = T::run_bands(self, path, frames, bands);
-        // The rate threshold from the whole image's confidences, then the pixels below it.
-        let (rate_llr, wrong, kept) = pass.hist.threshold(test.max_wrong_rate, pass.valid);
+        // Each doubtful pixel's probability sharpened by its neighbours, then the rate
+        // threshold from the whole image's probabilities and the pixels above it.
+        crate::fused::refine_with_neighbours(confidence, &out.phase, self.width);
+        let hist = crate::fused::histogram_of(confidence, &out.mask, |&m: &u8| m != 0);
+        let (rate_llr, wrong, kept) = hist.threshold(test.max_wrong_rate, pass.valid);
         let mut flagged = pass.flagged;
         if rate_llr > test.min_llr {
             flagged += mask_doubtful(confidence, out, wrong_order_probability(rate_llr));
@@ -1438,7 +1437,7 @@ mod tests {
             assert!(s.flagged > 0 && s.flagged < lit_px / 5, "{} flagged", s.flagged);
             assert_eq!(s_all.kappa, s.kappa);
             assert_eq!(conf_all, conf);
-            let p_max = wrong_order_probability(s.min_llr);
+            let p_max = s.max_kept_probability();
             let (mut flagged, mut kept_sum, mut all_sum, mut near_sum) = (0, 0f64, 0f64, 0f64);
             for i in 0..n {
                 let measured = d_all.mask[i] != 0;

@@ -35,7 +35,7 @@
 //! Frequencies with a common factor `g` cannot be told apart `g`-fold (error), and the smallest
 //! lattice distance says how much noise a set tolerates.
 
-use std::f32::consts::TAU;
+use std::f32::consts::{PI, TAU};
 
 use rayon::prelude::*;
 
@@ -518,6 +518,11 @@ pub struct ConfidenceSummary {
 }
 
 impl ConfidenceSummary {
+    /// The largest probability of a wrong order kept (1 when the test masked nothing).
+    pub fn max_kept_probability(&self) -> f32 {
+        if self.min_llr == f32::NEG_INFINITY { 1.0 } else { wrong_order_probability(self.min_llr) }
+    }
+
     /// Share of the valid pixels masked by the test.
     pub fn flagged_share(&self) -> f64 {
         self.flagged as f64 / self.valid.max(1) as f64
@@ -693,6 +698,98 @@ impl WrongOrderHistogram {
     }
 }
 
+/// How much a neighbourhood that agrees with a pixel's phase lowers its odds of a wrong order
+/// (and one that disagrees raises them): the probability that the agreeing neighbours share
+/// the same wrong order, or that a right order disagrees with a neighbourhood that agrees
+/// with itself (a step of the surface). A stated, conservative figure: noise-driven wrong
+/// orders of independent pixels coincide far more rarely.
+pub const NEIGHBOUR_ODDS: f32 = 1e-3;
+/// Only pixels at least this likely wrong are looked at again (the rest cannot matter).
+const REFINE_ABOVE: f32 = 1e-9;
+/// Neighbours used as evidence must be at most this likely wrong themselves.
+const NEIGHBOUR_MAX_P: f32 = 0.02;
+/// Pairs of opposite neighbours (offsets of one side), at distances 1 and 2.
+const PAIRS: [(isize, isize); 8] =
+    [(1, 0), (0, 1), (1, 1), (1, -1), (2, 0), (0, 2), (2, 2), (2, -2)];
+
+/// Sharpens each doubtful pixel's probability of a wrong order `prob` with its neighbours.
+///
+/// A wrong order moves a pixel's phase by at least π from the truth, while the surface's
+/// phase is smooth: the midpoint of two opposite confident neighbours predicts it to within
+/// the noise. For every pixel of `prob > 1e-9` with at least three such pair predictions (of
+/// eight, at distances 1 and 2) that agree with each other within π/4, the median deviation
+/// from them is evidence: below π/2 the odds of a wrong order are multiplied by
+/// [`NEIGHBOUR_ODDS`], above it divided by it (Bayes' rule with those two likelihoods).
+/// Pixels whose neighbours are too few, doubtful or disagree (an edge) keep their own
+/// probability. `phase` is the absolute phase (NaN where not measured), `width` its row
+/// length; `prob` is rewritten in place.
+pub fn refine_with_neighbours(prob: &mut [f32], phase: &[f32], width: usize) {
+    if width == 0 {
+        return;
+    }
+    let h = phase.len() / width;
+    let own = prob.to_vec();
+    let (own, w) = (&own[..], width as isize);
+    prob.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+        for (x, p) in row.iter_mut().enumerate() {
+            let i = y * width + x;
+            if !(*p > REFINE_ABOVE) || !phase[i].is_finite() {
+                continue;
+            }
+            let (xi, yi) = (x as isize, y as isize);
+            let at = |dx: isize, dy: isize| {
+                let (xa, ya) = (xi + dx, yi + dy);
+                let inside = xa >= 0 && xa < w && ya >= 0 && (ya as usize) < h;
+                let j = (ya * w + xa) as usize;
+                (inside && phase[j].is_finite() && own[j] <= NEIGHBOUR_MAX_P).then(|| phase[j])
+            };
+            let mut d = [0f32; PAIRS.len()];
+            let mut m = 0;
+            for &(dx, dy) in &PAIRS {
+                if let (Some(a), Some(b)) = (at(-dx, -dy), at(dx, dy)) {
+                    d[m] = phase[i] - 0.5 * (a + b);
+                    m += 1;
+                }
+            }
+            if m < 3 {
+                continue;
+            }
+            let d = &mut d[..m];
+            d.sort_by(f32::total_cmp);
+            let med = d[m / 2];
+            let agree = d.iter().filter(|&&v| (v - med).abs() <= PI / 4.0).count();
+            if agree < 3 || 2 * agree < m {
+                continue;
+            }
+            let odds = *p / (1.0 - *p);
+            let odds =
+                if med.abs() < PI / 2.0 { odds * NEIGHBOUR_ODDS } else { odds / NEIGHBOUR_ODDS };
+            *p = if odds.is_finite() { odds / (1.0 + odds) } else { 1.0 };
+        }
+    });
+}
+
+/// The histogram of the valid pixels (`is_valid`) by their probability of a wrong order.
+pub(crate) fn histogram_of<V: Sync>(
+    prob: &[f32],
+    valid: &[V],
+    is_valid: impl Fn(&V) -> bool + Sync,
+) -> WrongOrderHistogram {
+    const CHUNK: usize = 1 << 14;
+    prob.par_chunks(CHUNK)
+        .zip(valid.par_chunks(CHUNK))
+        .map(|(p, v)| {
+            let mut hist = WrongOrderHistogram::default();
+            for (&p, v) in p.iter().zip(v) {
+                if is_valid(v) {
+                    hist.add(((1.0 - p) / p).ln(), p);
+                }
+            }
+            hist
+        })
+        .reduce(WrongOrderHistogram::default, |a, b| a.merge(&b))
+}
+
 /// Applies the confidence test to whole maps: turns the raw `margin`s into probabilities of a
 /// wrong order in place (the confidence map) and clears `valid` where the test masks the
 /// pixel. (The streaming decode applies the same test in its pass:
@@ -700,10 +797,14 @@ impl WrongOrderHistogram {
 ///
 /// `test.sigma`: the camera noise in grey levels if known; otherwise it is estimated from the
 /// median residual of the valid pixels (`n_freq − 1` degrees of freedom). `steps` is N of the
-/// N-step.
+/// N-step. `phase` (the absolute phase, NaN where not measured; rows of `width`) sharpens
+/// the probabilities of doubtful pixels with their neighbours ([`refine_with_neighbours`]).
+#[allow(clippy::too_many_arguments)]
 pub fn finish_confidence(
     margin: &mut [f32],
     resid: &[f32],
+    phase: &[f32],
+    width: usize,
     valid: &mut [bool],
     n_freq: usize,
     steps: usize,
@@ -725,21 +826,13 @@ pub fn finish_confidence(
     let kappa = test.kappa(&mut sample, n_freq, steps);
     let k = 1.0 / (2.0 * kappa * kappa);
     const CHUNK: usize = 1 << 14;
-    let hist = margin
-        .par_chunks_mut(CHUNK)
-        .zip(valid.par_chunks(CHUNK))
-        .map(|(m, ok)| {
-            let mut h = WrongOrderHistogram::default();
-            for (m, &ok) in m.iter_mut().zip(ok) {
-                let llr = *m * k;
-                *m = wrong_order_probability(llr);
-                if ok {
-                    h.add(llr, *m);
-                }
-            }
-            h
-        })
-        .reduce(WrongOrderHistogram::default, |a, b| a.merge(&b));
+    margin.par_chunks_mut(CHUNK).for_each(|m| {
+        for m in m {
+            *m = wrong_order_probability(*m * k);
+        }
+    });
+    refine_with_neighbours(margin, phase, width);
+    let hist = histogram_of(margin, valid, |v: &bool| *v);
     let nvalid = valid.iter().filter(|&&v| v).count();
     let (rate_llr, wrong, kept) = hist.threshold(test.max_wrong_rate, nvalid);
     let min_llr = rate_llr.max(test.min_llr);
@@ -989,9 +1082,11 @@ mod tests {
         let resid: Vec<f32> = out.iter().map(|o| o.3).collect();
         let mut valid = vec![true; ts.len()];
         let test = ConfidenceTest { min_llr: 12.0, ..ConfidenceTest::default() };
-        let s = finish_confidence(&mut margin, &resid, &mut valid, 3, 4, test);
+        // One row of unrelated pixels: no neighbourhood agrees, so none is sharpened.
+        let phase: Vec<f32> = out.iter().map(|o| o.0).collect();
+        let s = finish_confidence(&mut margin, &resid, &phase, ts.len(), &mut valid, 3, 4, test);
         // The mask is exactly the probability map's threshold.
-        let p_max = wrong_order_probability(s.min_llr);
+        let p_max = s.max_kept_probability();
         assert!(s.min_llr >= 12.0);
         assert!(margin.iter().zip(&valid).all(|(&p, &v)| v == (p <= p_max)));
         // Estimated kappa ≈ noise / 2π (weights are 1, so B_eff = 1).

@@ -19,12 +19,17 @@ pub mod fastmath;
 pub mod filters;
 pub mod floor;
 pub mod frames;
+// FTP's row kernels still call their own `#[target_feature]` builds (not yet through
+// [`simd::run`]).
+#[allow(unsafe_code)]
 pub mod ftp;
 pub mod fused;
 pub mod gamma;
 pub mod graycode;
 pub mod grid;
 pub mod io;
+pub mod manifest;
+mod methods;
 pub mod number_theory;
 pub mod patterns;
 pub mod pipeline;
@@ -33,11 +38,10 @@ pub mod refplane;
 pub mod rig;
 pub mod simd;
 pub mod spatial;
-pub mod suite;
 pub mod triangulate;
 pub mod unwrap;
+pub mod unwrapping;
 pub mod validity;
-pub mod viz;
 
 pub use capture::{CaptureSpec, Orientation, PatternSpec};
 pub use error::ReconError;

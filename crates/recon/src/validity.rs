@@ -3,6 +3,9 @@
 
 use crate::frames::FrameSet;
 
+/// The request options a no-valid-pixel message names, each written `(option NAME)`.
+pub const OPTIONS: [&str; 3] = ["saturation", "min_modulation", "min_confidence"];
+
 /// Counts, over `frames`, the pixels that each validity test rejects and names the dominant
 /// reasons, with the thresholds, in one sentence.
 pub fn explain_no_valid(
@@ -19,20 +22,20 @@ pub fn explain_no_valid(
     let mut reasons = Vec::new();
     if saturated > 0 {
         reasons.push(format!(
-            "{:.1}% of pixels have a sample at or above the saturation level {saturation} (--saturation)",
+            "{:.1}% of pixels have a sample at or above the saturation level {saturation} (option saturation)",
             pct(saturated)
         ));
     }
     if low > 0 {
         reasons.push(format!(
-            "{:.1}% have modulation below {min_modulation} grey levels (--min-modulation)",
+            "{:.1}% have modulation below {min_modulation} grey levels (option min_modulation)",
             pct(low)
         ));
     }
     if reasons.is_empty() {
         reasons.push(
             "every pixel passed saturation and modulation but failed the unwrapping's fringe-order \
-             confidence test (--min-confidence)"
+             confidence test (option min_confidence)"
                 .into(),
         );
     }
@@ -51,6 +54,6 @@ mod tests {
         assert!(m.contains("50.0% of pixels") && m.contains("saturation level 255"), "{m}");
         assert!(m.contains("100.0% have modulation below 5"), "{m}");
         let m = explain_no_valid(&frames, &[9.0, 9.0], 300.0, 5.0);
-        assert!(m.contains("--min-confidence"), "{m}");
+        assert!(m.contains("min_confidence"), "{m}");
     }
 }

@@ -6,12 +6,15 @@
 
 #![forbid(unsafe_code)]
 
+pub mod analyse;
 pub mod camera;
 pub mod devices;
 pub mod emulator;
 pub mod error;
 pub mod flash;
+pub mod open;
 pub mod projector;
+pub mod selftest;
 pub mod sequencer_clock;
 pub mod transcript;
 pub mod transport;

@@ -9,11 +9,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::ValueEnum;
+use fringe_firmware::folder::{PatternFolder, composite_rgb};
 use fringe_firmware::sequence::BitDepth;
 use fringe_firmware::sequence::composite::{self, DMD_HEIGHT, DMD_WIDTH, images_needed};
-use fringe_firmware::sequence::dither::{self, Dither};
+use fringe_firmware::sequence::dither::Dither;
+use fringe_firmware::sequence::loads::{check_loads, needs_loads};
 use fringe_firmware::sequence::plan::{self, PlanRequest, SequencePlan, Trigger};
-use fringe_firmware::sequence::send::{LutStyle, SendError, SendOptions, execute};
+use fringe_firmware::sequence::send::{LutStyle, SendError, SendOptions, run};
 use fringe_firmware::sequence::timing::{CameraTiming, WORST_CASE_IMAGE_LOAD_US, plan_camera};
 use fringe_firmware::sequence::validate::{Validation, validate};
 use fringe_protocol::command::pattern::PatternSource;
@@ -76,8 +78,10 @@ pub struct Cmd {
     /// Invert every pattern.
     #[arg(long)]
     invert: bool,
-    /// Time to load one image from flash (µs) for the scan-time estimate (worst case 200 ms;
-    /// the device measures the real one).
+    /// Time to load one image from flash (µs) assumed by the plan printed before sending and
+    /// by --plan-only, which warn when it cannot keep up (default: the 200 ms worst case).
+    /// When sending, each image's load time is measured on the device (0x1A3A) and a plan
+    /// whose loads cannot keep up is refused before it is configured.
     #[arg(long, value_name = "US", default_value_t = WORST_CASE_IMAGE_LOAD_US)]
     image_load_us: u32,
     /// How 8-bit patterns are reduced to lower depths (with --capture).
@@ -99,7 +103,7 @@ pub struct Cmd {
     #[arg(long, conflicts_with = "dry_run")]
     plan_only: bool,
     #[command(flatten)]
-    device: super::dlp::DeviceArgs,
+    device: fringe_rig::open::DeviceArgs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -160,8 +164,8 @@ impl LedArg {
 struct Resolved {
     plan: SequencePlan,
     validation: Validation,
-    /// Pattern files (with --capture).
-    patterns: Vec<PathBuf>,
+    /// The pattern folder (with --capture).
+    folder: Option<PatternFolder>,
 }
 
 impl Cmd {
@@ -236,16 +240,10 @@ impl Cmd {
         self.check_combinations()?;
         let depth = BitDepth::new(self.bit_depth)
             .with_context(|| format!("--bit-depth {} is outside 1…8", self.bit_depth))?;
-        let patterns = match &self.capture {
-            Some(dir) => {
-                let spec = fringe_recon::capture::CaptureSpec::load(dir)?;
-                spec.images.files.iter().map(|f| dir.join(f)).collect()
-            }
-            None => Vec::new(),
-        };
-        let count = match (self.count, self.capture.is_some()) {
-            (Some(n), false) => n,
-            (None, true) => patterns.len(),
+        let folder = self.capture.as_deref().map(PatternFolder::open).transpose()?;
+        let count = match (self.count, &folder) {
+            (Some(n), None) => n,
+            (None, Some(f)) => f.files().len(),
             _ => bail!("give exactly one of --capture DIR and --count N"),
         };
         if self.capture.is_some() && self.source == SourceArg::Video {
@@ -270,7 +268,7 @@ impl Cmd {
         let mut plan: SequencePlan = plan::plan(&req)?;
         plan.trig_out1 = trig_out1;
         let validation = validate(&plan);
-        Ok(Resolved { plan, validation, patterns })
+        Ok(Resolved { plan, validation, folder })
     }
 
     fn print(&self, r: &Resolved, out: &mut String) -> anyhow::Result<()> {
@@ -295,15 +293,22 @@ impl Cmd {
             )?;
         }
         plan::describe(&r.plan, self.image_load_us, out)?;
-        let t = r.plan.scan_time(self.image_load_us);
-        if let Some((slot, stall)) = t.worst_stall {
-            writeln!(
-                out,
-                "warning: image-LUT entry {slot} is shown for less than one image load ({} µs): \
-                 the sequencer waits up to {stall} µs (lengthen the exposure, or measure the \
-                 real load time and pass --image-load-us)",
-                self.image_load_us
-            )?;
+        if needs_loads(&r.plan) {
+            match check_loads(&r.plan, |_| self.image_load_us) {
+                Ok(Some(s)) => writeln!(
+                    out,
+                    "image loads (assuming {} µs each; measured on the device before sending): \
+                     tightest {s}",
+                    self.image_load_us
+                )?,
+                Ok(None) => {}
+                Err(e) => writeln!(
+                    out,
+                    "warning: assuming {} µs per image load: {e} (the device's measured loads \
+                     decide when sending)",
+                    self.image_load_us
+                )?,
+            }
         }
         if r.validation.is_clean() {
             writeln!(out, "offline validation: OK (status 0x00)")?;
@@ -324,31 +329,13 @@ impl Cmd {
             DitherArg::FloydSteinberg => Dither::FloydSteinberg,
         };
         let per = usize::from(depth.patterns_per_image());
-        let mut levels = Vec::with_capacity(r.patterns.len());
-        let mut scratch = vec![0i16; dither::scratch_len(method, DMD_WIDTH)];
-        for path in &r.patterns {
-            let img = image::open(path)
-                .with_context(|| format!("{}: cannot read pattern", path.display()))?;
-            if img.width() as usize != DMD_WIDTH || img.height() as usize != DMD_HEIGHT {
-                bail!(
-                    "{}: pattern is {}×{}, flash images must be {DMD_WIDTH}×{DMD_HEIGHT}",
-                    path.display(),
-                    img.width(),
-                    img.height()
-                );
-            }
-            let grey = img.to_luma8().into_raw();
-            let mut q = vec![0u8; grey.len()];
-            dither::quantize(&grey, DMD_WIDTH, depth, method, &mut q, &mut scratch)?;
-            levels.push(q);
-        }
+        let Some(folder) = &r.folder else { return Ok(()) };
+        let composites = folder.composites(depth, method)?;
         std::fs::create_dir_all(dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
-        let refs: Vec<&[u8]> = levels.iter().map(|v| v.as_slice()).collect();
-        for (j, chunk) in refs.chunks(per).enumerate() {
-            let mut words = vec![0u32; DMD_WIDTH * DMD_HEIGHT];
-            composite::pack(depth, chunk, &mut words)?;
-            let rgb: Vec<u8> = words.iter().flat_map(|&w| composite::word_to_rgb(w)).collect();
+        for (j, words) in composites.iter().enumerate() {
+            let chunk = (folder.files().len() - j * per).min(per);
+            let rgb = composite_rgb(words);
             let img = image::RgbImage::from_raw(DMD_WIDTH as u32, DMD_HEIGHT as u32, rgb)
                 .context("composite buffer size")?;
             let index = usize::from(self.image_start) + j;
@@ -362,11 +349,7 @@ impl Cmd {
                 std::fs::rename(&tmp, &path)
                     .with_context(|| format!("{}: cannot rename", path.display()))?;
             }
-            println!(
-                "wrote {}/image_{index:03}.bmp and .png ({} patterns)",
-                dir.display(),
-                chunk.len()
-            );
+            println!("wrote {}/image_{index:03}.bmp and .png ({chunk} patterns)", dir.display());
         }
         Ok(())
     }
@@ -385,16 +368,24 @@ impl Cmd {
 
     fn send(&self, plan: &SequencePlan) -> anyhow::Result<()> {
         let opts = self.options();
-        let mut device = fringe_protocol::Device::new(super::dlp::open_transport(&self.device)?);
+        let mut device =
+            fringe_protocol::Device::new(fringe_rig::open::open_transport(&self.device)?);
         device.set_timeout_ms(self.device.timeout_ms);
-        match execute(&mut device, plan, &opts) {
-            Ok(status) => {
+        match run(&mut device, plan, &opts) {
+            Ok(sent) => {
+                if let Some(s) = sent.tightest {
+                    println!("image loads measured on the device (0x1A3A): tightest {s}");
+                }
+                let status = sent.status;
                 println!(
                     "device validation: status 0x{:02x}{}; sequence started",
                     status.0,
                     status.reasons().map(|r| format!(", {r}")).collect::<String>()
                 );
                 Ok(())
+            }
+            Err(SendError::Loads(e)) => {
+                bail!("refusing the sequence (measured on the device with 0x1A3A): {e}")
             }
             Err(SendError::DeviceRejected(status)) => bail!(
                 "the device rejected the sequence (validate status 0x{:02x}: {}); not started",
