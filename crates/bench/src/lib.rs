@@ -301,6 +301,9 @@ pub struct Summary {
     pub matched: usize,
     /// The ratio of [`DEFAULT_DECODER_CASE`] to the floor, when it ran.
     pub default_ratio: Option<f64>,
+    /// The same ratio of the fastest runs (the decoder's and the floor's): what each takes
+    /// when the machine lets it, so the figure a gate on a shared machine should use.
+    pub default_best_ratio: Option<f64>,
     /// Median ms of every case that ran, by name (for the peers of [`numpy`]).
     pub medians: BTreeMap<String, f64>,
 }
@@ -318,7 +321,12 @@ pub fn run(opts: &Options, mut report: impl FnMut(&Row)) -> Result<Summary, Benc
     let floor = time(&floor_case, opts)?;
     let floor_bytes = (floor_case.input_bytes + floor_case.output_bytes) as f64;
     let ms_per_byte = floor[1] / floor_bytes;
-    let mut summary = Summary { matched: 0, default_ratio: None, medians: BTreeMap::new() };
+    let mut summary = Summary {
+        matched: 0,
+        default_ratio: None,
+        default_best_ratio: None,
+        medians: BTreeMap::new(),
+    };
     let mut ran = 0;
     for case in std::iter::once(floor_case).chain(all) {
         let wanted = opts.filter.as_deref().is_none_or(|f| case.name.contains(f));
@@ -333,6 +341,8 @@ pub fn run(opts: &Options, mut report: impl FnMut(&Row)) -> Result<Summary, Benc
         let ratio = med / floor_ms;
         if case.name == DEFAULT_DECODER_CASE {
             summary.default_ratio = Some(ratio);
+            let bytes = (case.input_bytes + case.output_bytes) as f64;
+            summary.default_best_ratio = Some(min / (bytes * floor[0] / floor_bytes));
         }
         summary.medians.insert(case.name.clone(), med);
         report(&Row {

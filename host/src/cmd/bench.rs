@@ -27,7 +27,8 @@ pub struct Cmd {
     #[arg(long)]
     pub compare: bool,
     /// Exit with an error when the default decoder (`phase-shift-heterodyne`) takes more than
-    /// this many times the read+write memory floor measured in the same run.
+    /// this many times the read+write memory floor measured in the same run (fastest run
+    /// against fastest run, so a loaded machine slows both alike).
     #[arg(long, value_name = "RATIO")]
     pub fail_above_floor: Option<f64>,
 }
@@ -66,7 +67,7 @@ impl Cmd {
         if summary.matched + peers == 0 {
             bail!("no bench case matches --filter {:?}", self.filter.unwrap_or_default());
         }
-        self.check_floor(summary.default_ratio)
+        self.check_floor(summary.default_best_ratio)
     }
 
     /// One row, as a table line or a JSON object.
@@ -143,7 +144,7 @@ impl Cmd {
             }
             Some(r) if r > limit => bail!(
                 "{DEFAULT_DECODER_CASE} took {r:.2}x the read+write memory floor of this run \
-                 (limit {limit}x)"
+                 (fastest runs; limit {limit}x)"
             ),
             Some(_) => Ok(()),
         }
