@@ -41,6 +41,8 @@
 //! The host ↔ controller link of the turntable and trigger board is in [`link`]: its messages
 //! are `serde` types sent as `postcard` frames, which is what this crate's `serde` and
 //! `postcard` dependencies are for (the DLPC350 protocol itself uses neither).
+
+#![forbid(unsafe_code)]
 #![cfg_attr(not(feature = "std"), no_std)]
 
 #[cfg(feature = "alloc")]

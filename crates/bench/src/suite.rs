@@ -55,7 +55,7 @@ impl FusedBench {
 
     /// One decode of `frames`.
     pub fn run(&mut self, frames: &[&[u8]]) {
-        let test = ConfidenceTest { sigma: None, min_llr: 12.0 };
+        let test = ConfidenceTest::default();
         let (fused, out, conf) = (&self.fused, &mut self.out, &mut self.confidence);
         self.plan.decode_fused_with(self.path, fused, frames, out, conf, test, None);
     }
@@ -67,7 +67,7 @@ impl FusedBench {
 }
 
 /// One synthetic fringe frame (f = 73 of the 73/64/56 set, step 0) as `f32`.
-fn ftp_frame(w: usize, h: usize) -> Vec<f32> {
+pub(crate) fn ftp_frame(w: usize, h: usize) -> Vec<f32> {
     let p = PatternSpec::dlp4500(&[73], 1);
     synthetic_frames_u8(&p, w, h).remove(0).into_iter().map(f32::from).collect()
 }

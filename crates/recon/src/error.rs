@@ -73,8 +73,8 @@ pub enum ReconError {
     /// A temporal method's order test masked every pixel that passed the modulation test.
     #[error(
         "{method} masked every one of the {pixels} pixels that passed the modulation test \
-         (fringe-order confidence below {}): nothing to output; lower min_confidence or check \
-         noise_sigma",
+         (fringe-order confidence below {}): nothing to output; lower min_confidence, raise \
+         max_wrong_rate (fused) or check noise_sigma",
         min_confidence.map_or_else(|| "the default".to_owned(), |m| m.to_string())
     )]
     AllOrdersMasked {

@@ -9,6 +9,9 @@
 //! `Phi / (2*pi*f) * W` is the projector column. Captured frame `k` of `N` obeys
 //! `I_k = A + B*cos(Phi + offset + shift*2*pi*k/N)` (see [`capture::PatternSpec`]).
 
+// The only unsafe operation is the call of a `#[target_feature]` kernel ([`simd`]).
+#![deny(unsafe_code)]
+
 pub mod capture;
 pub mod decode;
 pub mod error;
@@ -16,6 +19,9 @@ pub mod fastmath;
 pub mod filters;
 pub mod floor;
 pub mod frames;
+// FTP's row kernels still call their own `#[target_feature]` builds (not yet through
+// [`simd::run`]).
+#[allow(unsafe_code)]
 pub mod ftp;
 pub mod fused;
 pub mod gamma;
@@ -30,6 +36,7 @@ pub mod pipeline;
 pub mod plan;
 pub mod refplane;
 pub mod rig;
+pub mod simd;
 pub mod spatial;
 pub mod triangulate;
 pub mod unwrap;

@@ -180,9 +180,13 @@ pub struct SuiteOptions {
     pub ftp: FtpParams,
     /// Fused: camera noise σ in grey levels if known (else estimated).
     pub noise_sigma: Option<f32>,
-    /// Minimum confidence: fused log-likelihood ratio (nats), or 0..1 for number-theoretic and
-    /// Gray code. `None`: 12 for fused, 0.3 for the others.
+    /// Minimum confidence: 0..1 for number-theoretic and Gray code (`None`: 0.3); for fused a
+    /// floor on the log-likelihood ratio (nats) on top of `max_wrong_rate` (`None`: no floor).
     pub min_confidence: Option<f32>,
+    /// Fused: the largest expected share of wrong fringe orders among the kept pixels; the
+    /// most doubtful pixels are masked until it is met (`None`:
+    /// [`crate::fused::DEFAULT_MAX_WRONG_RATE`]).
+    pub max_wrong_rate: Option<f64>,
     /// Estimate the gamma from the harmonics and remove the ripple.
     pub gamma_correct: bool,
     /// Noise filter on the phase (through sin/cos).
@@ -195,8 +199,9 @@ pub struct SuiteOptions {
 }
 
 impl SuiteOptions {
-    /// Checks the numeric options: `noise_sigma` finite and > 0, `min_confidence` finite and
-    /// >= 0 (a negative threshold would accept every pixel: no test at all).
+    /// Checks the numeric options: `noise_sigma` finite and > 0, `max_wrong_rate` in (0, 1),
+    /// `min_confidence` finite and at least 0 (a negative threshold would accept every pixel:
+    /// no test at all).
     pub fn check(&self) -> Result<(), PlanError> {
         if let Some(v) = self.noise_sigma
             && !(v.is_finite() && v > 0.0)
@@ -214,6 +219,15 @@ impl SuiteOptions {
                 option: "min_confidence",
                 value: v.into(),
                 limit: "a finite number >= 0 (0 keeps every pixel)",
+            });
+        }
+        if let Some(v) = self.max_wrong_rate
+            && !(v > 0.0 && v < 1.0)
+        {
+            return Err(PlanError::OutOfRange {
+                option: "max_wrong_rate",
+                value: v,
+                limit: "a share of pixels above 0 and below 1 (e.g. 1e-4)",
             });
         }
         Ok(())

@@ -22,6 +22,8 @@
 //! Text is drawn with a small 5×7 bitmap font of [`font`]: the image crate has no
 //! text rendering, and a font crate plus a font file would be far more than tick labels need.
 
+#![forbid(unsafe_code)]
+
 mod colormap;
 mod draw;
 mod font;

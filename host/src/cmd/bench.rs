@@ -3,6 +3,7 @@
 
 use anyhow::bail;
 use fringe_bench::compare::{self, NoiseRow};
+use fringe_bench::numpy::PeerRow;
 use fringe_bench::{DEFAULT_DECODER_CASE, FLOOR_CASE, Options, Row};
 use fringe_recon::decode::SimdPath;
 
@@ -26,7 +27,8 @@ pub struct Cmd {
     #[arg(long)]
     pub compare: bool,
     /// Exit with an error when the default decoder (`phase-shift-heterodyne`) takes more than
-    /// this many times the read+write memory floor measured in the same run.
+    /// this many times the read+write memory floor measured in the same run (fastest run
+    /// against fastest run, so a loaded machine slows both alike).
     #[arg(long, value_name = "RATIO")]
     pub fail_above_floor: Option<f64>,
 }
@@ -61,10 +63,11 @@ impl Cmd {
         }
         let opts = Options { size: self.size, repeat: self.repeat, filter: self.filter.clone() };
         let summary = fringe_bench::run(&opts, |row| self.print(row, threads))?;
-        if summary.matched == 0 {
+        let peers = fringe_bench::numpy::run(&opts, &summary.medians, |p| self.print_peer(p));
+        if summary.matched + peers == 0 {
             bail!("no bench case matches --filter {:?}", self.filter.unwrap_or_default());
         }
-        self.check_floor(summary.default_ratio)
+        self.check_floor(summary.default_best_ratio)
     }
 
     /// One row, as a table line or a JSON object.
@@ -96,6 +99,42 @@ impl Cmd {
         }
     }
 
+    /// One NumPy peer: its timing and our case's speed-up over it, or why it could not run.
+    fn print_peer(&self, r: &PeerRow) {
+        let (w, h) = self.size;
+        let (p, speedup) = (r.peer, r.speedup().map(round3));
+        match (&r.timing, self.json) {
+            (Ok([min, med, max]), true) => {
+                let line = serde_json::json!({
+                    "name": p.name, "width": w, "height": h, "frames": p.frames,
+                    "median_ms": round3(*med), "min_ms": round3(*min), "max_ms": round3(*max),
+                    "repeat": self.repeat, "available": true, "ours": p.ours,
+                    "ours_median_ms": r.ours_median_ms.map(round3), "speedup": speedup,
+                    "goal_speedup": p.goal_speedup,
+                });
+                println!("{line}");
+            }
+            (Ok([min, med, max]), false) => println!(
+                "{:<34} {:>2} frames  median {med:>8.2} ms  (min {min:.2}, max {max:.2})  {}",
+                p.name,
+                p.frames,
+                speedup.map_or_else(
+                    || format!("({} did not run)", p.ours),
+                    |s| format!("{} is {s:.1}x faster (goal >= {}x)", p.ours, p.goal_speedup)
+                )
+            ),
+            (Err(e), true) => {
+                let line = serde_json::json!({
+                    "name": p.name, "width": w, "height": h, "frames": p.frames,
+                    "repeat": self.repeat, "available": false, "reason": e.to_string(),
+                    "ours": p.ours,
+                });
+                println!("{line}");
+            }
+            (Err(e), false) => println!("{:<34} unavailable: {e}", p.name),
+        }
+    }
+
     /// The `--fail-above-floor` check on the default decoder's ratio (`None`: it did not run).
     fn check_floor(&self, ratio: Option<f64>) -> anyhow::Result<()> {
         let Some(limit) = self.fail_above_floor else { return Ok(()) };
@@ -105,7 +144,7 @@ impl Cmd {
             }
             Some(r) if r > limit => bail!(
                 "{DEFAULT_DECODER_CASE} took {r:.2}x the read+write memory floor of this run \
-                 (limit {limit}x)"
+                 (fastest runs; limit {limit}x)"
             ),
             Some(_) => Ok(()),
         }

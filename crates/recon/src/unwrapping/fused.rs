@@ -1,5 +1,7 @@
 //! Fused maximum-likelihood unwrapping over every frequency ([`crate::fused`]), with a
-//! per-pixel fringe-order confidence (log-likelihood ratio against the runner-up).
+//! per-pixel probability of a wrong fringe order (from the log-likelihood ratio against the
+//! runner-up and the estimated noise), thresholded by a wrong-order rate
+//! ([`SuiteOptions::max_wrong_rate`](crate::plan::SuiteOptions::max_wrong_rate)).
 //!
 //! Without gamma correction the wrapped stage, the fused kernel and its confidence test run in
 //! one streaming pass ([`DecodePlan::decode_fused`]) with no full-size wrapped maps; a set the
@@ -12,13 +14,13 @@ use super::{Context, Orders, Stage, Temporal};
 use crate::decode::{DecodePlan, Decoded, Thresholds};
 use crate::error::ReconError;
 use crate::frames::FrameData;
-use crate::fused::{ConfidenceSummary, ConfidenceTest, FusedOut, FusedPlan, finish_confidence};
+use crate::fused::{
+    ConfidenceSummary, ConfidenceTest, DEFAULT_MAX_WRONG_RATE, FusedOut, FusedPlan,
+    finish_confidence,
+};
 use crate::methods::stage::Wrapped;
 use crate::pipeline::share;
 use crate::unwrap::UnwrapMethod;
-
-/// Default minimum confidence, nats.
-const MIN_LLR: f32 = 12.0;
 
 /// Fused maximum likelihood.
 pub(crate) struct Fused;
@@ -26,7 +28,8 @@ pub(crate) struct Fused;
 fn test(ctx: &Context<'_>) -> ConfidenceTest {
     ConfidenceTest {
         sigma: ctx.suite.noise_sigma,
-        min_llr: ctx.suite.min_confidence.unwrap_or(MIN_LLR),
+        max_wrong_rate: ctx.suite.max_wrong_rate.unwrap_or(DEFAULT_MAX_WRONG_RATE),
+        min_llr: ctx.suite.min_confidence.unwrap_or(f32::NEG_INFINITY),
     }
 }
 
@@ -61,27 +64,38 @@ impl Temporal for Fused {
         extra: &mut serde_json::Map<String, serde_json::Value>,
     ) -> Result<Orders, ReconError> {
         let plan = FusedPlan::new(&ctx.capture.spec.pattern.frequencies)?;
-        let min = test(ctx).min_llr;
+        let rate = test(ctx).max_wrong_rate;
         let (orders, s) = match st.streamed.take() {
             Some(done) => done,
             None => general(ctx, &plan, &st.wrapped),
         };
         if s.flagged > 0 {
             warnings.push(format!(
-                "{} of valid pixels masked: fringe-order confidence (log-likelihood ratio) below {min}",
-                share(s.flagged, s.valid)
+                "{} of valid pixels masked: probability of a wrong fringe order above {:.2e} \
+                 (log-likelihood ratio below {:.2} nats), for an expected wrong-order share of \
+                 at most {rate:.1e} (--max-wrong-rate)",
+                share(s.flagged, s.valid),
+                s.max_kept_probability(),
+                s.min_llr,
             ));
         }
+        let finite = |x: f32| x.is_finite().then_some(x);
         extra.insert(
             "fused".into(),
             json!({"noise_sigma": s.sigma, "kappa": s.kappa, "flagged": s.flagged,
-                   "min_confidence": min, "min_lattice_distance_cycles": plan.min_distance()}),
+                   "min_confidence": finite(s.min_llr), "max_wrong_rate": rate,
+                   "flagged_share": s.flagged_share(),
+                   "expected_wrong_share": s.expected_wrong,
+                   "expected_wrong_share_kept": s.expected_wrong_kept,
+                   "min_lattice_distance_cycles": plan.min_distance()}),
         );
         Ok(orders)
     }
 
     fn confidence_title(&self) -> String {
-        "Fringe-order confidence: log-likelihood ratio vs the runner-up (nats)".into()
+        "Probability of a wrong fringe order (from the log-likelihood ratio vs the runner-up and \
+         the estimated noise)"
+            .into()
     }
 }
 
@@ -103,19 +117,8 @@ fn general(ctx: &Context<'_>, plan: &FusedPlan, st: &Wrapped) -> (Orders, Confid
     plan.decode(&wr, &wt, out);
     let mut valid = st.valid.clone();
     let steps = pattern.steps as usize;
-    let s = finish_confidence(
-        &confidence,
-        &resid,
-        &mut valid,
-        pattern.frequencies.len(),
-        steps,
-        t.sigma,
-        t.min_llr,
-    );
-    // The confidence map is only written with the intermediates.
-    if ctx.opts.intermediates {
-        s.to_llr(&mut confidence);
-    }
+    let (w, nf) = (ctx.capture.frames.width, pattern.frequencies.len());
+    let s = finish_confidence(&mut confidence, &resid, &phase, w, &mut valid, nf, steps, t);
     let frequency = pattern.frequencies[crate::methods::highest(&pattern.frequencies)];
     (Orders { phase, order, confidence, valid, frequency, unwrap: "fused" }, s)
 }
