@@ -135,9 +135,66 @@ fn to_grey(img: DynamicImage, path: &Path) -> Result<Grey, ReconError> {
     })
 }
 
+/// PNG file signature.
+const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
+
+/// Read-ahead of the PNG decoder's file reader: a few large reads per frame.
+const PNG_READ_BUFFER: usize = 1 << 20;
+
+/// Decodes an 8-bit grey PNG straight into the frame buffer the decoder reads (one allocation of
+/// `width × height` bytes, no image object, no conversion), or `None` when the file is another
+/// format or sample type, for [`read_grey`]'s general path.
+///
+/// The `image` crate decodes PNG with the same `png` crate, but into an image object; calling it
+/// directly keeps the one buffer. Checksums (CRC and Adler-32) are verified, so a damaged file is
+/// an error, never a frame with wrong pixels.
+fn read_png_grey8(path: &Path, header: &FrameHeader) -> Result<Option<Vec<u8>>, ReconError> {
+    let err = |message: String| ReconError::Image { path: path.to_owned(), message };
+    if header.colour != crate::io::image_header::Colour::Grey || header.bits != 8 {
+        return Ok(None);
+    }
+    let mut file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+    let mut signature = [0u8; 8];
+    let is_png =
+        std::io::Read::read_exact(&mut file, &mut signature).is_ok() && signature == PNG_SIGNATURE;
+    std::io::Seek::rewind(&mut file).map_err(|e| err(e.to_string()))?;
+    if !is_png {
+        return Ok(None);
+    }
+    let limits = png::Limits { bytes: header.decoded_bytes() as usize + (16 << 20) };
+    let reader = std::io::BufReader::with_capacity(PNG_READ_BUFFER, file);
+    let mut decoder = png::Decoder::new_with_limits(reader, limits);
+    decoder.set_transformations(png::Transformations::IDENTITY);
+    let mut reader = decoder.read_info().map_err(|e| err(e.to_string()))?;
+    let info = reader.info();
+    let (w, h) = (info.width, info.height);
+    if (w, h) != (header.width, header.height)
+        || info.color_type != png::ColorType::Grayscale
+        || info.bit_depth != png::BitDepth::Eight
+    {
+        return Err(err(format!(
+            "PNG header changed between reads: now {w}x{h} {:?} {:?}",
+            info.color_type, info.bit_depth
+        )));
+    }
+    let mut frame = vec![0u8; w as usize * h as usize];
+    let out = reader.next_frame(&mut frame).map_err(|e| err(e.to_string()))?;
+    if out.buffer_size() != frame.len() {
+        return Err(err(format!(
+            "PNG frame has {} bytes, expected {}",
+            out.buffer_size(),
+            frame.len()
+        )));
+    }
+    Ok(Some(frame))
+}
+
 /// Reads one image file whose header was checked and converts it to grey; returns
 /// `(width, height, samples)`. The decoder may allocate no more than the header promised.
 fn read_grey(path: &Path, header: &FrameHeader) -> Result<(usize, usize, Grey), ReconError> {
+    if let Some(frame) = read_png_grey8(path, header)? {
+        return Ok((header.width as usize, header.height as usize, Grey::U8(frame)));
+    }
     let err = |message: String| ReconError::Image { path: path.to_owned(), message };
     let mut reader = image::ImageReader::open(path)
         .map_err(|e| err(e.to_string()))?
@@ -230,17 +287,27 @@ pub fn load_frames_with(
     let n = spec.images.files.len();
     let (paths, headers) = check_frames(dir, spec, allow_outside)?;
     let jobs: Vec<(&PathBuf, &FrameHeader)> = paths.iter().zip(&headers).collect();
-    // Decode in parallel, a few files at a time so progress can be reported between batches.
-    let batch = rayon::current_num_threads().max(1);
-    let mut decoded: Vec<(usize, usize, Grey)> = Vec::with_capacity(n);
-    for chunk in jobs.chunks(batch) {
-        let part: Vec<Result<_, ReconError>> =
-            chunk.par_iter().map(|(p, h)| read_grey(p, h)).collect();
-        for r in part {
-            decoded.push(r?);
+    // Every frame decoded in parallel; the calling thread reports progress as frames finish.
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+    let decoded: Vec<Result<(usize, usize, Grey), ReconError>> = std::thread::scope(|s| {
+        let worker = s.spawn(move || {
+            jobs.par_iter()
+                .map_with(done_tx, |tx, (p, h)| {
+                    let r = read_grey(p, h);
+                    let _ = tx.send(());
+                    r
+                })
+                .collect()
+        });
+        for k in 1..=n {
+            if done_rx.recv().is_err() {
+                break;
+            }
+            on_frame(k);
         }
-        on_frame(decoded.len());
-    }
+        worker.join().unwrap_or_else(|e| std::panic::resume_unwind(e))
+    });
+    let decoded: Vec<(usize, usize, Grey)> = decoded.into_iter().collect::<Result<_, _>>()?;
     let Some(&(width, height, ref first)) = decoded.first() else {
         return Err(ReconError::Mismatch {
             path: dir.join(crate::capture::CAPTURE_FILE),

@@ -4,18 +4,23 @@
 //! order `a(u, v)` at DC and two first-order lobes `c(u − f₀, v)` and `c*(u + f₀, v)`. We
 //!
 //! 1. subtract the mean (and, if given, a π-shifted second frame or a background frame, which
-//!    cancels the zero order almost completely) and zero the masked pixels;
-//! 2. take the 2-D FFT — real rows two at a time packed into one complex FFT (the classic
-//!    real-to-complex trick: `Z = FFT(a + i b)` gives `A[u] = (Z[u] + Z*[−u])/2`,
-//!    `B[u] = (Z[u] − Z*[−u])/2i`), keeping only the half-plane `u ≥ 0` which holds one lobe of
-//!    each conjugate pair; then column FFTs, but only for the band of columns around the lobe;
+//!    cancels the zero order almost completely), zero the masked pixels, and apodise: taper the
+//!    outer [`FtpParams::apodize`] of each side to zero (`sin²`), so the transform's periodic
+//!    continuation of the frame has no step at the borders — a step spreads a line of leakage
+//!    across the whole spectrum, through the lobe;
+//! 2. take the 2-D FFT — a real-to-complex FFT of every row (`realfft`), which gives only the
+//!    half-plane `u ≥ 0`: it holds one lobe of each conjugate pair; then column FFTs, but only
+//!    for the band of columns around the lobe;
 //! 3. find the +1 order lobe automatically: the peak of the row power spectrum away from DC, then
 //!    the 2-D peak inside the band, refined to sub-bin precision by a parabola through the
 //!    log-magnitudes (exact for a Gaussian lobe);
-//! 4. multiply by a window (rectangular, Hann or Gaussian, elliptical), whose size is by
-//!    default set from the lobe's distance to DC `|c|` ([`WindowShape::auto_radius_fraction`]):
-//!    a Hann of radius `|c|` reaches zero weight exactly at DC and at the second harmonic
-//!    (`2|c|`); a flat window stops at `0.6|c|`;
+//! 4. multiply by a window (rectangular, Hann, Gaussian or Tukey, elliptical) sized by default
+//!    from the lobe's measured extent: along `u` out to the valley between the lobe and the zero
+//!    order, along `v` as far as the lobe's power stays clearly above the noise floor
+//!    ([`Ftp::run`]'s `lobe_extent`). The default flat-top Tukey window passes the measured lobe
+//!    unweighted: on the smooth simulated demo relief (2448×2048, σ = 2, 73 periods) this gives
+//!    about 0.013 rad RMS over the inner 90%, where a Hann window of radius `|c|` without
+//!    apodisation gave 0.03–0.05 rad;
 //! 5. inverse-transform (band columns, then full rows) to the analytic signal
 //!    `g = (B/2)·exp(i(2π f₀·x + φ))` and take `atan2(Im g, Re g)` (eq. 8).
 //!
@@ -35,8 +40,8 @@
 //! [`crate::decode`]):
 //!
 //! 1. the statistics of the valid pixels, over fixed bands of rows;
-//! 2. the forward row FFTs, each task converting its rows (mean, mask, second frame),
-//!    transforming and unpacking them and adding their power to the lobe-detection profile;
+//! 2. the forward real-to-complex row FFTs, each task converting its rows (mean, mask, second
+//!    frame), transforming them and adding their power to the lobe-detection profile;
 //! 3. lobe detection (a few columns);
 //! 4. the band's column FFTs, window and inverse column FFTs, in blocks of adjacent columns
 //!    gathered one cache line per row;
@@ -51,6 +56,7 @@ use std::f32::consts::PI;
 use std::sync::Arc;
 
 use rayon::prelude::*;
+use realfft::{RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 
@@ -64,10 +70,13 @@ pub enum WindowShape {
     /// 1 inside the ellipse, 0 outside.
     Rectangular,
     /// Raised cosine `½(1 + cos πρ)` for normalised radius `ρ < 1`.
-    #[default]
     Hann,
     /// `exp(−2ρ²)` (a Gaussian whose σ is half the radius), truncated at `ρ = 1`.
     Gaussian,
+    /// Flat top: 1 for `ρ ≤ ¾`, then a raised-cosine edge to 0 at `ρ = 1` (a Tukey window).
+    /// With the automatic size it passes the whole measured lobe unweighted. The default.
+    #[default]
+    Tukey,
 }
 
 impl WindowShape {
@@ -77,6 +86,18 @@ impl WindowShape {
             WindowShape::Rectangular => "rectangular",
             WindowShape::Hann => "hann",
             WindowShape::Gaussian => "gaussian",
+            WindowShape::Tukey => "tukey",
+        }
+    }
+
+    /// The normalised radius out to which the weight stays near its peak (1 for the flat
+    /// window, the flat top's ¾ for Tukey, ½ for Hann and Gaussian, where they weigh ½ and 0.6):
+    /// the automatic window puts the measured edge of the lobe there.
+    pub fn pass_fraction(self) -> f32 {
+        match self {
+            WindowShape::Rectangular => 1.0,
+            WindowShape::Tukey => TUKEY_FLAT,
+            WindowShape::Hann | WindowShape::Gaussian => 0.5,
         }
     }
 
@@ -91,6 +112,7 @@ impl WindowShape {
             WindowShape::Rectangular => 0.6,
             WindowShape::Hann => 1.0,
             WindowShape::Gaussian => 0.85,
+            WindowShape::Tukey => 0.8,
         }
     }
 
@@ -103,9 +125,16 @@ impl WindowShape {
             WindowShape::Rectangular => 1.0,
             WindowShape::Hann => 0.5 * (1.0 + (PI * rho).cos()),
             WindowShape::Gaussian => (-2.0 * rho * rho).exp(),
+            WindowShape::Tukey if rho <= TUKEY_FLAT => 1.0,
+            WindowShape::Tukey => {
+                0.5 * (1.0 + (PI * (rho - TUKEY_FLAT) / (1.0 - TUKEY_FLAT)).cos())
+            }
         }
     }
 }
+
+/// Normalised radius where the [`WindowShape::Tukey`] window's flat top ends.
+const TUKEY_FLAT: f32 = 0.75;
 
 impl std::str::FromStr for WindowShape {
     type Err = String;
@@ -114,9 +143,10 @@ impl std::str::FromStr for WindowShape {
             "rectangular" | "rect" => Ok(WindowShape::Rectangular),
             "hann" => Ok(WindowShape::Hann),
             "gaussian" => Ok(WindowShape::Gaussian),
-            other => {
-                Err(format!("window must be 'rectangular', 'hann' or 'gaussian', not '{other}'"))
-            }
+            "tukey" => Ok(WindowShape::Tukey),
+            other => Err(format!(
+                "window must be 'rectangular', 'hann', 'gaussian' or 'tukey', not '{other}'"
+            )),
         }
     }
 }
@@ -137,8 +167,14 @@ pub struct FtpParams {
     pub window: WindowShape,
     /// Lobe centre `(u, v)` in FFT bins (`u` along x, `v` along y, signed); `None`: detected.
     pub center: Option<[f32; 2]>,
-    /// Window semi-axes `(rx, ry)` in bins; `None`: from the lobe's distance to DC.
+    /// Window semi-axes `(rx, ry)` in bins; `None`: from the lobe's measured extent
+    /// ([`Ftp::run`], step 4).
     pub radius: Option<[f32; 2]>,
+    /// Apodisation: the fraction of the width and of the height, on each side, over which the
+    /// zero-mean frame is tapered to zero (`sin²` edge) before the transform, so that its
+    /// periodic continuation has no step at the borders to leak into the lobe; the modulation
+    /// is divided by the taper again. 0 turns it off; at most 0.25.
+    pub apodize: f32,
     /// Subtract the fitted linear carrier from the wrapped phase.
     pub remove_carrier: bool,
     /// Also compute the log-magnitude spectrum for display (costs a full 2-D FFT).
@@ -151,15 +187,23 @@ pub struct FtpParams {
 impl Default for FtpParams {
     fn default() -> Self {
         Self {
-            window: WindowShape::Hann,
+            window: WindowShape::Tukey,
             center: None,
             radius: None,
+            apodize: DEFAULT_APODIZE,
             remove_carrier: false,
             spectrum: false,
             min_peak_ratio: 50.0,
         }
     }
 }
+
+/// Default [`FtpParams::apodize`]: the outer 5% on each side.
+pub const DEFAULT_APODIZE: f32 = 0.05;
+
+/// How far above the spectrum's noise floor (its median power) the lobe's power profile along
+/// `v` must stay to count as lobe, dB.
+const LOBE_EDGE_DB: f64 = 10.0;
 
 /// The filter window actually used (as written to `reconstruction.json`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -227,7 +271,8 @@ pub enum FtpError {
 pub struct Ftp {
     width: usize,
     height: usize,
-    row_fwd: Arc<dyn Fft<f32>>,
+    /// Real-to-complex forward row transform: `W/2 + 1` bins.
+    row_fwd: Arc<dyn RealToComplex<f32>>,
     row_inv: Arc<dyn Fft<f32>>,
     col_fwd: Arc<dyn Fft<f32>>,
     col_inv: Arc<dyn Fft<f32>>,
@@ -252,10 +297,11 @@ impl Ftp {
     /// Plans FTP for `width × height` frames.
     pub fn new(width: usize, height: usize) -> Self {
         let mut planner = FftPlanner::<f32>::new();
+        let mut real = RealFftPlanner::<f32>::new();
         Self {
             width,
             height,
-            row_fwd: planner.plan_fft_forward(width.max(1)),
+            row_fwd: real.plan_fft_forward(width.max(1)),
             row_inv: planner.plan_fft_inverse(width.max(1)),
             col_fwd: planner.plan_fft_forward(height.max(1)),
             col_inv: planner.plan_fft_inverse(height.max(1)),
@@ -327,7 +373,16 @@ impl Ftp {
             Some(_) => (stats.sum_diff / count as f64) as f32,
             None => mean as f32,
         };
-        let input = Input { frame, mask, second, offset, width: w };
+        if !(0.0..=0.25).contains(&params.apodize) {
+            return Err(FtpError::Parameter(format!(
+                "apodisation {} must be between 0 and 0.25 of each side",
+                params.apodize
+            )));
+        }
+        let tapers =
+            (params.apodize > 0.0).then(|| (taper(w, params.apodize), taper(h, params.apodize)));
+        let taper_ref = tapers.as_ref().map(|(x, y)| (x.as_slice(), y.as_slice()));
+        let input = Input { frame, mask, second, offset, width: w, taper: taper_ref };
 
         // The outputs, which first hold the half spectrum (real parts in `wrapped`, imaginary
         // parts in `modulation`; `H·(W/2+1) ≤ W·H` values each) until the last pass overwrites
@@ -353,7 +408,6 @@ impl Ftp {
             }
             None => self.detect(re, im, &profile, params.min_peak_ratio)?,
         };
-        let dist = ((center[0] / w as f32).powi(2) + (center[1] / h as f32).powi(2)).sqrt();
         let radius = match params.radius {
             Some(r) => {
                 if !(r[0] > 0.0 && r[1] > 0.0 && r[0].is_finite() && r[1].is_finite()) {
@@ -364,10 +418,7 @@ impl Ftp {
                 }
                 r
             }
-            None => {
-                let k = params.window.auto_radius_fraction();
-                [k * dist * w as f32, k * dist * h as f32]
-            }
+            None => self.lobe_extent(re, im, &profile, center, params.window),
         };
         let window = WindowInfo { shape: params.window, center, radius };
 
@@ -407,6 +458,12 @@ impl Ftp {
                     ph,
                     md,
                 );
+                if let Some((tx, ty)) = taper_ref {
+                    let ky = 1.0 / ty[y];
+                    for (m, &t) in md.iter_mut().zip(tx) {
+                        *m *= ky / t;
+                    }
+                }
             },
         );
         Ok(FtpResult {
@@ -445,7 +502,7 @@ impl Ftp {
         bands.into_iter().fold(Stats::default(), Stats::merge)
     }
 
-    /// Row FFTs of `input`, two real rows per complex FFT: writes the half spectrum
+    /// Real-to-complex row FFTs of `input`: writes the half spectrum
     /// `u = 0..=W/2` of every row into `re` and `im` (real and imaginary parts, row-major
     /// `H × (W/2+1)`) and returns the power profile `Σ_y |F(u, y)|²` for lobe detection.
     ///
@@ -455,7 +512,7 @@ impl Ftp {
     fn rows_forward(&self, input: &Input<'_>, re: &mut [f32], im: &mut [f32]) -> Vec<f64> {
         let (w, h) = (self.width, self.height);
         let hw = w / 2 + 1;
-        let scratch_len = self.row_fwd.get_inplace_scratch_len();
+        let scratch_len = self.row_fwd.get_scratch_len();
         let group = ROW_GROUP * hw;
         let profiles: Vec<Vec<f64>> = re[..h * hw]
             .par_chunks_mut(group)
@@ -541,6 +598,86 @@ impl Ftp {
         let dv = parabola(ln(c[(bv + h - 1) % h]), ln(c[bv]), ln(c[(bv + 1) % h]));
         let v_signed = if bv > h / 2 { bv as f32 - h as f32 } else { bv as f32 };
         Ok(([bu as f32 + du, v_signed + dv], ratio))
+    }
+
+    /// The automatic window semi-axes for the lobe at `center`, from its measured extent:
+    ///
+    /// * along `u`, the distance from the lobe's peak to the valley between it and the zero
+    ///   order (the least power of the row profile between DC and the peak), so the window
+    ///   reaches as far towards DC as the lobe does and no further;
+    /// * along `v`, the half-width over which the power of the columns under the window stays
+    ///   [`LOBE_EDGE_DB`] above the noise floor (the median of that power over `v`), divided by
+    ///   the shape's [`WindowShape::pass_fraction`] so the whole measured lobe passes.
+    fn lobe_extent(
+        &self,
+        re: &[f32],
+        im: &[f32],
+        profile: &[f64],
+        center: [f32; 2],
+        shape: WindowShape,
+    ) -> [f32; 2] {
+        let (w, h) = (self.width, self.height);
+        let hw = w / 2 + 1;
+        let u0 = (center[0].round() as usize).clamp(1, hw - 1);
+        let valley = (1..u0).min_by(|&a, &b| profile[a].total_cmp(&profile[b])).unwrap_or(0);
+        let rx = (center[0] - valley as f32).max(1.0);
+        let lo = ((center[0] - rx).ceil().max(1.0) as usize).min(hw - 1);
+        let hi = ((center[0] + rx).floor() as usize).clamp(lo, hw - 1);
+        let power = self.column_power(re, im, lo, hi);
+        let mut sorted = power.clone();
+        let mid = sorted.len() / 2;
+        let floor = *sorted.select_nth_unstable_by(mid, f64::total_cmp).1;
+        let edge = floor * 10f64.powf(LOBE_EDGE_DB / 10.0);
+        let at = |v: isize| power[v.rem_euclid(h as isize) as usize];
+        let v0 = center[1].round() as isize;
+        let reach = |step: isize| {
+            let mut k = 0isize;
+            while k + 1 < h as isize / 2 && at(v0 + step * (k + 1)) > edge {
+                k += 1;
+            }
+            k
+        };
+        let half = reach(1).max(reach(-1)) as f32 + 1.0;
+        let ry = (half / shape.pass_fraction()).min(h as f32 / 2.0 - 1.0).max(1.0);
+        [rx, ry]
+    }
+
+    /// `Σ_u |G(u, v)|²` over the columns `lo..=hi` of the half spectrum `re`, `im`, for every
+    /// row `v` (FFT order), summed in column order.
+    fn column_power(&self, re: &[f32], im: &[f32], lo: usize, hi: usize) -> Vec<f64> {
+        let (w, h) = (self.width, self.height);
+        let hw = w / 2 + 1;
+        let nb = hi + 1 - lo;
+        let scratch_len = self.col_fwd.get_inplace_scratch_len();
+        let parts: Vec<Vec<f64>> = (0..nb.div_ceil(BAND_LANES))
+            .into_par_iter()
+            .map_init(
+                || {
+                    let cols = vec![Complex32::new(0.0, 0.0); BAND_LANES * h];
+                    (cols, vec![Complex32::new(0.0, 0.0); scratch_len])
+                },
+                |(cols, scratch), b| {
+                    let u0 = lo + b * BAND_LANES;
+                    let lanes = BAND_LANES.min(nb - b * BAND_LANES);
+                    gather_columns(re, im, hw, u0, lanes, cols);
+                    let mut p = vec![0f64; h];
+                    for col in cols.chunks_mut(h).take(lanes) {
+                        self.col_fwd.process_with_scratch(col, scratch);
+                        for (a, c) in p.iter_mut().zip(col.iter()) {
+                            *a += f64::from(c.norm_sqr());
+                        }
+                    }
+                    p
+                },
+            )
+            .collect();
+        let mut power = vec![0f64; h];
+        for p in parts {
+            for (a, b) in power.iter_mut().zip(p) {
+                *a += b;
+            }
+        }
+        power
     }
 
     /// Column FFT, window and inverse column FFT for the band of columns `u_lo..=u_hi` of the
@@ -664,8 +801,14 @@ impl Ftp {
     /// fft-shifted, for display.
     pub fn log_spectrum(&self, frame: &[f32]) -> Grid<f32> {
         let mean = frame.iter().map(|&v| f64::from(v)).sum::<f64>() / frame.len().max(1) as f64;
-        let input =
-            Input { frame, mask: None, second: None, offset: mean as f32, width: self.width };
+        let input = Input {
+            frame,
+            mask: None,
+            second: None,
+            offset: mean as f32,
+            width: self.width,
+            taper: None,
+        };
         let mut re = vec![0f32; self.width * self.height];
         let mut im = vec![0f32; self.width * self.height];
         self.rows_forward(&input, &mut re, &mut im);
@@ -676,7 +819,7 @@ impl Ftp {
 /// Rows of the frame per task of the statistics pass.
 const STATS_ROWS: usize = 64;
 
-/// Rows per task of the forward row FFTs (even: rows are transformed in pairs).
+/// Rows per task of the forward row FFTs.
 const ROW_GROUP: usize = 16;
 
 /// Adjacent band columns filtered per task: 8 complex values are one 64-byte cache line.
@@ -694,6 +837,21 @@ struct Input<'a> {
     offset: f32,
     /// Row length.
     width: usize,
+    /// Apodisation weights along x and along y, when asked for.
+    taper: Option<(&'a [f32], &'a [f32])>,
+}
+
+/// Apodisation weights of `n` samples: `sin²(π/2 · (i + ½)/m)` over the `m = fraction · n`
+/// samples at each end, 1 between (never 0, so the modulation can be divided by it again).
+fn taper(n: usize, fraction: f32) -> Vec<f32> {
+    let m = ((fraction * n as f32) as usize).min(n / 2);
+    let mut t = vec![1f32; n];
+    for i in 0..m {
+        let s = (0.5 * PI * (i as f32 + 0.5) / m as f32).sin();
+        t[i] = s * s;
+        t[n - 1 - i] = s * s;
+    }
+    t
 }
 
 impl Input<'_> {
@@ -725,25 +883,29 @@ impl Input<'_> {
                 }
             }
         }
+        if let Some((tx, ty)) = self.taper {
+            let ky = ty[y];
+            for (o, &t) in out.iter_mut().zip(tx) {
+                *o *= t * ky;
+            }
+        }
     }
 }
 
 /// Per-thread buffers of the forward row FFTs.
 struct RowScratch {
-    /// The two real rows of a pair.
-    a: Vec<f32>,
-    b: Vec<f32>,
-    /// Their packed complex row `a + i b`, transformed in place.
-    buf: Vec<Complex32>,
+    /// One real row (the transform uses it as scratch too).
+    row: Vec<f32>,
+    /// Its half spectrum, `W/2 + 1` bins.
+    spec: Vec<Complex32>,
     scratch: Vec<Complex32>,
 }
 
 impl RowScratch {
     fn new(w: usize, scratch_len: usize) -> Self {
         Self {
-            a: vec![0.0; w],
-            b: vec![0.0; w],
-            buf: vec![Complex32::new(0.0, 0.0); w],
+            row: vec![0.0; w],
+            spec: vec![Complex32::new(0.0, 0.0); w / 2 + 1],
             scratch: vec![Complex32::new(0.0, 0.0); scratch_len],
         }
     }
@@ -865,8 +1027,8 @@ simd_dispatch! {
     )
 }
 
-/// Forward FFTs of the rows `y0…` whose half spectra `re`, `im` hold (whole rows), two real
-/// rows per complex FFT, adding their power to `profile`.
+/// Real-to-complex forward FFTs of the rows `y0…` whose half spectra `re`, `im` hold (whole
+/// rows), adding their power to `profile`.
 #[inline(always)]
 fn forward_rows_generic(
     plan: &Ftp,
@@ -878,68 +1040,16 @@ fn forward_rows_generic(
     profile: &mut [f64],
 ) {
     let hw = plan.width / 2 + 1;
-    for (p, (re, im)) in re.chunks_mut(2 * hw).zip(im.chunks_mut(2 * hw)).enumerate() {
-        let y = y0 + 2 * p;
-        let pair = y + 1 < plan.height;
-        input.load_row(y, &mut s.a);
-        if pair {
-            input.load_row(y + 1, &mut s.b);
-        } else {
-            s.b.fill(0.0);
-        }
-        for ((z, &a), &b) in s.buf.iter_mut().zip(&s.a).zip(&s.b) {
-            *z = Complex32::new(a, b);
-        }
-        plan.row_fwd.process_with_scratch(&mut s.buf, &mut s.scratch);
-        let (re_a, re_b) = re.split_at_mut(hw);
-        let (im_a, im_b) = im.split_at_mut(hw);
-        unpack(&s.buf, re_a, im_a, pair.then_some((re_b, im_b)), profile);
-    }
-}
-
-/// Splits the FFT `Z` of a packed row pair `a + i b` into the half spectra
-/// `A[u] = (Z[u] + Z*[−u])/2` and `B[u] = (Z[u] − Z*[−u])/2i`, `u = 0..hw` (only `A` when
-/// `b` is `None`), adding `|A|²` then `|B|²` to `profile`.
-#[inline(always)]
-fn unpack(
-    z: &[Complex32],
-    re_a: &mut [f32],
-    im_a: &mut [f32],
-    b: Option<(&mut [f32], &mut [f32])>,
-    profile: &mut [f64],
-) {
-    let (w, hw) = (z.len(), re_a.len());
-    let a_of = |z: Complex32, zc: Complex32| (z + zc) * 0.5;
-    // (z - zc) / 2i = (z - zc) * (-i/2)
-    let b_of = |z: Complex32, zc: Complex32| {
-        let d = z - zc;
-        Complex32::new(d.im * 0.5, -d.re * 0.5)
-    };
-    // Z[−u] is Z[0] for u = 0, then Z[w − u]: the buffer read backwards, in a loop of its own.
-    match b {
-        Some((re_b, im_b)) => {
-            let mut put = |u: usize, zc: Complex32| {
-                let (a, b) = (a_of(z[u], zc), b_of(z[u], zc));
-                (re_a[u], im_a[u]) = (a.re, a.im);
-                (re_b[u], im_b[u]) = (b.re, b.im);
-                profile[u] += f64::from(a.norm_sqr());
-                profile[u] += f64::from(b.norm_sqr());
-            };
-            put(0, z[0].conj());
-            for u in 1..hw {
-                put(u, z[w - u].conj());
-            }
-        }
-        None => {
-            let mut put = |u: usize, zc: Complex32| {
-                let a = a_of(z[u], zc);
-                (re_a[u], im_a[u]) = (a.re, a.im);
-                profile[u] += f64::from(a.norm_sqr());
-            };
-            put(0, z[0].conj());
-            for u in 1..hw {
-                put(u, z[w - u].conj());
-            }
+    for (r, (re, im)) in re.chunks_mut(hw).zip(im.chunks_mut(hw)).enumerate() {
+        input.load_row(y0 + r, &mut s.row);
+        // The lengths are the planned ones, so the transform cannot fail.
+        let done = plan.row_fwd.process_with_scratch(&mut s.row, &mut s.spec, &mut s.scratch);
+        debug_assert!(done.is_ok());
+        for (((r, i), p), z) in
+            re.iter_mut().zip(im.iter_mut()).zip(profile.iter_mut()).zip(&s.spec)
+        {
+            (*r, *i) = (z.re, z.im);
+            *p += f64::from(z.norm_sqr());
         }
     }
 }
@@ -1277,9 +1387,20 @@ mod tests {
     }
 
     /// Largest phase (rad) and relative modulation differences to [`reference`] over the
-    /// valid pixels; checks the invalid ones are NaN and 0.
-    fn compare(r: &FtpResult, input: &[f32], valid: &[bool], w: usize, h: usize) -> (f64, f64) {
-        let (ph, md) = reference(input, w, h, &r.window);
+    /// valid pixels (the reference's modulation divided by `taper` if given); checks the
+    /// invalid ones are NaN and 0.
+    fn compare(
+        r: &FtpResult,
+        input: &[f32],
+        valid: &[bool],
+        w: usize,
+        h: usize,
+        taper: Option<&[f32]>,
+    ) -> (f64, f64) {
+        let (ph, mut md) = reference(input, w, h, &r.window);
+        if let Some(t) = taper {
+            md.iter_mut().zip(t).for_each(|(m, &t)| *m /= f64::from(t));
+        }
         let (mut dph, mut dmd) = (0f64, 0f64);
         for i in 0..w * h {
             let (p, m) = (r.wrapped.data[i], r.modulation.data[i]);
@@ -1303,11 +1424,21 @@ mod tests {
         let (img, _) = scene(w, h, 9.0, 1.0, 5);
         let ftp = Ftp::new(w, h);
 
-        let r = ftp.run(&img, None, None, 255.0, &FtpParams::default()).unwrap();
+        let plain = FtpParams { apodize: 0.0, ..FtpParams::default() };
+        let r = ftp.run(&img, None, None, 255.0, &plain).unwrap();
         let mean = img.iter().map(|&v| f64::from(v)).sum::<f64>() / (w * h) as f64;
         let input: Vec<f32> = img.iter().map(|&v| v - mean as f32).collect();
-        let (dph, dmd) = compare(&r, &input, &vec![true; w * h], w, h);
+        let (dph, dmd) = compare(&r, &input, &vec![true; w * h], w, h, None);
         assert!(dph < 2e-5 && dmd < 1e-5, "phase {dph:e}, modulation {dmd:e}");
+
+        // Apodised: the reference transforms the tapered frame, and the modulation is divided
+        // by the taper again.
+        let r = ftp.run(&img, None, None, 255.0, &FtpParams::default()).unwrap();
+        let (tx, ty) = (taper(w, DEFAULT_APODIZE), taper(h, DEFAULT_APODIZE));
+        let t: Vec<f32> = (0..w * h).map(|i| tx[i % w] * ty[i / w]).collect();
+        let tapered: Vec<f32> = input.iter().zip(&t).map(|(v, t)| v * t).collect();
+        let (dph, dmd) = compare(&r, &tapered, &vec![true; w * h], w, h, Some(&t));
+        assert!(dph < 2e-5 && dmd < 1e-5, "apodised: phase {dph:e}, modulation {dmd:e}");
 
         let mut frame = img.clone();
         frame[3 * w + 40] = f32::NAN;
@@ -1315,7 +1446,7 @@ mod tests {
         let mask: Vec<bool> = (0..w * h).map(|i| (i % w) as f32 > 0.1 * (i / w) as f32).collect();
         let background: Vec<f32> =
             (0..w * h).map(|i| 120.0 + 20.0 * ((i % w) as f32 / w as f32)).collect();
-        let p = FtpParams { window: WindowShape::Gaussian, ..FtpParams::default() };
+        let p = FtpParams { window: WindowShape::Gaussian, apodize: 0.0, ..FtpParams::default() };
         let second = Some((&background[..], ZeroOrder::Background));
         let r = ftp.run(&frame, Some(&mask), second, 255.0, &p).unwrap();
         let valid: Vec<bool> = (0..w * h).map(|i| mask[i] && frame[i].is_finite()).collect();
@@ -1324,7 +1455,7 @@ mod tests {
             / valid.iter().filter(|&&v| v).count() as f64;
         let input: Vec<f32> =
             (0..w * h).map(|i| if valid[i] { diff[i] - m as f32 } else { 0.0 }).collect();
-        let (dph, dmd) = compare(&r, &input, &valid, w, h);
+        let (dph, dmd) = compare(&r, &input, &valid, w, h, None);
         assert!(dph < 2e-5 && dmd < 1e-5, "phase {dph:e}, modulation {dmd:e}");
     }
 

@@ -10,6 +10,7 @@
 //! `I_k = A + B*cos(Phi + offset + shift*2*pi*k/N)` (see [`capture::PatternSpec`]).
 
 pub mod capture;
+pub mod dct;
 pub mod decode;
 pub mod error;
 pub mod fastmath;

@@ -51,7 +51,8 @@ pub struct ReconstructOptions {
     /// Minimum background `A` (grey levels) for a valid pixel (shadow test). Default 0 (off:
     /// shadows are caught by the modulation threshold).
     pub min_background: f32,
-    /// Write `intermediate/` maps (wrapped phases, beats, order, background, error). Default on.
+    /// Write `intermediate/` maps (wrapped phases, beats, order, background, error). Default
+    /// off: they are several times the size of the results and only the report shows them.
     pub intermediates: bool,
     /// Triangulate when a rig is available. Default on.
     pub triangulate: bool,
@@ -69,7 +70,7 @@ impl Default for ReconstructOptions {
             min_modulation: 5.0,
             saturation: None,
             min_background: 0.0,
-            intermediates: true,
+            intermediates: false,
             triangulate: true,
             rig: None,
             allow_outside_files: false,
@@ -103,6 +104,8 @@ pub struct Capture {
     pub frames: FrameSet,
     /// The calibration, when present.
     pub rig: Option<Rig>,
+    /// Seconds spent reading and decoding the frames (the `read` stage of [`StageTimes`]).
+    pub read_seconds: f64,
 }
 
 /// What a reconstruction produced.
@@ -124,6 +127,32 @@ pub struct ReconstructSummary {
     pub files: Vec<String>,
     /// Warnings (also in the manifest).
     pub warnings: Vec<String>,
+    /// Wall-clock time of each stage (also in the manifest).
+    pub timings: StageTimes,
+}
+
+/// Wall-clock seconds of the stages of one reconstruction, as `reconstruction.json` lists them
+/// under `stage_seconds`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// Reading and decoding the frames (PNG/BMP) into memory.
+    pub read: f64,
+    /// Phase retrieval (for the streaming phase-shift decoder, with its unwrapping).
+    pub decode: f64,
+    /// A separate unwrapping pass; `None` when the decoder unwraps in its own pass.
+    pub unwrap: Option<f64>,
+    /// Triangulation to depth and points (0 without a rig).
+    pub triangulate: f64,
+    /// Rendering, encoding and writing every output file but the manifest.
+    pub write: f64,
+}
+
+impl StageTimes {
+    /// The `stage_seconds` object of the manifest.
+    pub fn to_json(&self) -> Value {
+        json!({"read": self.read, "decode": self.decode, "unwrap": self.unwrap,
+               "triangulate": self.triangulate, "write": self.write})
+    }
 }
 
 /// An intermediate map for the report.
@@ -197,6 +226,7 @@ pub fn load_capture_with(
         None
     };
     progress.stage("loading frames", spec.images.files.len() as u64);
+    let start = std::time::Instant::now();
     let frames = load_frames_with(dir, &spec, allow_outside_files, |n| progress.set(n as u64))?;
     if let Some(r) = &rig
         && (r.camera.width as usize, r.camera.height as usize) != (frames.width, frames.height)
@@ -210,7 +240,8 @@ pub fn load_capture_with(
         });
     }
     let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_owned());
-    Ok(Capture { dir, spec, frames, rig })
+    let read_seconds = start.elapsed().as_secs_f64();
+    Ok(Capture { dir, spec, frames, rig, read_seconds })
 }
 
 /// Decodes a loaded capture with N-step phase shifting and temporal unwrapping.
@@ -315,8 +346,10 @@ pub fn reconstruct_capture(
 ) -> Result<ReconstructSummary, ReconError> {
     check_output(capture_dir, out_dir)?;
     let capture = load_capture_for(capture_dir, opts, progress)?;
+    let start = std::time::Instant::now();
     let result = decode_phase_shift(&capture, opts, progress)?;
-    finish(&capture, result, out_dir, opts, progress)
+    let decode = start.elapsed().as_secs_f64();
+    finish_timed(&capture, result, out_dir, opts, progress, decode)
 }
 
 /// Checks an output folder before any work: not overlapping the capture, empty or a previous
@@ -325,29 +358,57 @@ pub fn check_output(capture_dir: &Path, out_dir: &Path) -> Result<(), ReconError
     Ok(io::out_dir::check_output_dir(out_dir, &[capture_dir], MANIFEST_FILE)?)
 }
 
-/// A file to write: name relative to the output folder and its bytes.
-struct OutFile {
-    name: String,
-    bytes: Vec<u8>,
+/// One file of the output folder and what it holds.
+enum Output<'a> {
+    /// A `width × height` map as `.npy`.
+    Npy(&'a [f32]),
+    /// The validity mask as an 8-bit grey PNG.
+    Mask(&'a [u8]),
+    /// A map rendered with a colour map as PNG.
+    Map(&'a [f32], MapStyle),
+    /// The point cloud as binary PLY, with a header comment.
+    Ply(&'a [ply::PlyPoint], String),
 }
 
-fn npy_f32(name: String, w: usize, h: usize, data: &[f32]) -> OutFile {
-    OutFile { name, bytes: npy::encode(&[h, w], data) }
-}
-
-fn png_map(
+/// Writes `out` as `name` into `staged`, streaming through a buffered writer.
+fn write_output(
+    staged: &io::out_dir::StagedDir,
     name: &str,
-    data: &[f32],
-    w: usize,
-    h: usize,
-    style: &MapStyle,
-) -> Result<OutFile, ReconError> {
-    let err = |e: viz::VizError| ReconError::Write {
-        path: PathBuf::from(name),
-        source: std::io::Error::other(e.to_string()),
+    out: &Output<'_>,
+    (w, h): (usize, usize),
+) -> Result<(), ReconError> {
+    let encode_err = |message: String| ReconError::Write {
+        path: staged.target().join(name),
+        source: std::io::Error::other(message),
     };
-    let img = viz::render_map(data, w, h, style).map_err(err)?;
-    Ok(OutFile { name: name.into(), bytes: viz::encode_png(&img).map_err(err)? })
+    match out {
+        Output::Npy(data) => staged.write_with(name, |f| npy::write_to(f, &[h, w], *data))?,
+        Output::Ply(points, comment) => {
+            staged.write_with(name, |f| ply::write_to(f, *points, comment))?
+        }
+        Output::Mask(mask) => staged.write_with(name, |f| {
+            let encoder = image::codecs::png::PngEncoder::new_with_quality(
+                f,
+                image::codecs::png::CompressionType::Fast,
+                image::codecs::png::FilterType::Adaptive,
+            );
+            image::ImageEncoder::write_image(
+                encoder,
+                *mask,
+                w as u32,
+                h as u32,
+                image::ExtendedColorType::L8,
+            )
+            .map_err(std::io::Error::other)
+        })?,
+        Output::Map(data, style) => {
+            let img = viz::render_map(data, w, h, style).map_err(|e| encode_err(e.to_string()))?;
+            let bytes = viz::encode_png(&img).map_err(|e| encode_err(e.to_string()))?;
+            drop(img);
+            staged.write(name, &bytes)?;
+        }
+    }
+    Ok(())
 }
 
 /// Triangulates (when a rig is present) and writes the output folder, manifest last.
@@ -356,10 +417,25 @@ fn png_map(
 /// are measured afterwards, from the written folder, by `fringe_sim::eval`.
 pub fn finish(
     capture: &Capture,
+    result: DecodeResult,
+    out_dir: &Path,
+    opts: &ReconstructOptions,
+    progress: &mut dyn Progress,
+) -> Result<ReconstructSummary, ReconError> {
+    finish_timed(capture, result, out_dir, opts, progress, 0.0)
+}
+
+/// [`finish`], recording `decode_seconds` (the decoder's time) in the stage timings.
+///
+/// Every output file is streamed to disk through its own buffered writer, the files in
+/// parallel; nothing is encoded into memory whole except the rendered PNG maps.
+pub fn finish_timed(
+    capture: &Capture,
     mut result: DecodeResult,
     out_dir: &Path,
     opts: &ReconstructOptions,
     progress: &mut dyn Progress,
+    decode_seconds: f64,
 ) -> Result<ReconstructSummary, ReconError> {
     let (w, h) = (capture.frames.width, capture.frames.height);
     let pattern = &capture.spec.pattern;
@@ -374,6 +450,9 @@ pub fn finish(
             opts.min_modulation,
         )));
     }
+    let mut timings =
+        StageTimes { read: capture.read_seconds, decode: decode_seconds, ..StageTimes::default() };
+    let start = std::time::Instant::now();
     let cloud: Option<Cloud> = match (&capture.rig, opts.triangulate) {
         (Some(rig), true) => {
             progress.stage("triangulating", 1);
@@ -407,58 +486,78 @@ pub fn finish(
         }
         _ => None,
     };
-    // Compute every output in memory first.
-    progress.stage("encoding outputs", 1);
+    timings.triangulate = start.elapsed().as_secs_f64();
+
+    // The outputs, rendered PNGs first (the longest jobs start first).
+    let start = std::time::Instant::now();
     let d = &result.decoded;
-    let mut files = vec![
-        npy_f32("phase.npy".into(), w, h, &d.phase),
-        npy_f32("modulation.npy".into(), w, h, &d.modulation),
-    ];
-    let mask_img = image::GrayImage::from_raw(w as u32, h as u32, d.mask.clone())
-        .expect("mask is width × height");
-    let mut png = std::io::Cursor::new(Vec::new());
-    mask_img.write_to(&mut png, image::ImageFormat::Png).map_err(|e| ReconError::Write {
-        path: out_dir.join("mask.png"),
-        source: std::io::Error::other(e.to_string()),
-    })?;
-    files.push(OutFile { name: "mask.png".into(), bytes: png.into_inner() });
     let f = result.frequency;
     let relative = is_relative(&result.unwrap);
-    files.push(png_map(
-        "phase.png",
-        &d.phase,
-        w,
-        h,
-        &MapStyle::new(Colormap::Viridis, "phase", "rad").with_title(&if relative {
-            format!("Unwrapped phase (up to a constant 2πk), f = {f}")
-        } else {
-            format!("Absolute phase, f = {f}")
-        }),
-    )?);
-    files.push(png_map(
-        "modulation.png",
-        &d.modulation,
-        w,
-        h,
-        &MapStyle::new(Colormap::Inferno, "modulation B", "grey levels")
-            .with_title("Modulation B")
-            .with_range(Range::Robust),
-    )?);
+    let phase_title = if relative {
+        format!("Unwrapped phase (up to a constant 2πk), f = {f}")
+    } else {
+        format!("Absolute phase, f = {f}")
+    };
+    let mut files: Vec<(String, Output<'_>)> = vec![
+        (
+            "phase.png".into(),
+            Output::Map(
+                &d.phase,
+                MapStyle::new(Colormap::Viridis, "phase", "rad").with_title(&phase_title),
+            ),
+        ),
+        (
+            "modulation.png".into(),
+            Output::Map(
+                &d.modulation,
+                MapStyle::new(Colormap::Inferno, "modulation B", "grey levels")
+                    .with_title("Modulation B")
+                    .with_range(Range::Robust),
+            ),
+        ),
+        ("phase.npy".into(), Output::Npy(&d.phase)),
+        ("modulation.npy".into(), Output::Npy(&d.modulation)),
+        ("mask.png".into(), Output::Mask(&d.mask)),
+    ];
     if let Some(c) = &cloud {
-        files.push(npy_f32("depth.npy".into(), w, h, &c.depth));
+        files.push(("depth.npy".into(), Output::Npy(&c.depth)));
         let comment = format!(
             "fringe {} reconstruction of {}\nx y z in mm (camera frame), quality = modulation B",
             env!("CARGO_PKG_VERSION"),
             capture.dir.display()
         );
-        files.push(OutFile { name: "points.ply".into(), bytes: ply::encode(&c.points, &comment) });
+        files.push(("points.ply".into(), Output::Ply(&c.points, comment)));
     }
     for p in &result.panels {
-        files.push(npy_f32(p.file.clone(), w, h, &p.data));
+        files.push((p.file.clone(), Output::Npy(&p.data)));
     }
 
+    // Write: the whole folder as one unit (staged sibling renamed into place), the files in
+    // parallel, the manifest last.
+    progress.stage("writing", files.len() as u64 + 1);
+    let staged = io::out_dir::StagedDir::new(out_dir)?;
+    {
+        use rayon::prelude::*;
+        files
+            .par_iter()
+            .with_max_len(1)
+            .try_for_each(|(name, out)| write_output(&staged, name, out, (w, h)))?;
+    }
+    progress.set(files.len() as u64);
+    timings.write = start.elapsed().as_secs_f64();
+
     // Manifest.
-    let mut names: Vec<String> = files.iter().map(|f| f.name.clone()).collect();
+    let mut names: Vec<String> = vec![
+        "phase.npy".into(),
+        "modulation.npy".into(),
+        "mask.png".into(),
+        "phase.png".into(),
+        "modulation.png".into(),
+    ];
+    if cloud.is_some() {
+        names.extend(["depth.npy".into(), "points.ply".into()]);
+    }
+    names.extend(result.panels.iter().map(|p| p.file.clone()));
     names.push(MANIFEST_FILE.into());
     let valid_fraction = d.valid_fraction();
     let mut manifest = json!({
@@ -498,15 +597,8 @@ pub fn finish(
     for (k, v) in &result.extra {
         obj.insert(k.clone(), v.clone());
     }
+    obj.insert("stage_seconds".into(), timings.to_json());
     let manifest_bytes = serde_json::to_vec_pretty(&manifest).expect("json serialises");
-
-    // Write: the whole folder as one unit (staged sibling renamed into place), manifest last.
-    progress.stage("writing", files.len() as u64 + 1);
-    let staged = io::out_dir::StagedDir::new(out_dir)?;
-    for (i, file) in files.iter().enumerate() {
-        staged.write(&file.name, &file.bytes)?;
-        progress.set(i as u64 + 1);
-    }
     staged.write(MANIFEST_FILE, &manifest_bytes)?;
     staged.commit()?;
     progress.finish();
@@ -520,6 +612,7 @@ pub fn finish(
         points: cloud.as_ref().map_or(0, |c| c.points.len()),
         files: names,
         warnings: result.warnings,
+        timings,
     })
 }
 
@@ -633,7 +726,8 @@ mod tests {
             }
         }
         let mut prog = Count(Vec::new());
-        let s = reconstruct_capture(&cap, &out, &ReconstructOptions::default(), &mut prog).unwrap();
+        let opts = ReconstructOptions { intermediates: true, ..ReconstructOptions::default() };
+        let s = reconstruct_capture(&cap, &out, &opts, &mut prog).unwrap();
         assert_eq!(prog.0.first().map(String::as_str), Some("loading frames"));
         assert_eq!(s.unwrap, "heterodyne");
         assert_eq!(s.valid_fraction, 1.0);
@@ -679,6 +773,36 @@ mod tests {
         }
         let mask = image::open(out.join("mask.png")).unwrap().to_luma8();
         assert!(mask.as_raw().iter().all(|&v| v == 255));
+        let t = &m["stage_seconds"];
+        for k in ["read", "decode", "triangulate", "write"] {
+            assert!(t[k].as_f64().is_some_and(|v| v >= 0.0), "{k}: {t}");
+        }
+        assert!(t["unwrap"].is_null(), "the streaming decoder unwraps in its pass: {t}");
+    }
+
+    #[test]
+    fn intermediates_are_written_only_when_asked() {
+        let tmp = tempfile::tempdir().unwrap();
+        let cap = tmp.path().join("cap");
+        std::fs::create_dir(&cap).unwrap();
+        write_plane_capture(&cap);
+        let out = tmp.path().join("out");
+        let s = reconstruct_capture(&cap, &out, &ReconstructOptions::default(), &mut NoProgress)
+            .unwrap();
+        assert!(!out.join(INTERMEDIATE_DIR).exists());
+        assert!(s.files.iter().all(|f| !f.starts_with(INTERMEDIATE_DIR)), "{:?}", s.files);
+        // The streamed outputs are the bytes of the in-memory encoders.
+        let d = std::fs::read(out.join("phase.npy")).unwrap();
+        let (shape, phase) = npy::decode::<f32>(&d).unwrap();
+        assert_eq!(npy::encode(&shape, &phase), d);
+        let p = std::fs::read(out.join("points.ply")).unwrap();
+        let pts = ply::decode(&p).unwrap();
+        let comment = format!(
+            "fringe {} reconstruction of {}\nx y z in mm (camera frame), quality = modulation B",
+            env!("CARGO_PKG_VERSION"),
+            std::fs::canonicalize(&cap).unwrap().display()
+        );
+        assert_eq!(ply::encode(&pts, &comment), p);
     }
 
     #[test]

@@ -310,8 +310,10 @@ impl Plan {
         out: &Path,
         progress: &mut dyn Progress,
     ) -> Result<ReconstructSummary, ReconError> {
+        let start = std::time::Instant::now();
         let result = self.decode(capture, progress)?;
-        pipeline::finish(capture, result, out, &self.request.options, progress)
+        let decode = start.elapsed().as_secs_f64();
+        pipeline::finish_timed(capture, result, out, &self.request.options, progress, decode)
     }
 }
 

@@ -4,7 +4,7 @@
 //!   unwrapped `φ` minimising `Σ (φ_{j+1} − φ_j − W(ψ_{j+1} − ψ_j))²` over all horizontal and
 //!   vertical neighbour pairs solves the Poisson equation `∇²φ = ρ` with Neumann boundaries,
 //!   `ρ` the divergence of the wrapped gradients; the DCT-II diagonalises it: divide by
-//!   `2cos(πk/W) + 2cos(πl/H) − 4` and transform back with the DCT-III (rustdct).
+//!   `2cos(πk/W) + 2cos(πl/H) − 4` and transform back ([`crate::dct`], on real FFTs).
 //! * [`weighted_least_squares`]: the same cost with per-edge weights `min(w_a, w_b)` (weights
 //!   from the modulation, 0 on masked pixels), by preconditioned conjugate gradients with the
 //!   unweighted DCT solver as preconditioner. A masked hole simply has zero weight.
@@ -20,12 +20,10 @@
 //! unwrapping fixes the phase only up to one constant `2πk` per connected region.
 
 use std::f32::consts::PI;
-use std::sync::Arc;
 
 use rayon::prelude::*;
-use rustdct::{DctPlanner, TransformType2And3};
 
-use crate::ftp::transpose;
+use crate::dct::Poisson2d;
 
 const TWO_PI: f32 = 2.0 * PI;
 
@@ -52,14 +50,12 @@ pub enum UnwrapError {
     },
 }
 
-/// A planned DCT Poisson solver for `width × height` images.
+/// A planned DCT Poisson solver for `width × height` images ([`crate::dct::Poisson2d`]: the
+/// DCT-II on real FFTs, no transposed copies).
 pub struct PoissonDct {
     width: usize,
     height: usize,
-    row: Arc<dyn TransformType2And3<f32>>,
-    col: Arc<dyn TransformType2And3<f32>>,
-    /// `1 / (2cos(πk/W) + 2cos(πl/H) − 4)`, times the DCT normalisation, transposed layout.
-    inv_eig: Vec<f32>,
+    solver: Poisson2d,
 }
 
 impl std::fmt::Debug for PoissonDct {
@@ -74,21 +70,7 @@ impl std::fmt::Debug for PoissonDct {
 impl PoissonDct {
     /// Plans a solver.
     pub fn new(width: usize, height: usize) -> Self {
-        let mut planner = DctPlanner::<f32>::new();
-        let row = planner.plan_dct2(width.max(1));
-        let col = planner.plan_dct2(height.max(1));
-        // rustdct's DCT-III(DCT-II(x)) = x · N/2 per dimension.
-        let norm = 4.0 / (width as f64 * height as f64);
-        let mut inv_eig = vec![0f32; width * height];
-        for k in 0..width {
-            let ck = 2.0 * (std::f64::consts::PI * k as f64 / width as f64).cos();
-            for l in 0..height {
-                let cl = 2.0 * (std::f64::consts::PI * l as f64 / height as f64).cos();
-                let e = ck + cl - 4.0;
-                inv_eig[k * height + l] = if k == 0 && l == 0 { 0.0 } else { (norm / e) as f32 };
-            }
-        }
-        Self { width, height, row, col, inv_eig }
+        Self { width, height, solver: Poisson2d::new(width, height) }
     }
 
     /// Solves `∇²φ = rho` (Neumann boundaries, zero mean), in place; `rho` row-major.
@@ -96,51 +78,32 @@ impl PoissonDct {
     /// # Panics
     /// If `rho.len() != width * height`.
     pub fn solve(&self, rho: &mut [f32]) {
-        let (w, h) = (self.width, self.height);
-        assert_eq!(rho.len(), w * h, "PoissonDct::solve: wrong buffer size");
-        let rows = |data: &mut [f32], n: usize, plan: &Arc<dyn TransformType2And3<f32>>, inv| {
-            let scratch_len = plan.get_scratch_len();
-            data.par_chunks_mut(n).for_each_init(
-                || vec![0f32; scratch_len],
-                |scratch, r| {
-                    if inv {
-                        plan.process_dct3_with_scratch(r, scratch);
-                    } else {
-                        plan.process_dct2_with_scratch(r, scratch);
-                    }
-                },
-            );
-        };
-        rows(rho, w, &self.row, false);
-        let mut t = transpose(rho, w, h); // w rows of h
-        rows(&mut t, h, &self.col, false);
-        t.par_iter_mut().zip(self.inv_eig.par_iter()).for_each(|(v, &e)| *v *= e);
-        rows(&mut t, h, &self.col, true);
-        let back = transpose(&t, h, w);
-        rho.copy_from_slice(&back);
-        rows(rho, w, &self.row, true);
+        assert_eq!(rho.len(), self.width * self.height, "PoissonDct::solve: wrong buffer size");
+        self.solver.solve(rho);
     }
 }
 
 /// Divergence of the wrapped gradients of `psi` with per-edge weights (`None`: all 1).
 /// Returns `Qᵀ W Δψ` up to sign: `ρ = Σ_edges w_e (Δψ_e)` with the Laplacian's sign.
+/// Non-finite values of `psi` count as 0.
 fn divergence(psi: &[f32], w: usize, h: usize, wx: Option<&[f32]>, wy: Option<&[f32]>) -> Vec<f32> {
     let mut rho = vec![0f32; w * h];
     rho.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        let psi = |i: usize| if psi[i].is_finite() { psi[i] } else { 0.0 };
         for x in 0..w {
             let i = y * w + x;
             let mut s = 0f32;
             if x + 1 < w {
-                s += wx.map_or(1.0, |a| a[i]) * wrapped_diff(psi[i + 1] - psi[i]);
+                s += wx.map_or(1.0, |a| a[i]) * wrapped_diff(psi(i + 1) - psi(i));
             }
             if x > 0 {
-                s -= wx.map_or(1.0, |a| a[i - 1]) * wrapped_diff(psi[i] - psi[i - 1]);
+                s -= wx.map_or(1.0, |a| a[i - 1]) * wrapped_diff(psi(i) - psi(i - 1));
             }
             if y + 1 < h {
-                s += wy.map_or(1.0, |a| a[i]) * wrapped_diff(psi[i + w] - psi[i]);
+                s += wy.map_or(1.0, |a| a[i]) * wrapped_diff(psi(i + w) - psi(i));
             }
             if y > 0 {
-                s -= wy.map_or(1.0, |a| a[i - w]) * wrapped_diff(psi[i] - psi[i - w]);
+                s -= wy.map_or(1.0, |a| a[i - w]) * wrapped_diff(psi(i) - psi(i - w));
             }
             out[x] = s;
         }
@@ -218,8 +181,7 @@ pub fn least_squares(
     if solver.width != width || solver.height != height {
         return Err(UnwrapError::Shape("solver planned for another size".into()));
     }
-    let clean: Vec<f32> = psi.iter().map(|&p| if p.is_finite() { p } else { 0.0 }).collect();
-    let mut phi = divergence(&clean, width, height, None, None);
+    let mut phi = divergence(psi, width, height, None, None);
     solver.solve(&mut phi);
     if congruent {
         make_congruent(&mut phi, psi, None);

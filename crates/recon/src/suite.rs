@@ -985,8 +985,8 @@ pub fn parse_pair(s: &str) -> Result<[f32; 2], String> {
 }
 
 /// The window shapes, for CLI help.
-pub const WINDOWS: [WindowShape; 3] =
-    [WindowShape::Rectangular, WindowShape::Hann, WindowShape::Gaussian];
+pub const WINDOWS: [WindowShape; 4] =
+    [WindowShape::Rectangular, WindowShape::Hann, WindowShape::Gaussian, WindowShape::Tukey];
 
 /// True when `dir` has a `[gray]` table in its `capture.toml`.
 ///

@@ -627,6 +627,13 @@ pub fn build(out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary, Repo
         label: format!("{} window", w.shape),
     };
     let ftp_window = m.ftp.as_ref().and_then(|f| f.window.clone());
+    if m.panels.is_empty() {
+        notes.push(
+            "No intermediate maps (wrapped phases, beats, fringe orders): reconstruct with \
+             `fringe reconstruct ... --intermediates` to have them in the report."
+                .into(),
+        );
+    }
     let mut listed: Vec<&str> = Vec::new();
     for entry in &m.panels {
         let path = match guard::panel_path(out_dir, &entry.file, &m) {

@@ -49,6 +49,19 @@ pub struct Cmd {
     pub fail_above_floor: Option<f64>,
 }
 
+/// A case's setup error that skips the case with a message instead of failing the run (a peer
+/// whose tools are missing).
+#[derive(Debug)]
+pub struct Skipped(pub String);
+
+impl std::fmt::Display for Skipped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Skipped {}
+
 /// A prepared case: a closure that runs the work once.
 pub type Runner = Box<dyn FnMut()>;
 
@@ -224,6 +237,7 @@ pub fn cases(size: (usize, usize)) -> Vec<Case> {
 /// Hook for cases defined in other modules (FTP, least squares, ...): append to `v`.
 fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
     super::bench_suite::extra_cases(size, v);
+    super::bench_recon::extra_cases(size, v);
     // Capture host overhead: receive, verify, write 12 Mono8 frames (BMP) per run.
     v.push(Case {
         name: "capture-overhead-per-frame".into(),
@@ -279,7 +293,24 @@ impl Cmd {
             if ran > 0 && !wanted {
                 continue;
             }
-            let [min, med, max] = if ran == 0 { floor } else { self.time(&case, (w, h))? };
+            let [min, med, max] = if ran == 0 {
+                floor
+            } else {
+                match self.time(&case, (w, h)) {
+                    Ok(t) => t,
+                    Err(e) if e.downcast_ref::<Skipped>().is_some() => {
+                        let why = e.downcast_ref::<Skipped>().map(|s| s.0.clone());
+                        if self.json {
+                            let line = serde_json::json!({"name": case.name, "skipped": why});
+                            println!("{line}");
+                        } else {
+                            println!("{:<34} skipped: {}", case.name, why.unwrap_or_default());
+                        }
+                        continue;
+                    }
+                    Err(e) => return Err(e),
+                }
+            };
             ran += 1;
             let floor_ms = (case.input_bytes + case.output_bytes) as f64 * ms_per_byte;
             let ratio = med / floor_ms;

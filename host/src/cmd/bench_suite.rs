@@ -71,7 +71,7 @@ impl FusedBench {
 }
 
 /// One synthetic fringe frame (f = 73 of the 73/64/56 set, step 0) as `f32`.
-fn ftp_frame(w: usize, h: usize) -> Vec<f32> {
+pub(crate) fn ftp_frame(w: usize, h: usize) -> Vec<f32> {
     let p = PatternSpec::dlp4500(&[73], 1);
     synthetic_frames_u8(&p, w, h).remove(0).into_iter().map(f32::from).collect()
 }

@@ -98,7 +98,10 @@ impl Cmd {
                 .expect("valid template"),
         );
         let t = std::time::Instant::now();
-        let summary = reconstruct(&capture, &recon, Request::default(), &mut Bar(bar))
+        // The demo ends by pointing at `fringe report`, which shows the intermediate maps.
+        let mut request = Request::default();
+        request.options.intermediates = true;
+        let summary = reconstruct(&capture, &recon, request, &mut Bar(bar))
             .with_context(|| format!("reconstructing {}", capture.display()))?;
         let t_recon = t.elapsed();
 

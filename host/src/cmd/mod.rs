@@ -1,6 +1,7 @@
 //! One module per subcommand; each has a `Cmd` (clap args) and `Cmd::run`.
 
 pub mod bench;
+pub mod bench_recon;
 pub mod bench_suite;
 pub mod calibrate;
 pub mod capture;

@@ -67,6 +67,8 @@ pub enum WindowArg {
     Hann,
     /// Truncated Gaussian.
     Gaussian,
+    /// Flat top with raised-cosine edges, sized to pass the whole measured lobe.
+    Tukey,
 }
 
 impl From<UnwrapArg> for Unwrap {
@@ -119,12 +121,12 @@ pub struct Cmd {
     #[arg(long, value_enum, default_value_t = SecondKind::Pi)]
     pub second_kind: SecondKind,
     /// FTP: filter window shape.
-    #[arg(long, value_enum, default_value_t = WindowArg::Hann)]
+    #[arg(long, value_enum, default_value_t = WindowArg::Tukey)]
     pub window: WindowArg,
     /// FTP: window centre U,V in FFT bins from DC [default: detected +1 order lobe].
     #[arg(long, value_parser = fringe_recon::suite::parse_pair)]
     pub window_center: Option<[f32; 2]>,
-    /// FTP: window semi-axes RX,RY in bins [default: from the lobe's distance to DC].
+    /// FTP: window semi-axes RX,RY in bins [default: from the lobe's measured extent].
     #[arg(long, value_parser = fringe_recon::suite::parse_pair)]
     pub window_radius: Option<[f32; 2]>,
     /// Fused: camera noise sigma in grey levels [default: estimated from the residuals].
@@ -160,9 +162,16 @@ pub struct Cmd {
     /// Calibration to use instead of DIR/rig.toml.
     #[arg(long)]
     pub rig: Option<PathBuf>,
-    /// Do not write intermediate/ maps.
+    /// Also write the intermediate/ maps (wrapped phases, beats, fringe order, background, ...)
+    /// that `fringe report` shows.
     #[arg(long)]
+    pub intermediates: bool,
+    /// Do not write intermediate/ maps (the default; kept so existing scripts still run).
+    #[arg(long, hide = true, conflicts_with = "intermediates")]
     pub no_intermediates: bool,
+    /// Print the time of each stage (read, decode, unwrap, triangulate, write).
+    #[arg(long, short = 'v')]
+    pub verbose: bool,
     /// Do not triangulate even when a rig is available.
     #[arg(long)]
     pub no_triangulate: bool,
@@ -178,7 +187,7 @@ impl Cmd {
         o.min_modulation = self.min_modulation;
         o.saturation = self.saturation;
         o.min_background = self.min_background;
-        o.intermediates = !self.no_intermediates;
+        o.intermediates = self.intermediates && !self.no_intermediates;
         o.triangulate = !self.no_triangulate;
         o.rig = self.rig.clone();
         o.allow_outside_files = self.allow_outside_files;
@@ -212,6 +221,7 @@ impl Cmd {
             WindowArg::Rectangular => WindowShape::Rectangular,
             WindowArg::Hann => WindowShape::Hann,
             WindowArg::Gaussian => WindowShape::Gaussian,
+            WindowArg::Tukey => WindowShape::Tukey,
         };
         s.ftp.center = self.window_center;
         s.ftp.radius = self.window_radius;
@@ -232,6 +242,9 @@ impl Cmd {
             .with_context(|| format!("reconstructing {}", self.dir.display()))?;
         bar.finish();
         print_summary(&self.out, &summary);
+        if self.verbose {
+            print_timings(&summary.timings);
+        }
         Ok(())
     }
 }
@@ -267,6 +280,22 @@ pub fn print_summary(out: &std::path::Path, s: &ReconstructSummary) {
     for w in &s.warnings {
         println!("warning: {w}");
     }
+}
+
+/// Prints the stage timings of a reconstruction, one line each.
+pub fn print_timings(t: &fringe_recon::pipeline::StageTimes) {
+    let ms = |s: f64| format!("{:8.1} ms", 1e3 * s);
+    println!("stage times:");
+    println!("  read        {}", ms(t.read));
+    println!("  decode      {}", ms(t.decode));
+    match t.unwrap {
+        Some(u) => println!("  unwrap      {}", ms(u)),
+        None => println!("  unwrap      (in the decode pass)"),
+    }
+    println!("  triangulate {}", ms(t.triangulate));
+    println!("  write       {}", ms(t.write));
+    let total = t.read + t.decode + t.unwrap.unwrap_or(0.0) + t.triangulate + t.write;
+    println!("  total       {}", ms(total));
 }
 
 /// An indicatif bar on stderr, shown only on a terminal and only once work has taken > 1 s.

@@ -44,7 +44,14 @@ element!(u32, "<u4");
 /// # Panics
 /// If the product of `shape` is not `data.len()`.
 pub fn encode<T: NpyElement>(shape: &[usize], data: &[T]) -> Vec<u8> {
-    assert_eq!(shape.iter().product::<usize>(), data.len(), "npy shape does not match data");
+    let mut out = Vec::with_capacity(128 + data.len() * T::SIZE);
+    write_to(&mut out, shape, data).expect("writing to a Vec cannot fail");
+    out
+}
+
+/// The preamble and header of an `.npy` file of `T` with `shape`: `\x93NUMPY`, version 1.0,
+/// the header length, and the Python-dict header padded to a multiple of 64 bytes.
+fn preamble<T: NpyElement>(shape: &[usize]) -> Vec<u8> {
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
     let shape_text =
         if dims.len() == 1 { format!("({},)", dims[0]) } else { format!("({})", dims.join(", ")) };
@@ -54,14 +61,37 @@ pub fn encode<T: NpyElement>(shape: &[usize], data: &[T]) -> Vec<u8> {
     let total = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - total % 64) % 64));
     header.push('\n');
-    let mut out = Vec::with_capacity(10 + header.len() + data.len() * T::SIZE);
+    let mut out = Vec::with_capacity(10 + header.len());
     out.extend_from_slice(b"\x93NUMPY\x01\x00");
     out.extend_from_slice(&(header.len() as u16).to_le_bytes());
     out.extend_from_slice(header.as_bytes());
-    for &v in data {
-        v.put(&mut out);
-    }
     out
+}
+
+/// Values converted per `write_all` call by [`write_to`]: 16 KiB of `f32`.
+const CHUNK: usize = 4096;
+
+/// Streams `data` with the given `shape` as `.npy` to `out` (the bytes of [`encode`]), converting
+/// a chunk of values at a time, so no copy of the whole array is made. Give it a buffered writer.
+///
+/// # Panics
+/// If the product of `shape` is not `data.len()`.
+pub fn write_to<T: NpyElement, W: std::io::Write + ?Sized>(
+    out: &mut W,
+    shape: &[usize],
+    data: &[T],
+) -> std::io::Result<()> {
+    assert_eq!(shape.iter().product::<usize>(), data.len(), "npy shape does not match data");
+    out.write_all(&preamble::<T>(shape))?;
+    let mut bytes = Vec::with_capacity(CHUNK * T::SIZE);
+    for chunk in data.chunks(CHUNK) {
+        bytes.clear();
+        for &v in chunk {
+            v.put(&mut bytes);
+        }
+        out.write_all(&bytes)?;
+    }
+    Ok(())
 }
 
 /// Writes `data` (shape `shape`) to `path` atomically.

@@ -123,6 +123,10 @@ pub fn unique_sibling(path: &Path, kind: &str) -> PathBuf {
     path.with_file_name(format!(".{name}.{kind}-{}-{n}", std::process::id()))
 }
 
+/// Buffer of [`StagedDir::write_with`]'s writer: large enough that a file goes to the kernel in
+/// few system calls, small beside the data.
+const WRITE_BUFFER: usize = 1 << 20;
+
 /// An output folder being written: files go to a staging sibling until [`StagedDir::commit`].
 ///
 /// Dropping it without committing removes the staging folder.
@@ -167,6 +171,27 @@ impl StagedDir {
         }
         let mut f = std::fs::File::create(&path).map_err(err)?;
         std::io::Write::write_all(&mut f, bytes).map_err(err)?;
+        f.sync_all().map_err(err)
+    }
+
+    /// Writes `name` (relative, may contain sub-folders) through a buffered writer that `fill`
+    /// streams the contents into, then flushes and syncs it; every error is returned.
+    ///
+    /// Files of one folder may be written from several threads at once.
+    pub fn write_with(
+        &self,
+        name: &str,
+        fill: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
+    ) -> Result<(), OutputError> {
+        let path = self.staging.join(name);
+        let err = |source| OutputError::Write { path: self.target.join(name), source };
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(err)?;
+        }
+        let f = std::fs::File::create(&path).map_err(err)?;
+        let mut w = std::io::BufWriter::with_capacity(WRITE_BUFFER, f);
+        fill(&mut w).map_err(err)?;
+        let f = w.into_inner().map_err(|e| err(e.into_error()))?;
         f.sync_all().map_err(err)
     }
 

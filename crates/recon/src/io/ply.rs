@@ -14,6 +14,21 @@ pub struct PlyPoint {
 
 /// Encodes points as a binary little-endian PLY file.
 pub fn encode(points: &[PlyPoint], comment: &str) -> Vec<u8> {
+    let mut out = Vec::with_capacity(256 + points.len() * 16);
+    write_to(&mut out, points, comment).expect("writing to a Vec cannot fail");
+    out
+}
+
+/// Points converted per `write_all` call by [`write_to`] (16 KiB).
+const CHUNK: usize = 1024;
+
+/// Streams points as a binary little-endian PLY file to `out` (the bytes of [`encode`]), a chunk
+/// of points at a time. Give it a buffered writer.
+pub fn write_to<W: std::io::Write + ?Sized>(
+    out: &mut W,
+    points: &[PlyPoint],
+    comment: &str,
+) -> std::io::Result<()> {
     let mut header = String::from("ply\nformat binary_little_endian 1.0\n");
     for line in comment.lines() {
         header.push_str(&format!("comment {line}\n"));
@@ -22,15 +37,19 @@ pub fn encode(points: &[PlyPoint], comment: &str) -> Vec<u8> {
         "element vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty float quality\nend_header\n",
         points.len()
     ));
-    let mut out = Vec::with_capacity(header.len() + points.len() * 16);
-    out.extend_from_slice(header.as_bytes());
-    for p in points {
-        for v in p.xyz {
-            out.extend_from_slice(&v.to_le_bytes());
+    out.write_all(header.as_bytes())?;
+    let mut bytes = Vec::with_capacity(CHUNK * 16);
+    for chunk in points.chunks(CHUNK) {
+        bytes.clear();
+        for p in chunk {
+            for v in p.xyz {
+                bytes.extend_from_slice(&v.to_le_bytes());
+            }
+            bytes.extend_from_slice(&p.quality.to_le_bytes());
         }
-        out.extend_from_slice(&p.quality.to_le_bytes());
+        out.write_all(&bytes)?;
     }
-    out
+    Ok(())
 }
 
 /// Writes a PLY file atomically.
