@@ -5,8 +5,10 @@
 //! reuse triangulation and the output folder writer. Nothing here reads a capture's `truth/`.
 //!
 //! The output folder (`OUT`) is: `phase.npy`, `modulation.npy`, `mask.png`,
-//! `phase.png`, `modulation.png`, with a `rig.toml` also `depth.npy` and `points.ply`,
-//! `intermediate/*.npy` listed as `panels`, and `reconstruction.json` written last. The folder is
+//! `phase.png`, `modulation.png`, with a `rig.toml` also `depth.npy` and `points.ply`, when
+//! [`ReconstructOptions::intermediates`] asks for them `intermediate/*.npy` listed as `panels`,
+//! and `reconstruction.json` written last (with the [`StageTimes`]). The files are streamed
+//! through buffered writers, in parallel. The folder is
 //! written as one unit ([`io::out_dir`]: a staged sibling renamed into place, the previous output
 //! kept until then and then removed whole, so no stale file of an earlier run survives). The
 //! output folder must not overlap the capture and, when it exists, must be empty or a previous
@@ -403,9 +405,25 @@ fn write_output(
         })?,
         Output::Map(data, style) => {
             let img = viz::render_map(data, w, h, style).map_err(|e| encode_err(e.to_string()))?;
-            let bytes = viz::encode_png(&img).map_err(|e| encode_err(e.to_string()))?;
-            drop(img);
-            staged.write(name, &bytes)?;
+            // Opaque maps as RGB, otherwise RGBA; fast deflate (these are previews, and the
+            // default compression took most of the writing time).
+            let (iw, ih) = img.dimensions();
+            let opaque = img.pixels().all(|p| p.0[3] == 255);
+            let (raw, colour) = if opaque {
+                let rgb = image::DynamicImage::ImageRgba8(img).into_rgb8();
+                (rgb.into_raw(), image::ExtendedColorType::Rgb8)
+            } else {
+                (img.into_raw(), image::ExtendedColorType::Rgba8)
+            };
+            staged.write_with(name, |f| {
+                let encoder = image::codecs::png::PngEncoder::new_with_quality(
+                    f,
+                    image::codecs::png::CompressionType::Fast,
+                    image::codecs::png::FilterType::Adaptive,
+                );
+                image::ImageEncoder::write_image(encoder, &raw, iw, ih, colour)
+                    .map_err(std::io::Error::other)
+            })?;
         }
     }
     Ok(())

@@ -120,6 +120,7 @@ impl Intrinsics {
     }
 
     /// Applies distortion to normalised coordinates `(x, y)`.
+    #[inline(always)]
     pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
         let [k1, k2, p1, p2, k3] = self.distortion;
         let r2 = x * x + y * y;
@@ -157,6 +158,50 @@ impl Intrinsics {
     pub fn ray(&self, u: f64, v: f64) -> [f64; 3] {
         let (x, y) = self.undistort((u - self.cx) / self.fx, (v - self.cy) / self.fy);
         [x, y, 1.0]
+    }
+
+    /// [`Self::ray`] of every pixel `(u, v)`, `u = 0..xs.len()`, of row `v`: `xs[u]`, `ys[u]`
+    /// are the ray's `x` and `y` (z = 1).
+    ///
+    /// The same arithmetic in the same order as [`Self::ray`], so the same bits, but a block of
+    /// pixels at a time: the 20 fixed-point steps of [`Self::undistort`] are a long chain of
+    /// dependent operations for one pixel, and run side by side (vectorised) for a block.
+    pub fn rays_row(&self, v: f64, xs: &mut [f64], ys: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            unsafe fn avx2(c: &Intrinsics, v: f64, xs: &mut [f64], ys: &mut [f64]) {
+                c.rays_row_generic(v, xs, ys);
+            }
+            // SAFETY: this CPU has AVX2.
+            unsafe { avx2(self, v, xs, ys) };
+            return;
+        }
+        self.rays_row_generic(v, xs, ys);
+    }
+
+    #[inline(always)]
+    fn rays_row_generic(&self, v: f64, xs: &mut [f64], ys: &mut [f64]) {
+        const BLOCK: usize = 64;
+        let yd = (v - self.cy) / self.fy;
+        for (u, x) in xs.iter_mut().enumerate() {
+            *x = (u as f64 - self.cx) / self.fx;
+        }
+        ys.fill(yd);
+        if self.distortion.iter().all(|&d| d == 0.0) {
+            return;
+        }
+        for (xs, ys) in xs.chunks_mut(BLOCK).zip(ys.chunks_mut(BLOCK)) {
+            let mut xd = [0f64; BLOCK];
+            xd[..xs.len()].copy_from_slice(xs);
+            for _ in 0..20 {
+                for ((x, y), &xd) in xs.iter_mut().zip(ys.iter_mut()).zip(&xd) {
+                    let (dx, dy) = self.distort(*x, *y);
+                    *x -= dx - xd;
+                    *y -= dy - yd;
+                }
+            }
+        }
     }
 }
 
@@ -279,6 +324,23 @@ mod tests {
             cx: 49.5,
             cy: 39.5,
             distortion: [-0.1, 0.02, 0.001, -0.002, 0.0],
+        }
+    }
+
+    #[test]
+    fn rays_of_a_row_are_the_rays_of_its_pixels_bit_for_bit() {
+        for c in [intr(), Intrinsics { distortion: [0.0; 5], ..intr() }] {
+            let (mut xs, mut ys) = (vec![0f64; 100], vec![0f64; 100]);
+            for v in [0usize, 17, 79] {
+                c.rays_row(v as f64, &mut xs, &mut ys);
+                for u in 0..100 {
+                    let r = c.ray(u as f64, v as f64);
+                    assert_eq!(
+                        (xs[u].to_bits(), ys[u].to_bits()),
+                        (r[0].to_bits(), r[1].to_bits())
+                    );
+                }
+            }
         }
     }
 

@@ -89,26 +89,57 @@ impl PoissonDct {
 fn divergence(psi: &[f32], w: usize, h: usize, wx: Option<&[f32]>, wy: Option<&[f32]>) -> Vec<f32> {
     let mut rho = vec![0f32; w * h];
     rho.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
-        let psi = |i: usize| if psi[i].is_finite() { psi[i] } else { 0.0 };
-        for x in 0..w {
-            let i = y * w + x;
-            let mut s = 0f32;
-            if x + 1 < w {
-                s += wx.map_or(1.0, |a| a[i]) * wrapped_diff(psi(i + 1) - psi(i));
-            }
-            if x > 0 {
-                s -= wx.map_or(1.0, |a| a[i - 1]) * wrapped_diff(psi(i) - psi(i - 1));
-            }
-            if y + 1 < h {
-                s += wy.map_or(1.0, |a| a[i]) * wrapped_diff(psi(i + w) - psi(i));
-            }
-            if y > 0 {
-                s -= wy.map_or(1.0, |a| a[i - w]) * wrapped_diff(psi(i) - psi(i - w));
-            }
-            out[x] = s;
-        }
+        with_rounding(|| divergence_row(psi, w, h, y, wx, wy, out));
     });
     rho
+}
+
+/// Runs `f` compiled for AVX2 when the CPU has it: `round`, which the wrapped differences
+/// need four times per pixel, is a library call on the x86-64 baseline and one instruction
+/// with SSE4.1/AVX2, where the loops also vectorise. The same IEEE operations either way.
+#[inline(always)]
+fn with_rounding<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
+            f()
+        }
+        // SAFETY: this CPU has AVX2.
+        return unsafe { avx2(f) };
+    }
+    f()
+}
+
+/// Row `y` of [`divergence`] into `out`.
+#[inline(always)]
+fn divergence_row(
+    psi: &[f32],
+    w: usize,
+    h: usize,
+    y: usize,
+    wx: Option<&[f32]>,
+    wy: Option<&[f32]>,
+    out: &mut [f32],
+) {
+    let psi = |i: usize| if psi[i].is_finite() { psi[i] } else { 0.0 };
+    for (x, o) in out.iter_mut().enumerate() {
+        let i = y * w + x;
+        let mut s = 0f32;
+        if x + 1 < w {
+            s += wx.map_or(1.0, |a| a[i]) * wrapped_diff(psi(i + 1) - psi(i));
+        }
+        if x > 0 {
+            s -= wx.map_or(1.0, |a| a[i - 1]) * wrapped_diff(psi(i) - psi(i - 1));
+        }
+        if y + 1 < h {
+            s += wy.map_or(1.0, |a| a[i]) * wrapped_diff(psi(i + w) - psi(i));
+        }
+        if y > 0 {
+            s -= wy.map_or(1.0, |a| a[i - w]) * wrapped_diff(psi(i) - psi(i - w));
+        }
+        *o = s;
+    }
 }
 
 /// Weighted Laplacian `−Qᵀ W Q p` (negative semi-definite), written into `out`.
@@ -144,12 +175,16 @@ fn dot(a: &[f32], b: &[f32]) -> f64 {
 
 /// Replaces `phi` by `psi + 2π round((phi − psi)/2π)` where valid, NaN elsewhere.
 fn make_congruent(phi: &mut [f32], psi: &[f32], mask: Option<&[bool]>) {
-    phi.par_iter_mut().zip(psi.par_iter()).enumerate().for_each(|(i, (p, &q))| {
-        if mask.is_some_and(|m| !m[i]) || !q.is_finite() {
-            *p = f32::NAN;
-        } else {
-            *p = q + TWO_PI * ((*p - q) / TWO_PI).round();
-        }
+    const CHUNK: usize = 1 << 14;
+    phi.par_chunks_mut(CHUNK).zip(psi.par_chunks(CHUNK)).enumerate().for_each(|(c, (p, q))| {
+        let m = mask.map(|m| &m[c * CHUNK..c * CHUNK + p.len()]);
+        with_rounding(|| {
+            for (i, (p, &q)) in p.iter_mut().zip(q).enumerate() {
+                let valid = m.is_none_or(|m| m[i]) && q.is_finite();
+                let k = ((*p - q) / TWO_PI).round();
+                *p = if valid { q + TWO_PI * k } else { f32::NAN };
+            }
+        });
     });
 }
 

@@ -62,25 +62,30 @@ pub fn triangulate(
     let rows: Vec<Vec<PlyPoint>> = depth
         .par_chunks_mut(width.max(1))
         .enumerate()
-        .map(|(v, drow)| {
-            let mut pts = Vec::new();
-            for (u, d) in drow.iter_mut().enumerate() {
-                let i = v * width + u;
-                let ph = phase[i];
-                if !ph.is_finite() {
-                    continue;
+        .map_init(
+            || (vec![0f64; width], vec![0f64; width]),
+            |(xs, ys), (v, drow)| {
+                // The camera rays of the row at once (the same values as `ray` per pixel).
+                rig.camera.rays_row(v as f64, xs, ys);
+                let mut pts = Vec::new();
+                for (u, d) in drow.iter_mut().enumerate() {
+                    let i = v * width + u;
+                    let ph = phase[i];
+                    if !ph.is_finite() {
+                        continue;
+                    }
+                    let coord = f64::from(ph) * to_coord;
+                    if let Some(x) = intersect_ray(rig, vertical, [xs[u], ys[u], 1.0], coord) {
+                        *d = x[2] as f32;
+                        pts.push(PlyPoint {
+                            xyz: [x[0] as f32, x[1] as f32, x[2] as f32],
+                            quality: modulation[i],
+                        });
+                    }
                 }
-                let coord = f64::from(ph) * to_coord;
-                if let Some(x) = intersect(rig, vertical, u as f64, v as f64, coord) {
-                    *d = x[2] as f32;
-                    pts.push(PlyPoint {
-                        xyz: [x[0] as f32, x[1] as f32, x[2] as f32],
-                        quality: modulation[i],
-                    });
-                }
-            }
-            pts
-        })
+                pts
+            },
+        )
         .collect();
     Cloud { depth, points: rows.concat() }
 }
@@ -89,10 +94,14 @@ pub fn triangulate(
 /// (column for vertical fringes, row for horizontal ones), or `None` if the ray is parallel to
 /// the plane or the point lies behind the camera.
 pub fn intersect(rig: &Rig, vertical: bool, u: f64, v: f64, coord: f64) -> Option<[f64; 3]> {
+    intersect_ray(rig, vertical, rig.camera.ray(u, v), coord)
+}
+
+/// [`intersect`] for the camera ray `d` (z = 1) of the pixel.
+fn intersect_ray(rig: &Rig, vertical: bool, d: [f64; 3], coord: f64) -> Option<[f64; 3]> {
     let p = &rig.projector;
     let r = &rig.pose.rotation;
     let t = &rig.pose.translation;
-    let d = rig.camera.ray(u, v);
     let measured = if vertical { (coord - p.cx) / p.fx } else { (coord - p.cy) / p.fy };
     let distorted = p.distortion.iter().any(|&k| k != 0.0);
     let mut n_coord = measured;
