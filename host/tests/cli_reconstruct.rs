@@ -83,8 +83,8 @@ fn reconstructs_a_capture_and_writes_the_contract_files() {
     for f in ["phase.npy", "modulation.npy", "mask.png", "phase.png", "modulation.png"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
-    assert!(out.join("intermediate/wrapped_f73.npy").is_file());
-    assert!(out.join("intermediate/beat_f123.npy").is_file());
+    // Intermediate maps only when asked for (`--intermediates`).
+    assert!(!out.join("intermediate").exists());
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("reconstruction.json")).unwrap()).unwrap();
     assert_eq!(m["tool"], "fringe");

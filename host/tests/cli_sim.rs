@@ -370,8 +370,8 @@ fn reconstruction_ignores_truth_of_any_layout() {
     let mut results = Vec::new();
     for (name, folder) in [("with", &cap), ("bare", &bare), ("other", &other)] {
         let rec = dir.path().join(format!("rec-{name}"));
-        let out =
-            fringe(&["reconstruct", folder.to_str().unwrap(), "--out", rec.to_str().unwrap()]);
+        let (f, r) = (folder.to_str().unwrap(), rec.to_str().unwrap());
+        let out = fringe(&["reconstruct", f, "--out", r, "--intermediates"]);
         assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
         assert_eq!(manifest(&rec)["phase_reference"], "relative");
         results.push((name, outputs(&rec)));

@@ -56,14 +56,15 @@ fn ftp_through_the_pipeline_writes_spectrum_and_window() {
     let tmp = tempfile::tempdir().unwrap();
     let (cap, out) = (tmp.path().join("cap"), tmp.path().join("out"));
     capture(&cap, &[64], 1, 2.0);
-    let opts = ReconstructOptions::default();
+    let mut opts = ReconstructOptions::default();
+    opts.intermediates = true;
     let c = pipeline::load_capture(&cap, None, &mut NoProgress).unwrap();
     let r = decode_ftp(&c, &opts, &SuiteOptions::default()).unwrap();
     let s = pipeline::finish(&c, r, &out, &opts, &mut NoProgress).unwrap();
     assert!(s.valid_fraction > 0.8);
     let m = manifest(&out);
     assert_eq!(m["method"], "ftp");
-    assert_eq!(m["ftp"]["window"]["shape"], "hann");
+    assert_eq!(m["ftp"]["window"]["shape"], "tukey");
     assert_eq!(m["ftp"]["spectrum"], "intermediate/spectrum.npy");
     assert!(out.join("intermediate/spectrum.npy").is_file());
     let (shape, _) =

@@ -140,7 +140,9 @@ pub fn reconstruct(
     method: &Method,
     progress: &mut dyn Progress,
 ) -> Result<ReconstructSummary, StudioError> {
-    let request = method.request();
+    let mut request = method.request();
+    // The studio shows the intermediate maps of its scans.
+    request.options.intermediates = true;
     pipeline::check_output(capture_dir, out_dir)?;
     let spec = fringe_recon::CaptureSpec::load(capture_dir)?;
     let plan = Plan::resolve(&spec, suite::has_gray(capture_dir), request)?;
