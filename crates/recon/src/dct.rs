@@ -124,7 +124,7 @@ impl Dct2 {
         // DC, and the Nyquist bin of an even length, are real (their imaginary parts are
         // rounding noise of the products above).
         s.spec[0].im = 0.0;
-        if n % 2 == 0 {
+        if n.is_multiple_of(2) {
             s.spec[n / 2].im = 0.0;
         }
         let done = self.inv.process_with_scratch(&mut s.spec, &mut s.v, &mut s.fft);
@@ -158,6 +158,13 @@ pub struct Poisson2d {
 /// threads.
 #[derive(Clone, Copy)]
 struct GridPtr(*mut f32);
+
+impl GridPtr {
+    /// The pointer (a method, so closures capture the whole `Sync` wrapper).
+    fn get(self) -> *mut f32 {
+        self.0
+    }
+}
 // SAFETY: every task writes only the columns of its own block (see `Poisson2d::columns`).
 unsafe impl Send for GridPtr {}
 // SAFETY: as above; no two tasks touch the same element.
@@ -213,11 +220,11 @@ impl Poisson2d {
             |(cols, s), b| {
                 let x0 = b * LANES;
                 let lanes = LANES.min(w - x0);
-                let ptr = ptr;
                 for y in 0..h {
                     // SAFETY: `y·w + x0 + l < w·h` for `l < lanes`; only this task touches
                     // columns `x0..x0 + lanes`, and `data` outlives the parallel loop.
-                    let row = unsafe { std::slice::from_raw_parts(ptr.0.add(y * w + x0), lanes) };
+                    let row =
+                        unsafe { std::slice::from_raw_parts(ptr.get().add(y * w + x0), lanes) };
                     for (l, &v) in row.iter().enumerate() {
                         cols[l * h + y] = v;
                     }
@@ -234,7 +241,7 @@ impl Poisson2d {
                 for y in 0..h {
                     // SAFETY: as for the gather above.
                     let row =
-                        unsafe { std::slice::from_raw_parts_mut(ptr.0.add(y * w + x0), lanes) };
+                        unsafe { std::slice::from_raw_parts_mut(ptr.get().add(y * w + x0), lanes) };
                     for (l, v) in row.iter_mut().enumerate() {
                         *v = cols[l * h + y];
                     }

@@ -384,9 +384,9 @@ fn write_output(
         source: std::io::Error::other(message),
     };
     match out {
-        Output::Npy(data) => staged.write_with(name, |f| npy::write_to(f, &[h, w], *data))?,
+        Output::Npy(data) => staged.write_with(name, |f| npy::write_to(f, &[h, w], data))?,
         Output::Ply(points, comment) => {
-            staged.write_with(name, |f| ply::write_to(f, *points, comment))?
+            staged.write_with(name, |f| ply::write_to(f, points, comment))?
         }
         Output::Mask(mask) => staged.write_with(name, |f| {
             let encoder = image::codecs::png::PngEncoder::new_with_quality(
@@ -396,7 +396,7 @@ fn write_output(
             );
             image::ImageEncoder::write_image(
                 encoder,
-                *mask,
+                mask,
                 w as u32,
                 h as u32,
                 image::ExtendedColorType::L8,
