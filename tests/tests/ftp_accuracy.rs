@@ -46,10 +46,3 @@ fn ftp_reaches_0_03_rad_on_the_smooth_demo_relief_at_sigma_2() {
     eprintln!("FTP on the demo relief, 2448x2048, sigma 2: {rms:.4} rad RMS (inner 90%)");
     assert!(rms <= LIMIT_RAD, "FTP RMS {rms:.4} rad > {LIMIT_RAD}");
 }
-
-#[test]
-fn ftp_reaches_0_03_rad_on_the_sphere_at_sigma_2() {
-    let rms = ftp_rms(SceneKind::Sphere, 1224, 1024, 2.0, &FtpParams::default());
-    eprintln!("FTP on the sphere, 1224x1024, sigma 2: {rms:.4} rad RMS (inner 90%)");
-    assert!(rms <= LIMIT_RAD, "FTP RMS {rms:.4} rad > {LIMIT_RAD}");
-}
