@@ -62,6 +62,20 @@ fn number_theoretic_unwrapping() {
     let cap = simulate(dir.path(), "cap", "sphere", &[]);
     let (m, e) = judge(&cap, "nt", &["--unwrap", "number-theoretic"]);
     assert_eq!(m["unwrap"], "number-theoretic");
+    // The confidence test keeps the lit pixels (measured: 61% of the image, the sphere and its
+    // lit background), with high confidence: a confidence that is always or mostly low fails
+    // here, not only a wrong order.
+    let valid = m["valid_fraction"].as_f64().unwrap();
+    assert!(valid > 0.55, "valid fraction {valid}: {m}");
+    let rec = cap.with_file_name("rec-nt");
+    let (_, conf) =
+        fringe_recon::io::npy::read::<f32>(&rec.join("intermediate/confidence.npy")).unwrap();
+    let (_, phase) = fringe_recon::io::npy::read::<f32>(&rec.join("phase.npy")).unwrap();
+    let kept: Vec<f32> =
+        conf.iter().zip(&phase).filter(|(_, p)| p.is_finite()).map(|(c, _)| *c).collect();
+    let high = kept.iter().filter(|&&c| c > 0.5).count() as f64 / kept.len() as f64;
+    // Measured: 66% of kept pixels above 0.5 (a constant just above the threshold gives 0).
+    assert!(high > 0.5, "only {high} of kept pixels have confidence > 0.5");
     assert!(ratio(&e) < 1.0, "{e}");
     assert_eq!(e["strong_modulation"]["wrong_orders"], 0, "{e}");
     assert!(e["compared_pixels"].as_u64().unwrap() > 40_000, "{e}");
@@ -114,4 +128,47 @@ fn ftp_gives_a_relative_phase() {
     assert!(e["wrong_order_fraction"].as_f64().unwrap() < 1e-3, "{e}");
     assert!(e["rms_phase_error_rad"].as_f64().unwrap() < 0.15, "{e}");
     assert!(e["rms_depth_error_mm"].is_null(), "{e}");
+}
+
+/// Heights above the reference plane (`--reference-plane`, the paper's Fig. 4 model with the
+/// rig's `[reference_plane]`) against the simulator's truth `h = L − z` of the sphere scene,
+/// whose background is the reference plane; `--height-filter` smooths them without moving
+/// them.
+#[test]
+fn reference_plane_heights_match_the_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = simulate(dir.path(), "cap", "sphere", &[]);
+    let (_, z) = fringe_recon::io::npy::read::<f32>(&cap.join("truth/depth.npy")).unwrap();
+    // Median and 95th percentile of |h − (L − z)|, and the sphere's height.
+    let heights = |name: &str, extra: &[&str]| -> (f64, f64, f64) {
+        let mut args = vec!["--reference-plane"];
+        args.extend(extra);
+        let (m, _) = judge(&cap, name, &args);
+        let l = m["reference_plane"]["distance_mm"].as_f64().unwrap();
+        let rec = cap.with_file_name(format!("rec-{name}"));
+        let (_, h) =
+            fringe_recon::io::npy::read::<f32>(&rec.join("intermediate/height.npy")).unwrap();
+        let mut e = Vec::new();
+        let mut top = 0f64;
+        for (&h, &z) in h.iter().zip(&z) {
+            if h.is_finite() && z.is_finite() {
+                let t = l - f64::from(z);
+                e.push((f64::from(h) - t).abs());
+                top = top.max(t);
+            }
+        }
+        assert!(e.len() > 40_000 && top > 30.0, "{name}: {} pixels, highest {top} mm", e.len());
+        e.sort_by(f64::total_cmp);
+        (e[e.len() / 2], e[e.len() * 95 / 100], top)
+    };
+    // Measured: median 0.04 mm, 95th percentile 1.7 mm on a 70 mm sphere (the Fig. 4 model is
+    // exact only for parallel optical axes; the default rig's projector is toed in).
+    let (median, p95, top) = heights("rp", &[]);
+    eprintln!(
+        "reference-plane heights: |error| median {median:.3} mm, p95 {p95:.3} mm ({top:.1} mm sphere)"
+    );
+    assert!(median < 0.5 && p95 < 3.0, "median {median} mm, p95 {p95} mm");
+    let (median, p95, _) = heights("rpf", &["--height-filter", "median:2"]);
+    eprintln!("with --height-filter median:2: median {median:.3} mm, p95 {p95:.3} mm");
+    assert!(median < 0.5 && p95 < 3.0, "filtered: median {median} mm, p95 {p95} mm");
 }

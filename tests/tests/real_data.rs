@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use fringe_recon::capture::{CaptureSpec, ImagesSpec, Orientation, PatternSpec};
 use fringe_recon::pipeline::{self, NoProgress, ReconstructOptions};
-use fringe_recon::suite::{self, Spatial, SuiteOptions, Temporal};
+use fringe_recon::plan::{Method, Plan, Request, SuiteOptions, Unwrap};
 use fringe_recon::unwrap::UnwrapMethod;
 
 /// Reads `layout.json` of a real scene.
@@ -179,6 +179,22 @@ fn slstudio_skull_decodes() {
 }
 
 /// The suite's options with `f` applied.
+/// Resolves and decodes `capture` as `fringe reconstruct` does.
+fn decode(
+    capture: &pipeline::Capture,
+    method: Method,
+    unwrap: Unwrap,
+    opts: &ReconstructOptions,
+    suite: SuiteOptions,
+) -> pipeline::DecodeResult {
+    let mut r = Request::default();
+    r.method = method;
+    r.unwrap = unwrap;
+    r.options = opts.clone();
+    r.suite = suite;
+    Plan::resolve(&capture.spec, false, r).unwrap().decode(capture, &mut NoProgress).unwrap()
+}
+
 fn suite_with(f: impl FnOnce(&mut SuiteOptions)) -> SuiteOptions {
     let mut s = SuiteOptions::default();
     f(&mut s);
@@ -288,9 +304,8 @@ fn three_step_faces_unwrap_spatially() {
         let (_dir, capture, opts) = open_capture(&scene, &l, 912, 1140, 0.0, true);
         let (w, h) = (capture.frames.width, capture.frames.height);
         let mut phases = Vec::new();
-        for spatial in [Spatial::Quality, Spatial::LeastSquares] {
-            let s = suite_with(|s| s.spatial = spatial);
-            let r = suite::decode_phase_shift_spatial(&capture, &opts, &s).unwrap();
+        for spatial in [Unwrap::Quality, Unwrap::LeastSquares] {
+            let r = decode(&capture, Method::PhaseShift, spatial, &opts, SuiteOptions::default());
             assert_eq!((r.method.as_str(), r.unwrap.as_str()), ("phase-shift", spatial.name()));
             assert!(r.warnings.iter().any(|w| w.contains("up to a constant 2πk")), "{rel}");
             let wrapped = &r.panels.iter().find(|p| p.kind == "wrapped_phase").unwrap().data;
@@ -334,13 +349,9 @@ fn cpsd_plane_fit_residuals_rank_the_methods() {
     let mut o = opts.clone();
     o.unwrap = UnwrapMethod::Hierarchical;
     let hier = pipeline::decode_phase_shift(&capture, &o, &mut NoProgress).unwrap();
-    let fused =
-        suite::decode_temporal(&capture, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
-    let s = suite_with(|s| {
-        s.frame = Some(36);
-        s.spatial = Spatial::Quality;
-    });
-    let ftp = suite::decode_ftp(&capture, &opts, &s).unwrap();
+    let fused = decode(&capture, Method::PhaseShift, Unwrap::Fused, &opts, SuiteOptions::default());
+    let s = suite_with(|s| s.frame = Some(36));
+    let ftp = decode(&capture, Method::Ftp, Unwrap::Quality, &opts, s);
     let [rh, rf, rt] = [&hier, &fused, &ftp].map(|r| cubic_fit_rms(&r.decoded.phase, w, h));
     let valid = |r: &pipeline::DecodeResult| r.decoded.valid_fraction();
     eprintln!(
@@ -365,8 +376,7 @@ fn cpsd_object_fused_matches_reference_phase() {
     let l = layout(&scene);
     let (_dir, capture, opts) =
         open_capture(&scene, &l, 1280, 800, -l["phase_offset"].as_f64().unwrap(), false);
-    let r =
-        suite::decode_temporal(&capture, &opts, &SuiteOptions::default(), Temporal::Fused).unwrap();
+    let r = decode(&capture, Method::PhaseShift, Unwrap::Fused, &opts, SuiteOptions::default());
     assert_eq!((r.unwrap.as_str(), r.frequency), ("fused", 64));
     let (_, _, reference) =
         mat_array(&scene.join(l["reference_phase"].as_str().unwrap()), "phase_unwrapped");
@@ -412,7 +422,7 @@ fn opencv_matrix(xml: &str, name: &str) -> Vec<f64> {
 
 /// SLStudio skull, 2 × 3-step, triangulated with SLStudio's own calibration (`calibration.xml`,
 /// projector addressed as 1824 columns; its small projector distortion left out, as SLStudio's
-/// cloud does) against SLStudio's Gray-code point cloud of the same skull in the same pose.
+/// cloud does), read through a `rig.toml`, against SLStudio's Gray-code point cloud of the same skull in the same pose.
 /// Each reference point is projected into the camera and compared with our surface
 /// interpolated at that exact position (so the distance is along its ray, not to the nearest
 /// pixel's point): a real, ground-truth-free check of decode + triangulation together.
@@ -449,8 +459,25 @@ fn slstudio_skull_triangulates_onto_the_gray_code_cloud() {
         },
         reference_plane: None,
     };
-    let (_dir, capture, opts) =
+    let (dir, _, opts) =
         open_capture(&scene, &l, 912, 1140, l["phase_offset"].as_f64().unwrap(), false);
+    // SLStudio's calibration written as a rig.toml (1824-column addressing stated) and read
+    // back the way `fringe reconstruct --rig` reads it.
+    let file = fringe_recon::rig::RigFile {
+        rig,
+        addressing: Some(fringe_recon::rig::Addressing::Doubled),
+        response: None,
+        warnings: Vec::new(),
+    };
+    let rig_path = dir.path().join("slstudio-rig.toml");
+    std::fs::write(&rig_path, file.to_toml()).unwrap();
+    let read = fringe_recon::rig::RigFile::load(&rig_path).unwrap();
+    assert_eq!(read.addressing(), fringe_recon::rig::Addressing::Doubled);
+    read.check_pattern(912, 1140).unwrap();
+    let capture =
+        pipeline::load_capture_with(dir.path(), Some(&rig_path), true, &mut NoProgress).unwrap();
+    let rig = capture.rig.clone().expect("the rig.toml was read");
+    assert_eq!(rig, file.rig);
     let r = pipeline::decode_phase_shift(&capture, &opts, &mut NoProgress).unwrap();
     let d = &r.decoded;
     let (w, h) = (d.width, d.height);
