@@ -60,7 +60,7 @@ fn reconstruct_eval_report() {
 fn number_theoretic_unwrapping() {
     let dir = tempfile::tempdir().unwrap();
     let cap = simulate(dir.path(), "cap", "sphere", &[]);
-    let (m, e) = judge(&cap, "nt", &["--unwrap", "number-theoretic"]);
+    let (m, e) = judge(&cap, "nt", &["--unwrap", "number-theoretic", "--intermediates"]);
     assert_eq!(m["unwrap"], "number-theoretic");
     // The confidence test keeps the lit pixels (measured: 61% of the image, the sphere and its
     // lit background), with high confidence: a confidence that is always or mostly low fails

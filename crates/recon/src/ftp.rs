@@ -198,6 +198,11 @@ impl Default for FtpParams {
     }
 }
 
+/// Pixels whose apodisation weight is below this are blanked: so close to the border the taper
+/// leaves too little of the fringe for a phase (measured on the simulated plane, 1280×1024:
+/// the outer 16 columns held every wrong order with no blanking).
+const MIN_TAPER: f32 = 0.25;
+
 /// Default [`FtpParams::apodize`]: the outer 5% on each side.
 pub const DEFAULT_APODIZE: f32 = 0.05;
 
@@ -460,8 +465,13 @@ impl Ftp {
                 );
                 if let Some((tx, ty)) = taper_ref {
                     let ky = 1.0 / ty[y];
-                    for (m, &t) in md.iter_mut().zip(tx) {
-                        *m *= ky / t;
+                    for ((p, m), &t) in ph.iter_mut().zip(md.iter_mut()).zip(tx) {
+                        if t * ty[y] < MIN_TAPER {
+                            // The taper has all but removed the signal: the phase is noise.
+                            (*p, *m) = (f32::NAN, 0.0);
+                        } else {
+                            *m *= ky / t;
+                        }
                     }
                 }
             },
