@@ -301,7 +301,7 @@ fn messages_name_field_and_line_and_say_nothing_twice() {
 fn report_panels_are_bounded_and_stay_inside_the_folder() {
     let (tmp, cap, out) = setup();
     write_capture(&cap);
-    let (ok, text) = run(&cap, &out, &[]);
+    let (ok, text) = run(&cap, &out, &["--intermediates"]);
     assert!(ok, "{text}");
     let manifest_path = out.join("reconstruction.json");
     let original: serde_json::Value =

@@ -1414,7 +1414,9 @@ mod tests {
         let (mut dph, mut dmd) = (0f64, 0f64);
         for i in 0..w * h {
             let (p, m) = (r.wrapped.data[i], r.modulation.data[i]);
-            if !valid[i] {
+            // Pixels the apodisation all but removes are blanked.
+            let faded = taper.is_some_and(|t| t[i] < MIN_TAPER);
+            if !valid[i] || faded {
                 assert!(p.is_nan() && m == 0.0, "pixel {i}: {p} {m}");
                 continue;
             }

@@ -38,7 +38,7 @@ pub enum Unwrap {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Window {
-    /// `rectangular`, `hann` or `gaussian`.
+    /// `rectangular`, `hann`, `gaussian` or `tukey`.
     pub shape: WindowName,
     /// Lobe centre `(u, v)` in bins from DC.
     pub center: [f32; 2],
@@ -57,6 +57,8 @@ pub enum WindowName {
     Hann,
     /// Truncated Gaussian.
     Gaussian,
+    /// Flat top with raised-cosine edges (the reconstruction's default).
+    Tukey,
 }
 
 impl From<WindowName> for WindowShape {
@@ -65,6 +67,7 @@ impl From<WindowName> for WindowShape {
             WindowName::Rectangular => WindowShape::Rectangular,
             WindowName::Hann => WindowShape::Hann,
             WindowName::Gaussian => WindowShape::Gaussian,
+            WindowName::Tukey => WindowShape::Tukey,
         }
     }
 }

@@ -304,7 +304,7 @@ async fn moving_the_ftp_window_changes_the_wrapped_phase() {
     let at = |x: f64, y: f64| spec[(y as usize + 256) * 640 + (x as usize + 320)];
     assert!(at(u, v) > at(u / 2.0, v + 60.0), "lobe not brighter than the background");
     // The same window by hand gives the same phase; a window moved off the lobe another one.
-    let same = json!({"type": "ftp", "frame": 0, "window": {"shape": "hann", "center": win["center"], "radius": win["radius"]}});
+    let same = json!({"type": "ftp", "frame": 0, "window": {"shape": win["shape"], "center": win["center"], "radius": win["radius"]}});
     send(&mut ws, &same.to_string()).await;
     let (_, again) = recv_binary(&mut ws, "wrapped", 60).await;
     let diff = |a: &[u8], b: &[u8]| {
