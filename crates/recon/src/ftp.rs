@@ -4,10 +4,14 @@
 //! order `a(u, v)` at DC and two first-order lobes `c(u − f₀, v)` and `c*(u + f₀, v)`. We
 //!
 //! 1. subtract the mean (and, if given, a π-shifted second frame or a background frame, which
-//!    cancels the zero order almost completely), zero the masked pixels, and apodise: taper the
-//!    outer [`FtpParams::apodize`] of each side to zero (`sin²`), so the transform's periodic
-//!    continuation of the frame has no step at the borders — a step spreads a line of leakage
-//!    across the whole spectrum, through the lobe;
+//!    cancels the zero order almost completely) and zero the masked pixels; then extend the frame
+//!    by mirroring: an even reflection about each border (pixel `−1` repeats pixel `0`) fills a
+//!    margin of at least [`FtpParams::margin`] of the width and of the height on each side, and
+//!    only the margin is apodised (`sin²` from 1 next to the frame to almost 0 at its outer edge),
+//!    so the transform's periodic continuation has no step anywhere — a step spreads a line of
+//!    leakage across the whole spectrum, through the lobe — while every pixel of the frame keeps
+//!    the weight 1. The padded lengths are the next ones whose prime factors are 2, 3, 5 and 7
+//!    only (fast FFTs); the margins take the rest, split evenly;
 //! 2. take the 2-D FFT — a real-to-complex FFT of every row (`realfft`), which gives only the
 //!    half-plane `u ≥ 0`: it holds one lobe of each conjugate pair; then column FFTs, but only
 //!    for the band of columns around the lobe;
@@ -22,7 +26,20 @@
 //!    about 0.013 rad RMS over the inner 90%, where a Hann window of radius `|c|` without
 //!    apodisation gave 0.03–0.05 rad;
 //! 5. inverse-transform (band columns, then full rows) to the analytic signal
-//!    `g = (B/2)·exp(i(2π f₀·x + φ))` and take `atan2(Im g, Re g)` (eq. 8).
+//!    `g = (B/2)·exp(i(2π f₀·x + φ))`, crop the frame out of the padded rows and take
+//!    `atan2(Im g, Re g)` (eq. 8): no pixel is blanked and nothing is divided by a taper.
+//!
+//! Window centres and radii, given or reported ([`WindowInfo`]), are in bins of a transform of
+//! the frame's own size (cycles per frame width and height), whatever the padded size is; the
+//! padded size is reported in [`FtpResult::transform`].
+//!
+//! Mirroring keeps the fringes continuous across the top and bottom borders of vertical
+//! fringes, but across the left and right borders the reflection reverses the carrier: the
+//! margin's `+1` lobe carries the conjugate object phase. Within about one impulse response of
+//! the window (`W / rx` pixels) of those borders the analytic signal blends the two, which pulls
+//! the phase towards the real axis: the error is at most π/2 at the border pixel itself and
+//! decays inwards, so no order is lost (`tests/tests/ftp_accuracy.rs` bounds it on the
+//! simulator's truth).
 //!
 //! The wrapped phase is returned **with the carrier kept** by default, so it is the wrapped
 //! projector phase `Φ` (mod 2π) like a phase-shifting decode; with
@@ -40,17 +57,22 @@
 //! [`crate::decode`]):
 //!
 //! 1. the statistics of the valid pixels, over fixed bands of rows;
-//! 2. the forward real-to-complex row FFTs, each task converting its rows (mean, mask, second
-//!    frame), transforming them and adding their power to the lobe-detection profile;
+//! 2. the forward real-to-complex row FFTs of the padded frame, each task converting its rows
+//!    (mean, mask, second frame, mirrored and tapered margins), transforming them and adding
+//!    their power to the lobe-detection profile;
 //! 3. lobe detection (a few columns);
 //! 4. the band's column FFTs, window and inverse column FFTs, in blocks of adjacent columns
 //!    gathered one cache line per row;
-//! 5. the inverse row FFTs, each followed at once by `atan2` and the modulation of its row, so
-//!    that the complex analytic signal is never stored.
+//! 5. the inverse row FFTs of the frame's rows only (not the margin's), each followed at once by
+//!    `atan2` and the modulation of its cropped row, so that the complex analytic signal is never
+//!    stored.
 //!
-//! The half spectrum is kept in the two output buffers until pass 5 overwrites them: nothing
-//! frame-sized is allocated besides the outputs. Every sum is taken in a fixed order, so the
-//! result does not depend on the number of threads.
+//! The half spectrum of the padded frame (`PH·(PW/2+1)` values of each part) is kept in the two
+//! output buffers until pass 5 overwrites them. With the default margin it fits in them
+//! (`PH·(PW/2+1) ≤ W·H` while the padded area is below about twice the frame's): nothing
+//! frame-sized is allocated besides the outputs. A wider margin grows the output buffers to the
+//! half spectrum's size for the run, and they are shrunk back before they are returned. Every sum
+//! is taken in a fixed order, so the result does not depend on the number of threads.
 
 use std::f32::consts::PI;
 use std::sync::Arc;
@@ -170,14 +192,17 @@ pub struct FtpParams {
     /// Window semi-axes `(rx, ry)` in bins; `None`: from the lobe's measured extent
     /// ([`Ftp::run`], step 4).
     pub radius: Option<[f32; 2]>,
-    /// Apodisation: the fraction of the width and of the height, on each side, over which the
-    /// zero-mean frame is tapered to zero (`sin²` edge) before the transform, so that its
-    /// periodic continuation has no step at the borders to leak into the lobe; the modulation
-    /// is divided by the taper again. 0 turns it off; at most 0.25.
-    pub apodize: f32,
+    /// The mirrored margin: at least this fraction of the width and of the height is added on
+    /// each side by reflecting the frame about its borders, and only the margin is tapered to
+    /// zero (`sin²`), so that the periodic continuation of the padded frame has no step to leak
+    /// into the lobe while every pixel of the frame keeps the weight 1. 0 transforms the frame
+    /// itself at its own size; at most 0.25.
+    pub margin: f32,
     /// Subtract the fitted linear carrier from the wrapped phase.
     pub remove_carrier: bool,
-    /// Also compute the log-magnitude spectrum for display (costs a full 2-D FFT).
+    /// Also compute the log-magnitude spectrum for display: of the frame at its own size (so its
+    /// bins are those of [`WindowInfo`]), its outer [`FtpParams::margin`] tapered; costs a full
+    /// 2-D FFT.
     pub spectrum: bool,
     /// Minimum ratio of the lobe peak power to the median power of the half-plane for the lobe
     /// to count as detected.
@@ -190,7 +215,7 @@ impl Default for FtpParams {
             window: WindowShape::Tukey,
             center: None,
             radius: None,
-            apodize: DEFAULT_APODIZE,
+            margin: DEFAULT_MARGIN,
             remove_carrier: false,
             spectrum: false,
             min_peak_ratio: 50.0,
@@ -198,19 +223,18 @@ impl Default for FtpParams {
     }
 }
 
-/// Pixels whose apodisation weight is below this are blanked: so close to the border the taper
-/// leaves too little of the fringe for a phase (measured on the simulated plane, 1280×1024:
-/// the outer 16 columns held every wrong order with no blanking).
-const MIN_TAPER: f32 = 0.25;
+/// Default [`FtpParams::margin`]: 5% of each side.
+pub const DEFAULT_MARGIN: f32 = 0.05;
 
-/// Default [`FtpParams::apodize`]: the outer 5% on each side.
-pub const DEFAULT_APODIZE: f32 = 0.05;
+/// Largest [`FtpParams::margin`].
+pub const MAX_MARGIN: f32 = 0.25;
 
 /// How far above the spectrum's noise floor (its median power) the lobe's power profile along
 /// `v` must stay to count as lobe, dB.
 const LOBE_EDGE_DB: f64 = 10.0;
 
-/// The filter window actually used (as written to `reconstruction.json`).
+/// The filter window actually used (as written to `reconstruction.json`), in bins of a
+/// transform of the frame's own size.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WindowInfo {
     /// Shape.
@@ -236,6 +260,8 @@ pub struct FtpResult {
     pub peak_ratio: f32,
     /// `log10(1 + |G|)` of the fft-shifted spectrum (DC at `(W/2, H/2)`), if asked for.
     pub spectrum: Option<Grid<f32>>,
+    /// Width and height of the transform: the frame and its mirrored margins.
+    pub transform: [usize; 2],
     /// Warnings about the input (saturation…), each a full sentence.
     pub warnings: Vec<String>,
 }
@@ -276,13 +302,119 @@ pub enum FtpError {
 pub struct Ftp {
     width: usize,
     height: usize,
-    /// Real-to-complex forward row transform: `W/2 + 1` bins.
+    /// The plans for the default margin ([`DEFAULT_MARGIN`]); another margin is planned per run.
+    plans: Plans,
+    /// The compiled version of the vectorised kernels that this CPU runs.
+    simd: SimdPath,
+}
+
+/// The padded frame: the frame and its mirrored margins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Geometry {
+    /// Frame width and height.
+    w: usize,
+    h: usize,
+    /// Padded (transform) width and height.
+    pw: usize,
+    ph: usize,
+    /// Margin columns left of the frame and rows above it.
+    left: usize,
+    top: usize,
+}
+
+impl Geometry {
+    /// The padding of a `w × h` frame for a margin of `fraction` of each side.
+    fn new(w: usize, h: usize, fraction: f32) -> Self {
+        let ((pw, left), (ph, top)) = (padded(w, fraction), padded(h, fraction));
+        Self { w, h, pw, ph, left, top }
+    }
+
+    /// Bins of the padded transform per bin of a frame-sized one, along `u` and `v`.
+    fn scale(&self) -> [f32; 2] {
+        [self.pw as f32 / self.w as f32, self.ph as f32 / self.h as f32]
+    }
+}
+
+/// `(padded length, margin before)` of `n` samples with margins of at least `fraction · n` on
+/// each side: the next length whose prime factors are 2, 3, 5 and 7 only, since the FFTs of such
+/// lengths are the fast ones; the extra samples are split evenly between the two margins.
+fn padded(n: usize, fraction: f32) -> (usize, usize) {
+    if !(fraction > 0.0) || n == 0 {
+        return (n, 0);
+    }
+    let m = ((fraction * n as f32).ceil() as usize).max(1);
+    let p = (n + 2 * m..).find(|&k| is_7_smooth(k)).expect("powers of two are 7-smooth");
+    (p, (p - n) / 2)
+}
+
+/// Whether `k > 0` has no prime factor above 7.
+fn is_7_smooth(mut k: usize) -> bool {
+    if k == 0 {
+        return false;
+    }
+    for p in [2, 3, 5, 7] {
+        while k.is_multiple_of(p) {
+            k /= p;
+        }
+    }
+    k == 1
+}
+
+/// Index of the frame sample that position `i` (signed, relative to the frame's first sample)
+/// of the even extension of `n` samples reads: `…, 1, 0, | 0, 1, …, n−1, | n−1, n−2, …`.
+fn reflect(i: isize, n: usize) -> usize {
+    let period = 2 * n as isize;
+    let m = i.rem_euclid(period) as usize;
+    if m < n { m } else { 2 * n - 1 - m }
+}
+
+/// FFT plans and margin tables of one [`Geometry`].
+struct Plans {
+    geom: Geometry,
+    /// Real-to-complex forward row transform: `PW/2 + 1` bins.
     row_fwd: Arc<dyn RealToComplex<f32>>,
     row_inv: Arc<dyn Fft<f32>>,
     col_fwd: Arc<dyn Fft<f32>>,
     col_inv: Arc<dyn Fft<f32>>,
-    /// The compiled version of the vectorised kernels that this CPU runs.
-    simd: SimdPath,
+    /// The frame column each column of the padded frame reads.
+    src_x: Vec<usize>,
+    /// Margin weights along x (`PW`) and along y (`PH`): 1 over the frame.
+    tx: Vec<f32>,
+    ty: Vec<f32>,
+}
+
+impl Plans {
+    fn new(geom: Geometry) -> Self {
+        let mut planner = FftPlanner::<f32>::new();
+        let mut real = RealFftPlanner::<f32>::new();
+        let g = geom;
+        Self {
+            geom,
+            row_fwd: real.plan_fft_forward(g.pw.max(1)),
+            row_inv: planner.plan_fft_inverse(g.pw.max(1)),
+            col_fwd: planner.plan_fft_forward(g.ph.max(1)),
+            col_inv: planner.plan_fft_inverse(g.ph.max(1)),
+            src_x: (0..g.pw).map(|i| reflect(i as isize - g.left as isize, g.w.max(1))).collect(),
+            tx: margin_taper(g.pw, g.left, g.w),
+            ty: margin_taper(g.ph, g.top, g.h),
+        }
+    }
+}
+
+/// Weights of the `p` samples of a padded line holding `n` frame samples after `before` margin
+/// samples: 1 over the frame; over each margin `sin²(π/2 · (d + ½)/m)`, where `d` counts the
+/// margin's `m` samples from its outer end — almost 1 next to the frame, almost 0 at the ends of
+/// the line, which the transform's periodic continuation joins.
+fn margin_taper(p: usize, before: usize, n: usize) -> Vec<f32> {
+    let after = p - before - n;
+    let ramp = |d: usize, m: usize| (0.5 * PI * (d as f32 + 0.5) / m as f32).sin().powi(2);
+    (0..p)
+        .map(|i| match i {
+            i if i < before => ramp(i, before),
+            i if i >= before + n => ramp(p - 1 - i, after),
+            _ => 1.0,
+        })
+        .collect()
 }
 
 impl std::fmt::Debug for Ftp {
@@ -299,19 +431,22 @@ pub fn wrap(a: f32) -> f32 {
 }
 
 impl Ftp {
-    /// Plans FTP for `width × height` frames.
+    /// Plans FTP for `width × height` frames (with the default margin).
     pub fn new(width: usize, height: usize) -> Self {
-        let mut planner = FftPlanner::<f32>::new();
-        let mut real = RealFftPlanner::<f32>::new();
         Self {
             width,
             height,
-            row_fwd: real.plan_fft_forward(width.max(1)),
-            row_inv: planner.plan_fft_inverse(width.max(1)),
-            col_fwd: planner.plan_fft_forward(height.max(1)),
-            col_inv: planner.plan_fft_inverse(height.max(1)),
+            plans: Plans::new(Geometry::new(width, height, DEFAULT_MARGIN)),
             simd: SimdPath::detect(),
         }
+    }
+
+    /// Width and height of the transform for a margin of `margin` (see [`FtpParams::margin`]):
+    /// the frame's size plus the mirrored margins, rounded up to lengths with small prime
+    /// factors.
+    pub fn transform_size(&self, margin: f32) -> [usize; 2] {
+        let g = Geometry::new(self.width, self.height, margin);
+        [g.pw, g.ph]
     }
 
     /// Frame width this plan is for.
@@ -378,40 +513,49 @@ impl Ftp {
             Some(_) => (stats.sum_diff / count as f64) as f32,
             None => mean as f32,
         };
-        if !(0.0..=0.25).contains(&params.apodize) {
+        if !(0.0..=MAX_MARGIN).contains(&params.margin) {
             return Err(FtpError::Parameter(format!(
-                "apodisation {} must be between 0 and 0.25 of each side",
-                params.apodize
+                "margin {} must be between 0 and {MAX_MARGIN} of each side",
+                params.margin
             )));
         }
-        let tapers =
-            (params.apodize > 0.0).then(|| (taper(w, params.apodize), taper(h, params.apodize)));
-        let taper_ref = tapers.as_ref().map(|(x, y)| (x.as_slice(), y.as_slice()));
-        let input = Input { frame, mask, second, offset, width: w, taper: taper_ref };
+        let geom = Geometry::new(w, h, params.margin);
+        let other;
+        let p = if geom == self.plans.geom {
+            &self.plans
+        } else {
+            other = Plans::new(geom);
+            &other
+        };
+        let (pw, ph) = (geom.pw, geom.ph);
+        let input = Input { frame, mask, second, offset, width: w };
 
-        // The outputs, which first hold the half spectrum (real parts in `wrapped`, imaginary
-        // parts in `modulation`; `H·(W/2+1) ≤ W·H` values each) until the last pass overwrites
-        // it: no frame-sized intermediate is allocated.
-        let hw = w / 2 + 1;
-        let mut wrapped = vec![0f32; n];
-        let mut modulation = vec![0f32; n];
-        let profile = self.rows_forward(&input, &mut wrapped, &mut modulation);
-        let (re, im) = (&wrapped[..h * hw], &modulation[..h * hw]);
+        // The outputs, which first hold the half spectrum of the padded frame (real parts in
+        // `wrapped`, imaginary parts in `modulation`; `PH·(PW/2+1)` values each, within `W·H`
+        // for the default margin) until the last pass overwrites it.
+        let hw = pw / 2 + 1;
+        let spectrum_len = ph * hw;
+        let mut wrapped = vec![0f32; n.max(spectrum_len)];
+        let mut modulation = vec![0f32; n.max(spectrum_len)];
+        let profile = self.rows_forward(p, &input, &mut wrapped, &mut modulation);
+        let (re, im) = (&wrapped[..spectrum_len], &modulation[..spectrum_len]);
 
-        // Lobe detection: row power profile peak away from DC.
+        // Lobe detection: row power profile peak away from DC (in padded bins).
+        let scale = geom.scale();
         let (center, peak_ratio) = match params.center {
             Some(c) => {
-                if !(c[0] > 0.0 && c[0] < hw as f32 && c[1].abs() < h as f32 / 2.0) {
+                if !(c[0] > 0.0 && c[0] < (w / 2 + 1) as f32 && c[1].abs() < h as f32 / 2.0) {
                     return Err(FtpError::Parameter(format!(
-                        "window centre ({}, {}) must have 0 < u < {hw} and |v| < {}",
+                        "window centre ({}, {}) must have 0 < u < {} and |v| < {}",
                         c[0],
                         c[1],
+                        w / 2 + 1,
                         h / 2
                     )));
                 }
-                (c, f32::INFINITY)
+                ([c[0] * scale[0], c[1] * scale[1]], f32::INFINITY)
             }
-            None => self.detect(re, im, &profile, params.min_peak_ratio)?,
+            None => self.detect(p, re, im, &profile, params.min_peak_ratio)?,
         };
         let radius = match params.radius {
             Some(r) => {
@@ -421,61 +565,66 @@ impl Ftp {
                         r[0], r[1]
                     )));
                 }
-                r
+                [r[0] * scale[0], r[1] * scale[1]]
             }
-            None => self.lobe_extent(re, im, &profile, center, params.window),
+            None => self.lobe_extent(p, re, im, &profile, center, params.window),
         };
-        let window = WindowInfo { shape: params.window, center, radius };
+        let padded_window = WindowInfo { shape: params.window, center, radius };
 
         // Band of columns the window touches.
         let u_lo = ((center[0] - radius[0]).floor().max(0.0)) as usize;
         let u_hi = ((center[0] + radius[0]).ceil() as usize).min(hw - 1);
-        let band = self.filter_band(re, im, u_lo, u_hi, &window);
-        let spectrum = params.spectrum.then(|| self.log_spectrum_from_half(re, im));
+        let band = self.filter_band(p, re, im, u_lo, u_hi, &padded_window);
+        let spectrum = params.spectrum.then(|| self.display_spectrum(&input, params.margin));
 
-        // Inverse row FFTs, phase and modulation, row by row (overwriting the half spectrum).
-        let carrier = [center[0] / w as f32, center[1] / h as f32];
-        let norm = 2.0 / (n as f32);
+        // Inverse row FFTs of the frame's rows, phase and modulation of the cropped rows, row by
+        // row (overwriting the half spectrum).
+        let carrier = [center[0] / pw as f32, center[1] / ph as f32];
+        let norm = 2.0 / ((pw * ph) as f32);
         let remove = params.remove_carrier;
         let all_valid = count == n;
-        let scratch_len = self.row_inv.get_inplace_scratch_len();
+        let scratch_len = p.row_inv.get_inplace_scratch_len();
         let zero = Complex32::new(0.0, 0.0);
-        wrapped.par_chunks_mut(w).zip(modulation.par_chunks_mut(w)).enumerate().for_each_init(
-            || (vec![zero; w], vec![zero; scratch_len]),
-            |(g, scratch), (y, (ph, md))| {
-                // Only the band is non-zero in this row's spectrum.
-                g.fill(zero);
-                for (b, dst) in g[u_lo..=u_hi].chunks_mut(BAND_LANES).enumerate() {
-                    let src = (b * h + y) * BAND_LANES;
-                    dst.copy_from_slice(&band[src..src + dst.len()]);
-                }
-                self.row_inv.process_with_scratch(g, scratch);
-                let cy = 2.0 * PI * carrier[1] * y as f32;
-                let rows = y * w..(y + 1) * w;
-                // Pixels to blank: none when every pixel counted as valid.
-                let check = (!all_valid).then(|| (&frame[rows.clone()], mask.map(|m| &m[rows])));
-                phase_row(
-                    self.simd,
-                    g,
-                    check,
-                    norm,
-                    remove.then_some([2.0 * PI * carrier[0], cy]),
-                    ph,
-                    md,
-                );
-                if let Some((tx, ty)) = taper_ref {
-                    let ky = 1.0 / ty[y];
-                    for ((p, m), &t) in ph.iter_mut().zip(md.iter_mut()).zip(tx) {
-                        if t * ty[y] < MIN_TAPER {
-                            // The taper has all but removed the signal: the phase is noise.
-                            (*p, *m) = (f32::NAN, 0.0);
-                        } else {
-                            *m *= ky / t;
-                        }
+        let (left, top) = (geom.left, geom.top);
+        wrapped[..n]
+            .par_chunks_mut(w)
+            .zip(modulation[..n].par_chunks_mut(w))
+            .enumerate()
+            .for_each_init(
+                || (vec![zero; pw], vec![zero; scratch_len]),
+                |(g, scratch), (y, (ph_row, md))| {
+                    // Only the band is non-zero in this row's spectrum.
+                    g.fill(zero);
+                    for (b, dst) in g[u_lo..=u_hi].chunks_mut(BAND_LANES).enumerate() {
+                        let src = (b * ph + top + y) * BAND_LANES;
+                        dst.copy_from_slice(&band[src..src + dst.len()]);
                     }
-                }
-            },
-        );
+                    p.row_inv.process_with_scratch(g, scratch);
+                    let cy = 2.0 * PI * carrier[1] * y as f32;
+                    let rows = y * w..(y + 1) * w;
+                    // Pixels to blank: none when every pixel counted as valid.
+                    let check =
+                        (!all_valid).then(|| (&frame[rows.clone()], mask.map(|m| &m[rows])));
+                    phase_row(
+                        self.simd,
+                        &g[left..left + w],
+                        check,
+                        norm,
+                        remove.then_some([2.0 * PI * carrier[0], cy]),
+                        ph_row,
+                        md,
+                    );
+                },
+            );
+        for v in [&mut wrapped, &mut modulation] {
+            v.truncate(n);
+            v.shrink_to_fit();
+        }
+        let window = WindowInfo {
+            shape: params.window,
+            center: [center[0] / scale[0], center[1] / scale[1]],
+            radius: [radius[0] / scale[0], radius[1] / scale[1]],
+        };
         Ok(FtpResult {
             wrapped: Grid::from_vec(w, h, wrapped).expect("size"),
             modulation: Grid::from_vec(w, h, modulation).expect("size"),
@@ -483,6 +632,7 @@ impl Ftp {
             carrier,
             peak_ratio,
             spectrum,
+            transform: [pw, ph],
             warnings,
         })
     }
@@ -512,27 +662,34 @@ impl Ftp {
         bands.into_iter().fold(Stats::default(), Stats::merge)
     }
 
-    /// Real-to-complex row FFTs of `input`: writes the half spectrum
-    /// `u = 0..=W/2` of every row into `re` and `im` (real and imaginary parts, row-major
-    /// `H × (W/2+1)`) and returns the power profile `Σ_y |F(u, y)|²` for lobe detection.
+    /// Real-to-complex row FFTs of the padded `input`: writes the half spectrum
+    /// `u = 0..=PW/2` of every padded row into `re` and `im` (real and imaginary parts,
+    /// row-major `PH × (PW/2+1)`) and returns the power profile `Σ_y |F(u, y)|²` for lobe
+    /// detection.
     ///
     /// Each task converts, transforms and unpacks [`ROW_GROUP`] rows in its own buffers
     /// ([`forward_rows`]), and the groups' profiles are summed in order (independent of the
     /// thread count).
-    fn rows_forward(&self, input: &Input<'_>, re: &mut [f32], im: &mut [f32]) -> Vec<f64> {
-        let (w, h) = (self.width, self.height);
-        let hw = w / 2 + 1;
-        let scratch_len = self.row_fwd.get_scratch_len();
+    fn rows_forward(
+        &self,
+        p: &Plans,
+        input: &Input<'_>,
+        re: &mut [f32],
+        im: &mut [f32],
+    ) -> Vec<f64> {
+        let (pw, ph) = (p.geom.pw, p.geom.ph);
+        let hw = pw / 2 + 1;
+        let scratch_len = p.row_fwd.get_scratch_len();
         let group = ROW_GROUP * hw;
-        let profiles: Vec<Vec<f64>> = re[..h * hw]
+        let profiles: Vec<Vec<f64>> = re[..ph * hw]
             .par_chunks_mut(group)
-            .zip(im[..h * hw].par_chunks_mut(group))
+            .zip(im[..ph * hw].par_chunks_mut(group))
             .enumerate()
             .map_init(
-                || RowScratch::new(w, scratch_len),
+                || RowScratch::new(input.width, pw, scratch_len),
                 |s, (g, (re, im))| {
                     let mut profile = vec![0f64; hw];
-                    forward_rows(self.simd, self, input, g * ROW_GROUP, re, im, s, &mut profile);
+                    forward_rows(self.simd, p, input, g * ROW_GROUP, re, im, s, &mut profile);
                     profile
                 },
             )
@@ -550,12 +707,13 @@ impl Ftp {
     /// `(centre, peak ratio)`.
     fn detect(
         &self,
+        p: &Plans,
         re: &[f32],
         im: &[f32],
         profile: &[f64],
         min_ratio: f32,
     ) -> Result<([f32; 2], f32), FtpError> {
-        let (w, h) = (self.width, self.height);
+        let (w, h) = (p.geom.pw, p.geom.ph);
         let hw = w / 2 + 1;
         // Skip the zero order: start after the profile stops falling from DC (at least 2 bins).
         let mut u_min = 2usize;
@@ -575,10 +733,10 @@ impl Ftp {
         let mut best = (0usize, 0usize, 0f32);
         let mut col = vec![Complex32::new(0.0, 0.0); (hi + 1 - lo) * h];
         gather_columns(re, im, hw, lo, hi + 1 - lo, &mut col);
-        let mut scratch = vec![Complex32::new(0.0, 0.0); self.col_fwd.get_inplace_scratch_len()];
+        let mut scratch = vec![Complex32::new(0.0, 0.0); p.col_fwd.get_inplace_scratch_len()];
         let mut cols: Vec<Vec<f32>> = Vec::new();
         for (u, col) in (lo..=hi).zip(col.chunks_mut(h)) {
-            self.col_fwd.process_with_scratch(col, &mut scratch);
+            p.col_fwd.process_with_scratch(col, &mut scratch);
             let p: Vec<f32> = col.iter().map(|c| c.norm_sqr()).collect();
             for (v, &pv) in p.iter().enumerate() {
                 if pv > best.2 {
@@ -620,20 +778,21 @@ impl Ftp {
     ///   the shape's [`WindowShape::pass_fraction`] so the whole measured lobe passes.
     fn lobe_extent(
         &self,
+        p: &Plans,
         re: &[f32],
         im: &[f32],
         profile: &[f64],
         center: [f32; 2],
         shape: WindowShape,
     ) -> [f32; 2] {
-        let (w, h) = (self.width, self.height);
+        let (w, h) = (p.geom.pw, p.geom.ph);
         let hw = w / 2 + 1;
         let u0 = (center[0].round() as usize).clamp(1, hw - 1);
         let valley = (1..u0).min_by(|&a, &b| profile[a].total_cmp(&profile[b])).unwrap_or(0);
         let rx = (center[0] - valley as f32).max(1.0);
         let lo = ((center[0] - rx).ceil().max(1.0) as usize).min(hw - 1);
         let hi = ((center[0] + rx).floor() as usize).clamp(lo, hw - 1);
-        let power = self.column_power(re, im, lo, hi);
+        let power = self.column_power(p, re, im, lo, hi);
         let mut sorted = power.clone();
         let mid = sorted.len() / 2;
         let floor = *sorted.select_nth_unstable_by(mid, f64::total_cmp).1;
@@ -654,11 +813,11 @@ impl Ftp {
 
     /// `Σ_u |G(u, v)|²` over the columns `lo..=hi` of the half spectrum `re`, `im`, for every
     /// row `v` (FFT order), summed in column order.
-    fn column_power(&self, re: &[f32], im: &[f32], lo: usize, hi: usize) -> Vec<f64> {
-        let (w, h) = (self.width, self.height);
+    fn column_power(&self, p: &Plans, re: &[f32], im: &[f32], lo: usize, hi: usize) -> Vec<f64> {
+        let (w, h) = (p.geom.pw, p.geom.ph);
         let hw = w / 2 + 1;
         let nb = hi + 1 - lo;
-        let scratch_len = self.col_fwd.get_inplace_scratch_len();
+        let scratch_len = p.col_fwd.get_inplace_scratch_len();
         let parts: Vec<Vec<f64>> = (0..nb.div_ceil(BAND_LANES))
             .into_par_iter()
             .map_init(
@@ -670,20 +829,20 @@ impl Ftp {
                     let u0 = lo + b * BAND_LANES;
                     let lanes = BAND_LANES.min(nb - b * BAND_LANES);
                     gather_columns(re, im, hw, u0, lanes, cols);
-                    let mut p = vec![0f64; h];
+                    let mut part = vec![0f64; h];
                     for col in cols.chunks_mut(h).take(lanes) {
-                        self.col_fwd.process_with_scratch(col, scratch);
-                        for (a, c) in p.iter_mut().zip(col.iter()) {
+                        p.col_fwd.process_with_scratch(col, scratch);
+                        for (a, c) in part.iter_mut().zip(col.iter()) {
                             *a += f64::from(c.norm_sqr());
                         }
                     }
-                    p
+                    part
                 },
             )
             .collect();
         let mut power = vec![0f64; h];
-        for p in parts {
-            for (a, b) in power.iter_mut().zip(p) {
+        for part in parts {
+            for (a, b) in power.iter_mut().zip(part) {
                 *a += b;
             }
         }
@@ -698,18 +857,19 @@ impl Ftp {
     /// `b` (columns `u_lo + b·BAND_LANES…`) is contiguous for the inverse row FFTs.
     fn filter_band(
         &self,
+        p: &Plans,
         re: &[f32],
         im: &[f32],
         u_lo: usize,
         u_hi: usize,
         win: &WindowInfo,
     ) -> Vec<Complex32> {
-        let (w, h) = (self.width, self.height);
+        let (w, h) = (p.geom.pw, p.geom.ph);
         let hw = w / 2 + 1;
         let nb = u_hi + 1 - u_lo;
         let mut band = vec![Complex32::new(0.0, 0.0); nb.div_ceil(BAND_LANES) * h * BAND_LANES];
         let scratch_len =
-            self.col_fwd.get_inplace_scratch_len().max(self.col_inv.get_inplace_scratch_len());
+            p.col_fwd.get_inplace_scratch_len().max(p.col_inv.get_inplace_scratch_len());
         band.par_chunks_mut(h * BAND_LANES).enumerate().for_each_init(
             || {
                 let cols = vec![Complex32::new(0.0, 0.0); BAND_LANES * h];
@@ -720,7 +880,7 @@ impl Ftp {
                 let lanes = BAND_LANES.min(nb - b * BAND_LANES);
                 gather_columns(re, im, hw, u0, lanes, cols);
                 for (l, col) in cols.chunks_mut(h).take(lanes).enumerate() {
-                    self.filter_column(col, u0 + l, win, scratch);
+                    filter_column(p, col, u0 + l, win, scratch);
                     for (y, &c) in col.iter().enumerate() {
                         out[y * BAND_LANES + l] = c;
                     }
@@ -730,100 +890,123 @@ impl Ftp {
         band
     }
 
-    /// Column FFT, window and inverse column FFT of column `u` in place; all zero when the
-    /// window misses the column.
-    ///
-    /// The window weight is only evaluated where `|dv| < 1` (elsewhere `ρ ≥ 1` and the weight
-    /// is zero), and a column with `|du| ≥ 1` is not transformed at all.
-    fn filter_column(
-        &self,
-        col: &mut [Complex32],
-        u: usize,
-        win: &WindowInfo,
-        scratch: &mut [Complex32],
-    ) {
-        let h = self.height;
-        let zero = Complex32::new(0.0, 0.0);
-        let du = (u as f32 - win.center[0]) / win.radius[0];
-        if !(du.abs() < 1.0) {
-            col.fill(zero);
-            return;
-        }
-        self.col_fwd.process_with_scratch(col, scratch);
-        let mut any = false;
-        for (v, c) in col.iter_mut().enumerate() {
-            let vs = if v > h / 2 { v as f32 - h as f32 } else { v as f32 };
-            let dv = (vs - win.center[1]) / win.radius[1];
-            if dv.abs() < 1.0 {
-                let wt = win.shape.weight((du * du + dv * dv).sqrt());
-                *c *= wt;
-                any |= wt > 0.0;
-            } else {
-                *c = zero;
-            }
-        }
-        if any {
-            self.col_inv.process_with_scratch(col, scratch);
-        } else {
-            col.fill(zero);
-        }
-    }
-
-    /// `log10(1 + |G|)` of the full fft-shifted spectrum from the half spectrum of the rows.
-    fn log_spectrum_from_half(&self, re: &[f32], im: &[f32]) -> Grid<f32> {
+    /// The display spectrum of `input` at the frame's own size, the outer `margin` of each side
+    /// tapered ([`taper`]): a plain transform, planned here since it is only asked for display.
+    fn display_spectrum(&self, input: &Input<'_>, margin: f32) -> Grid<f32> {
         let (w, h) = (self.width, self.height);
         let hw = w / 2 + 1;
-        let mut cols = vec![0f32; hw * h]; // column-major log magnitudes
-        let scratch_len = self.col_fwd.get_inplace_scratch_len();
-        cols.par_chunks_mut(h * BAND_LANES).enumerate().for_each_init(
-            || {
-                let buf = vec![Complex32::new(0.0, 0.0); BAND_LANES * h];
-                (buf, vec![Complex32::new(0.0, 0.0); scratch_len])
-            },
-            |(buf, scratch), (b, out)| {
-                let lanes = out.len() / h;
-                gather_columns(re, im, hw, b * BAND_LANES, lanes, buf);
-                let buf = &mut buf[..lanes * h];
-                self.col_fwd.process_with_scratch(buf, scratch);
-                for (o, c) in out.iter_mut().zip(buf.iter()) {
-                    *o = (1.0 + c.norm()).log10();
+        let row_fwd = RealFftPlanner::<f32>::new().plan_fft_forward(w);
+        let col_fwd = FftPlanner::<f32>::new().plan_fft_forward(h);
+        let (tx, ty) = (taper(w, margin), taper(h, margin));
+        let mut re = vec![0f32; h * hw];
+        let mut im = vec![0f32; h * hw];
+        re.par_chunks_mut(hw).zip(im.par_chunks_mut(hw)).enumerate().for_each_init(
+            || (vec![0f32; w], row_fwd.make_output_vec(), row_fwd.make_scratch_vec()),
+            |(row, spec, scratch), (y, (re, im))| {
+                input.load_row(y, row);
+                row.iter_mut().zip(&tx).for_each(|(v, t)| *v *= t * ty[y]);
+                // The lengths are the planned ones, so the transform cannot fail.
+                let done = row_fwd.process_with_scratch(row, spec, scratch);
+                debug_assert!(done.is_ok());
+                for ((r, i), z) in re.iter_mut().zip(im.iter_mut()).zip(spec.iter()) {
+                    (*r, *i) = (z.re, z.im);
                 }
             },
         );
-        // Shifted: output column X holds u = X - W/2, row Y holds v = Y - H/2.
-        let mut data = vec![0f32; w * h];
-        data.par_chunks_mut(w).enumerate().for_each(|(yy, row)| {
-            let v = (yy + h - h / 2) % h;
-            for (xx, o) in row.iter_mut().enumerate() {
-                let u = xx as isize - (w / 2) as isize;
-                *o = if u >= 0 {
-                    cols[u as usize * h + v]
-                } else {
-                    // Hermitian symmetry: G(-u, -v) = conj G(u, v).
-                    cols[(-u) as usize * h + (h - v) % h]
-                };
-            }
-        });
-        Grid::from_vec(w, h, data).expect("size")
+        log_spectrum_from_half(&re, &im, w, h, &*col_fwd)
     }
 
     /// The log-magnitude spectrum of a frame (mean removed, non-finite values zeroed),
     /// fft-shifted, for display.
     pub fn log_spectrum(&self, frame: &[f32]) -> Grid<f32> {
         let mean = frame.iter().map(|&v| f64::from(v)).sum::<f64>() / frame.len().max(1) as f64;
-        let input = Input {
-            frame,
-            mask: None,
-            second: None,
-            offset: mean as f32,
-            width: self.width,
-            taper: None,
-        };
-        let mut re = vec![0f32; self.width * self.height];
-        let mut im = vec![0f32; self.width * self.height];
-        self.rows_forward(&input, &mut re, &mut im);
-        self.log_spectrum_from_half(&re, &im)
+        let input =
+            Input { frame, mask: None, second: None, offset: mean as f32, width: self.width };
+        self.display_spectrum(&input, 0.0)
     }
+}
+
+/// Column FFT, window and inverse column FFT of column `u` in place; all zero when the
+/// window misses the column.
+///
+/// The window weight is only evaluated where `|dv| < 1` (elsewhere `ρ ≥ 1` and the weight
+/// is zero), and a column with `|du| ≥ 1` is not transformed at all.
+fn filter_column(
+    p: &Plans,
+    col: &mut [Complex32],
+    u: usize,
+    win: &WindowInfo,
+    scratch: &mut [Complex32],
+) {
+    let h = p.geom.ph;
+    let zero = Complex32::new(0.0, 0.0);
+    let du = (u as f32 - win.center[0]) / win.radius[0];
+    if !(du.abs() < 1.0) {
+        col.fill(zero);
+        return;
+    }
+    p.col_fwd.process_with_scratch(col, scratch);
+    let mut any = false;
+    for (v, c) in col.iter_mut().enumerate() {
+        let vs = if v > h / 2 { v as f32 - h as f32 } else { v as f32 };
+        let dv = (vs - win.center[1]) / win.radius[1];
+        if dv.abs() < 1.0 {
+            let wt = win.shape.weight((du * du + dv * dv).sqrt());
+            *c *= wt;
+            any |= wt > 0.0;
+        } else {
+            *c = zero;
+        }
+    }
+    if any {
+        p.col_inv.process_with_scratch(col, scratch);
+    } else {
+        col.fill(zero);
+    }
+}
+
+/// `log10(1 + |G|)` of the full fft-shifted `w × h` spectrum from the half spectrum of the
+/// rows.
+fn log_spectrum_from_half(
+    re: &[f32],
+    im: &[f32],
+    w: usize,
+    h: usize,
+    col_fwd: &dyn Fft<f32>,
+) -> Grid<f32> {
+    let hw = w / 2 + 1;
+    let mut cols = vec![0f32; hw * h]; // column-major log magnitudes
+    let scratch_len = col_fwd.get_inplace_scratch_len();
+    cols.par_chunks_mut(h * BAND_LANES).enumerate().for_each_init(
+        || {
+            let buf = vec![Complex32::new(0.0, 0.0); BAND_LANES * h];
+            (buf, vec![Complex32::new(0.0, 0.0); scratch_len])
+        },
+        |(buf, scratch), (b, out)| {
+            let lanes = out.len() / h;
+            gather_columns(re, im, hw, b * BAND_LANES, lanes, buf);
+            let buf = &mut buf[..lanes * h];
+            col_fwd.process_with_scratch(buf, scratch);
+            for (o, c) in out.iter_mut().zip(buf.iter()) {
+                *o = (1.0 + c.norm()).log10();
+            }
+        },
+    );
+    // Shifted: output column X holds u = X - W/2, row Y holds v = Y - H/2.
+    let mut data = vec![0f32; w * h];
+    data.par_chunks_mut(w).enumerate().for_each(|(yy, row)| {
+        let v = (yy + h - h / 2) % h;
+        for (xx, o) in row.iter_mut().enumerate() {
+            let u = xx as isize - (w / 2) as isize;
+            *o = if u >= 0 {
+                cols[u as usize * h + v]
+            } else {
+                // Hermitian symmetry: G(-u, -v) = conj G(u, v).
+                cols[(-u) as usize * h + (h - v) % h]
+            };
+        }
+    });
+    Grid::from_vec(w, h, data).expect("size")
 }
 
 /// Rows of the frame per task of the statistics pass.
@@ -847,12 +1030,10 @@ struct Input<'a> {
     offset: f32,
     /// Row length.
     width: usize,
-    /// Apodisation weights along x and along y, when asked for.
-    taper: Option<(&'a [f32], &'a [f32])>,
 }
 
-/// Apodisation weights of `n` samples: `sin²(π/2 · (i + ½)/m)` over the `m = fraction · n`
-/// samples at each end, 1 between (never 0, so the modulation can be divided by it again).
+/// Weights of `n` samples for the display spectrum: `sin²(π/2 · (i + ½)/m)` over the
+/// `m = fraction · n` samples at each end, 1 between.
 fn taper(n: usize, fraction: f32) -> Vec<f32> {
     let m = ((fraction * n as f32) as usize).min(n / 2);
     let mut t = vec![1f32; n];
@@ -893,29 +1074,44 @@ impl Input<'_> {
                 }
             }
         }
-        if let Some((tx, ty)) = self.taper {
-            let ky = ty[y];
-            for (o, &t) in out.iter_mut().zip(tx) {
-                *o *= t * ky;
-            }
+    }
+
+    /// Row `py` of the padded frame into `out` (`PW` values), with `row` (`W` values) as
+    /// scratch: the frame row that the even reflection about the top and bottom borders puts
+    /// there ([`Input::load_row`]), reflected about the left and right borders into the margins,
+    /// and weighted by the margins' taper.
+    fn load_padded_row(&self, p: &Plans, py: usize, row: &mut [f32], out: &mut [f32]) {
+        let g = p.geom;
+        self.load_row(reflect(py as isize - g.top as isize, g.h), row);
+        let frame = g.left..g.left + g.w;
+        out[frame.clone()].copy_from_slice(row);
+        for i in (0..g.left).chain(frame.end..g.pw) {
+            out[i] = row[p.src_x[i]] * p.tx[i];
+        }
+        let ky = p.ty[py];
+        if ky != 1.0 {
+            out.iter_mut().for_each(|o| *o *= ky);
         }
     }
 }
 
 /// Per-thread buffers of the forward row FFTs.
 struct RowScratch {
-    /// One real row (the transform uses it as scratch too).
+    /// One frame row.
+    frame_row: Vec<f32>,
+    /// One padded row (the transform uses it as scratch too).
     row: Vec<f32>,
-    /// Its half spectrum, `W/2 + 1` bins.
+    /// Its half spectrum, `PW/2 + 1` bins.
     spec: Vec<Complex32>,
     scratch: Vec<Complex32>,
 }
 
 impl RowScratch {
-    fn new(w: usize, scratch_len: usize) -> Self {
+    fn new(w: usize, pw: usize, scratch_len: usize) -> Self {
         Self {
-            row: vec![0.0; w],
-            spec: vec![Complex32::new(0.0, 0.0); w / 2 + 1],
+            frame_row: vec![0.0; w],
+            row: vec![0.0; pw],
+            spec: vec![Complex32::new(0.0, 0.0); pw / 2 + 1],
             scratch: vec![Complex32::new(0.0, 0.0); scratch_len],
         }
     }
@@ -1027,7 +1223,7 @@ simd_dispatch! {
 simd_dispatch! {
     /// [`forward_rows_generic`], vectorised.
     fn forward_rows = forward_rows_generic(
-        plan: &Ftp,
+        plan: &Plans,
         input: &Input<'_>,
         y0: usize,
         re: &mut [f32],
@@ -1037,11 +1233,11 @@ simd_dispatch! {
     )
 }
 
-/// Real-to-complex forward FFTs of the rows `y0…` whose half spectra `re`, `im` hold (whole
-/// rows), adding their power to `profile`.
+/// Real-to-complex forward FFTs of the padded rows `y0…` whose half spectra `re`, `im` hold
+/// (whole rows), adding their power to `profile`.
 #[inline(always)]
 fn forward_rows_generic(
-    plan: &Ftp,
+    plan: &Plans,
     input: &Input<'_>,
     y0: usize,
     re: &mut [f32],
@@ -1049,9 +1245,9 @@ fn forward_rows_generic(
     s: &mut RowScratch,
     profile: &mut [f64],
 ) {
-    let hw = plan.width / 2 + 1;
+    let hw = plan.geom.pw / 2 + 1;
     for (r, (re, im)) in re.chunks_mut(hw).zip(im.chunks_mut(hw)).enumerate() {
-        input.load_row(y0 + r, &mut s.row);
+        input.load_padded_row(plan, y0 + r, &mut s.frame_row, &mut s.row);
         // The lengths are the planned ones, so the transform cannot fail.
         let done = plan.row_fwd.process_with_scratch(&mut s.row, &mut s.spec, &mut s.scratch);
         debug_assert!(done.is_ok());
@@ -1296,6 +1492,10 @@ mod tests {
         let rms = rms_inner(&r.wrapped.data, &truth, w, h, 20);
         eprintln!("FTP RMS at sigma 2: {rms}");
         assert!(rms < 0.08, "FTP RMS {rms}");
+        // Every pixel up to the border has a phase and its modulation.
+        assert!(r.wrapped.data.iter().all(|p| p.is_finite()));
+        assert!(r.modulation.data.iter().all(|&m| m > 20.0));
+        assert!(rms_inner(&r.wrapped.data, &truth, w, h, 0) < 0.5);
         // Modulation close to B (70..80).
         let b = r.modulation.data[(h / 2) * w + w / 2];
         assert!((b - 75.0).abs() < 6.0, "B {b}");
@@ -1396,33 +1596,67 @@ mod tests {
             .unzip()
     }
 
-    /// Largest phase (rad) and relative modulation differences to [`reference`] over the
-    /// valid pixels (the reference's modulation divided by `taper` if given); checks the
-    /// invalid ones are NaN and 0.
-    fn compare(
-        r: &FtpResult,
-        input: &[f32],
-        valid: &[bool],
-        w: usize,
-        h: usize,
-        taper: Option<&[f32]>,
-    ) -> (f64, f64) {
-        let (ph, mut md) = reference(input, w, h, &r.window);
-        if let Some(t) = taper {
-            md.iter_mut().zip(t).for_each(|(m, &t)| *m /= f64::from(t));
+    /// The zero-mean frame `input` (`g.w × g.h`) extended the slow way to `g.pw × g.ph`: each
+    /// padded pixel reads the frame pixel that repeated mirror images about the borders put
+    /// there (pixel −1 is pixel 0), weighted by the product of the margins' `sin²` ramps.
+    fn extend(input: &[f32], g: Geometry) -> Vec<f32> {
+        let mirror = |mut i: isize, n: usize| loop {
+            if i < 0 {
+                i = -1 - i;
+            } else if i >= n as isize {
+                i = 2 * n as isize - 1 - i;
+            } else {
+                return i as usize;
+            }
+        };
+        let ramp = |i: usize, before: usize, n: usize, p: usize| {
+            let s2 = |d: usize, m: usize| (0.5 * PI * (d as f32 + 0.5) / m as f32).sin().powi(2);
+            if i < before {
+                s2(i, before)
+            } else if i >= before + n {
+                s2(p - 1 - i, p - before - n)
+            } else {
+                1.0
+            }
+        };
+        let mut out = vec![0f32; g.pw * g.ph];
+        for py in 0..g.ph {
+            let y = mirror(py as isize - g.top as isize, g.h);
+            for px in 0..g.pw {
+                let x = mirror(px as isize - g.left as isize, g.w);
+                let wt = ramp(px, g.left, g.w, g.pw) * ramp(py, g.top, g.h, g.ph);
+                out[py * g.pw + px] = input[y * g.w + x] * wt;
+            }
         }
+        out
+    }
+
+    /// Largest phase (rad) and relative modulation differences to [`reference`] of the padded
+    /// `input` (`g.pw × g.ph`), cropped to the frame, over the valid pixels; checks the invalid
+    /// ones are NaN and 0.
+    fn compare(r: &FtpResult, input: &[f32], valid: &[bool], g: Geometry) -> (f64, f64) {
+        assert_eq!(r.transform, [g.pw, g.ph]);
+        // The reported window is in frame bins; the reference filters in padded bins.
+        let [sx, sy] = [g.pw as f32 / g.w as f32, g.ph as f32 / g.h as f32];
+        let (c, rad) = (r.window.center, r.window.radius);
+        let win = WindowInfo {
+            shape: r.window.shape,
+            center: [c[0] * sx, c[1] * sy],
+            radius: [rad[0] * sx, rad[1] * sy],
+        };
+        let (ph, md) = reference(input, g.pw, g.ph, &win);
+        let at = |i: usize| (i / g.w + g.top) * g.pw + i % g.w + g.left;
+        let md_max = (0..g.w * g.h).map(|i| md[at(i)]).fold(0.0, f64::max);
         let (mut dph, mut dmd) = (0f64, 0f64);
-        for i in 0..w * h {
+        for i in 0..g.w * g.h {
             let (p, m) = (r.wrapped.data[i], r.modulation.data[i]);
-            // Pixels the apodisation all but removes are blanked.
-            let faded = taper.is_some_and(|t| t[i] < MIN_TAPER);
-            if !valid[i] || faded {
+            if !valid[i] {
                 assert!(p.is_nan() && m == 0.0, "pixel {i}: {p} {m}");
                 continue;
             }
-            let d = f64::from(p) - ph[i];
+            let d = f64::from(p) - ph[at(i)];
             dph = dph.max((d - TAU64 * (d / TAU64).round()).abs());
-            dmd = dmd.max((f64::from(m) - md[i]).abs() / md.iter().cloned().fold(0.0, f64::max));
+            dmd = dmd.max((f64::from(m) - md[at(i)]).abs() / md_max);
         }
         (dph, dmd)
     }
@@ -1431,26 +1665,27 @@ mod tests {
 
     #[test]
     fn matches_a_plain_full_spectrum_reference() {
-        // Odd sizes (an unpaired last row, no Nyquist column), a mask, non-finite pixels.
+        // Odd sizes (an unpaired last row, no Nyquist column, unequal margins), a mask,
+        // non-finite pixels.
         let (w, h) = (203, 97);
         let (img, _) = scene(w, h, 9.0, 1.0, 5);
         let ftp = Ftp::new(w, h);
 
-        let plain = FtpParams { apodize: 0.0, ..FtpParams::default() };
+        let plain = FtpParams { margin: 0.0, ..FtpParams::default() };
         let r = ftp.run(&img, None, None, 255.0, &plain).unwrap();
         let mean = img.iter().map(|&v| f64::from(v)).sum::<f64>() / (w * h) as f64;
         let input: Vec<f32> = img.iter().map(|&v| v - mean as f32).collect();
-        let (dph, dmd) = compare(&r, &input, &vec![true; w * h], w, h, None);
+        let g0 = Geometry { w, h, pw: w, ph: h, left: 0, top: 0 };
+        let (dph, dmd) = compare(&r, &input, &vec![true; w * h], g0);
         assert!(dph < 2e-5 && dmd < 1e-5, "phase {dph:e}, modulation {dmd:e}");
 
-        // Apodised: the reference transforms the tapered frame, and the modulation is divided
-        // by the taper again.
+        // Mirrored margins: the reference transforms the extended frame and crops it. The
+        // padded lengths: 203 + 2·11 = 225 = 3²·5², and 97 + 2·5 = 107 → 108 = 2²·3³.
         let r = ftp.run(&img, None, None, 255.0, &FtpParams::default()).unwrap();
-        let (tx, ty) = (taper(w, DEFAULT_APODIZE), taper(h, DEFAULT_APODIZE));
-        let t: Vec<f32> = (0..w * h).map(|i| tx[i % w] * ty[i / w]).collect();
-        let tapered: Vec<f32> = input.iter().zip(&t).map(|(v, t)| v * t).collect();
-        let (dph, dmd) = compare(&r, &tapered, &vec![true; w * h], w, h, Some(&t));
-        assert!(dph < 2e-5 && dmd < 1e-5, "apodised: phase {dph:e}, modulation {dmd:e}");
+        let g = Geometry { w, h, pw: 225, ph: 108, left: 11, top: 5 };
+        assert_eq!(Geometry::new(w, h, DEFAULT_MARGIN), g);
+        let (dph, dmd) = compare(&r, &extend(&input, g), &vec![true; w * h], g);
+        assert!(dph < 2e-5 && dmd < 1e-5, "mirrored: phase {dph:e}, modulation {dmd:e}");
 
         let mut frame = img.clone();
         frame[3 * w + 40] = f32::NAN;
@@ -1458,17 +1693,44 @@ mod tests {
         let mask: Vec<bool> = (0..w * h).map(|i| (i % w) as f32 > 0.1 * (i / w) as f32).collect();
         let background: Vec<f32> =
             (0..w * h).map(|i| 120.0 + 20.0 * ((i % w) as f32 / w as f32)).collect();
-        let p = FtpParams { window: WindowShape::Gaussian, apodize: 0.0, ..FtpParams::default() };
         let second = Some((&background[..], ZeroOrder::Background));
-        let r = ftp.run(&frame, Some(&mask), second, 255.0, &p).unwrap();
         let valid: Vec<bool> = (0..w * h).map(|i| mask[i] && frame[i].is_finite()).collect();
         let diff: Vec<f32> = (0..w * h).map(|i| frame[i] - background[i]).collect();
         let m = (0..w * h).filter(|&i| valid[i]).map(|i| f64::from(diff[i])).sum::<f64>()
             / valid.iter().filter(|&&v| v).count() as f64;
         let input: Vec<f32> =
             (0..w * h).map(|i| if valid[i] { diff[i] - m as f32 } else { 0.0 }).collect();
-        let (dph, dmd) = compare(&r, &input, &valid, w, h, None);
-        assert!(dph < 2e-5 && dmd < 1e-5, "phase {dph:e}, modulation {dmd:e}");
+        for (margin, geom) in [(0.0, g0), (DEFAULT_MARGIN, g)] {
+            let p = FtpParams { window: WindowShape::Gaussian, margin, ..FtpParams::default() };
+            let r = ftp.run(&frame, Some(&mask), second, 255.0, &p).unwrap();
+            let (dph, dmd) = compare(&r, &extend(&input, geom), &valid, geom);
+            assert!(dph < 2e-5 && dmd < 1e-5, "margin {margin}: phase {dph:e}, mod. {dmd:e}");
+        }
+    }
+
+    #[test]
+    fn padded_lengths_are_the_next_with_small_factors() {
+        // Largest prime factor by trial division.
+        let largest = |mut k: usize| {
+            let (mut f, mut big) = (2, 1);
+            while f * f <= k {
+                while k.is_multiple_of(f) {
+                    (k, big) = (k / f, f);
+                }
+                f += 1;
+            }
+            if k > 1 { k } else { big }
+        };
+        for n in (8..5000).step_by(7).chain([2448, 2048, 1280, 800, 1024]) {
+            for fraction in [0.01, DEFAULT_MARGIN, MAX_MARGIN] {
+                let (p, before) = padded(n, fraction);
+                let m = (fraction * n as f32).ceil() as usize;
+                assert!(largest(p) <= 7, "{n}: {p}");
+                assert!((n + 2 * m..p).all(|k| largest(k) > 7), "{n}: {p} is not the next");
+                assert!(before >= m && p - n - before >= m && p - n - 2 * before <= 1);
+            }
+        }
+        assert_eq!(padded(2448, 0.0), (2448, 0));
     }
 
     #[test]
