@@ -55,7 +55,9 @@ fn fused_through_the_pipeline_writes_order_and_confidence_panels() {
     let tmp = tempfile::tempdir().unwrap();
     let (cap, out) = (tmp.path().join("cap"), tmp.path().join("out"));
     capture(&cap, &[73, 64, 56], 4, 2.0);
-    let opts = ReconstructOptions::default();
+    // The order and confidence panels are intermediates: written only when asked for.
+    let mut opts = ReconstructOptions::default();
+    opts.intermediates = true;
     let c = pipeline::load_capture(&cap, None, &mut NoProgress).unwrap();
     let r = temporal(&c, &opts, Unwrap::Fused).unwrap();
     pipeline::finish(&c, r, &out, &opts, &mut NoProgress).unwrap();

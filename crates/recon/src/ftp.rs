@@ -23,8 +23,8 @@
 //!    order, along `v` as far as the lobe's power stays clearly above the noise floor
 //!    ([`Ftp::run`]'s `lobe_extent`). The default flat-top Tukey window passes the measured lobe
 //!    unweighted: on the smooth simulated demo relief (2448×2048, σ = 2, 73 periods) this gives
-//!    about 0.013 rad RMS over the inner 90%, where a Hann window of radius `|c|` without
-//!    apodisation gave 0.03–0.05 rad;
+//!    about 0.009 rad RMS over the inner 90% (0.13 rad over the outer 5% of each side), where a
+//!    Hann window of radius `|c|` without apodisation gave 0.03–0.05 rad;
 //! 5. inverse-transform (band columns, then full rows) to the analytic signal
 //!    `g = (B/2)·exp(i(2π f₀·x + φ))`, crop the frame out of the padded rows and take
 //!    `atan2(Im g, Re g)` (eq. 8): no pixel is blanked and nothing is divided by a taper.
