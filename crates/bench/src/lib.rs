@@ -6,11 +6,13 @@
 //! Every ratio is measured in the same run: the `memory-floor-read-write` case (the decoder's
 //! input bytes in, its output bytes out, all threads) always runs first, and each case's
 //! `ratio_to_floor` is its median over that floor's median scaled to the case's bytes moved.
-//! [`compare`] holds the FTP vs phase-shift comparison (`fringe bench --compare`).
+//! [`compare`] holds the FTP vs phase-shift comparison (`fringe bench --compare`); [`e2e`] the
+//! whole reconstruction of a PNG capture folder beside its PNG decode, with peak memory.
 
 #![forbid(unsafe_code)]
 
 pub mod compare;
+pub mod e2e;
 mod suite;
 
 use std::time::Instant;
@@ -56,6 +58,9 @@ pub enum BenchError {
         /// The default build it was checked against.
         default: SimdPath,
     },
+    /// The temporary folder of an end-to-end case could not be made.
+    #[error("temporary folder for the capture")]
+    TempDir(#[source] std::io::Error),
     /// Timed runs per case must be at least 1.
     #[error("timed runs per case must be at least 1 (got {0})")]
     NoRuns(usize),
@@ -235,6 +240,7 @@ pub fn cases(size: (usize, usize)) -> Vec<Case> {
 /// Hook for cases defined in other modules (FTP, least squares, ...): append to `v`.
 fn extra_cases(size: (usize, usize), v: &mut Vec<Case>) {
     suite::extra_cases(size, v);
+    e2e::extra_cases(size, v);
     // Capture host overhead: receive, verify, write 12 Mono8 frames (BMP) per run.
     v.push(Case {
         name: "capture-overhead-per-frame".into(),
@@ -290,6 +296,12 @@ pub struct Row {
     pub memory_floor_ms: f64,
     /// `median_ms / memory_floor_ms`.
     pub ratio_to_floor: f64,
+    /// Largest resident set of the process during a timed run, bytes (see [`e2e`]); `None`
+    /// where the system does not tell.
+    pub peak_rss_bytes: Option<u64>,
+    /// The case this one is compared with in the same run and `median_ms` over its median,
+    /// when that case ran first (`reconstruct-…-png` over `png-decode-12-frames`).
+    pub peer: Option<(String, f64)>,
 }
 
 /// What a run found beyond its rows.
@@ -313,17 +325,21 @@ pub fn run(opts: &Options, mut report: impl FnMut(&Row)) -> Result<Summary, Benc
     debug_assert_eq!(floor_case.name, FLOOR_CASE);
     let floor = time(&floor_case, opts)?;
     let floor_bytes = (floor_case.input_bytes + floor_case.output_bytes) as f64;
-    let ms_per_byte = floor[1] / floor_bytes;
+    let ms_per_byte = floor.0[1] / floor_bytes;
     let mut summary = Summary { matched: 0, default_ratio: None };
     let mut ran = 0;
+    let mut medians = std::collections::HashMap::new();
     for case in std::iter::once(floor_case).chain(all) {
         let wanted = opts.filter.as_deref().is_none_or(|f| case.name.contains(f));
         summary.matched += usize::from(wanted);
         if ran > 0 && !wanted {
             continue;
         }
-        let [min, med, max] = if ran == 0 { floor } else { time(&case, opts)? };
+        let ([min, med, max], peak) = if ran == 0 { floor } else { time(&case, opts)? };
         ran += 1;
+        medians.insert(case.name.clone(), med);
+        let peer =
+            e2e::peer_of(&case.name).and_then(|p| medians.get(p).map(|m| (p.to_owned(), med / m)));
         let floor_ms = (case.input_bytes + case.output_bytes) as f64 * ms_per_byte;
         let ratio = med / floor_ms;
         if case.name == DEFAULT_DECODER_CASE {
@@ -339,24 +355,33 @@ pub fn run(opts: &Options, mut report: impl FnMut(&Row)) -> Result<Summary, Benc
             output_bytes: case.output_bytes,
             memory_floor_ms: floor_ms,
             ratio_to_floor: ratio,
+            peak_rss_bytes: peak,
+            peer,
         });
     }
     Ok(summary)
 }
 
-/// `[min, median, max]` ms of `repeat` timed runs of `case` after one warm-up run.
-fn time(case: &Case, opts: &Options) -> Result<[f64; 3], BenchError> {
+/// `[min, median, max]` ms of `repeat` timed runs of `case` after one warm-up run, and the
+/// largest peak resident set of those runs (each measured from a reset before it).
+fn time(case: &Case, opts: &Options) -> Result<([f64; 3], Option<u64>), BenchError> {
     let (w, h) = opts.size;
     let mut run = (case.setup)(w, h)
         .map_err(|e| BenchError::Case { name: case.name.clone(), source: Box::new(e) })?;
     run(); // warm-up
+    let mut peak: Option<u64> = None;
     let mut ms: Vec<f64> = (0..opts.repeat)
         .map(|_| {
+            let reset = e2e::reset_peak_rss();
             let t = Instant::now();
             run();
-            t.elapsed().as_secs_f64() * 1e3
+            let elapsed = t.elapsed().as_secs_f64() * 1e3;
+            if let Some(p) = e2e::peak_rss().filter(|_| reset) {
+                peak = Some(peak.map_or(p, |q| q.max(p)));
+            }
+            elapsed
         })
         .collect();
     ms.sort_by(f64::total_cmp);
-    Ok([ms[0], median(&ms), ms[ms.len() - 1]])
+    Ok(([ms[0], median(&ms), ms[ms.len() - 1]], peak))
 }

@@ -80,7 +80,13 @@ impl Cmd {
                 "floor_case": FLOOR_CASE,
                 "memory_floor_ms": round3(r.memory_floor_ms),
                 "ratio_to_floor": round3(r.ratio_to_floor),
+                "peak_rss_bytes": r.peak_rss_bytes,
             });
+            let mut line = line;
+            if let Some((peer, ratio)) = &r.peer {
+                line["peer_case"] = peer.as_str().into();
+                line["ratio_to_peer"] = round3(*ratio).into();
+            }
             println!("{line}");
         } else {
             println!(
@@ -93,6 +99,14 @@ impl Cmd {
                 r.ratio_to_floor,
                 r.memory_floor_ms
             );
+            let peak = r.peak_rss_bytes.map_or("unavailable".into(), |b| format!("{} MB", b >> 20));
+            match &r.peer {
+                Some((peer, ratio)) => println!("{:<34} peak RSS {peak}, {ratio:.2}x {peer}", ""),
+                None if r.name.starts_with("reconstruct-") => {
+                    println!("{:<34} peak RSS {peak}", "")
+                }
+                None => {}
+            }
         }
     }
 
