@@ -187,9 +187,10 @@ pub enum ZeroOrder {
 pub struct FtpParams {
     /// Window shape.
     pub window: WindowShape,
-    /// Lobe centre `(u, v)` in FFT bins (`u` along x, `v` along y, signed); `None`: detected.
+    /// Lobe centre `(u, v)` in bins of a transform of the frame's size (cycles per frame width
+    /// and height; `u` along x, `v` along y, signed); `None`: detected.
     pub center: Option<[f32; 2]>,
-    /// Window semi-axes `(rx, ry)` in bins; `None`: from the lobe's measured extent
+    /// Window semi-axes `(rx, ry)` in the same bins; `None`: from the lobe's measured extent
     /// ([`Ftp::run`], step 4).
     pub radius: Option<[f32; 2]>,
     /// The mirrored margin: at least this fraction of the width and of the height is added on
