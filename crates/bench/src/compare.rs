@@ -126,6 +126,7 @@ pub fn noise_row(sigma: u32) -> Result<NoiseRow, BenchError> {
         frames: FrameSet { width: cw, height: ch, data: FrameData::U8(frames) },
         rig: None,
         rig_warnings: Vec::new(),
+        read_seconds: 0.0,
     };
     let noise = f64::from(sigma);
     Ok(NoiseRow {

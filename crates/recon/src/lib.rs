@@ -13,15 +13,13 @@
 #![deny(unsafe_code)]
 
 pub mod capture;
+pub mod dct;
 pub mod decode;
 pub mod error;
 pub mod fastmath;
 pub mod filters;
 pub mod floor;
 pub mod frames;
-// FTP's row kernels still call their own `#[target_feature]` builds (not yet through
-// [`simd::run`]).
-#[allow(unsafe_code)]
 pub mod ftp;
 pub mod fused;
 pub mod gamma;

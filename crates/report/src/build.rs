@@ -200,6 +200,13 @@ fn window_overlay(m: &Manifest, w: &FtpWindow, width: usize, height: usize) -> O
 fn listed(page: &mut Page<'_>) -> Vec<String> {
     let window = page.m.ftp.as_ref().and_then(|f| f.window.clone());
     let mut kinds_listed = Vec::new();
+    if page.m.panels.is_empty() {
+        page.notes.push(
+            "No intermediate maps (wrapped phases, beats, fringe orders): reconstruct with \
+             `fringe reconstruct ... --intermediates` to have them in the report."
+                .into(),
+        );
+    }
     for entry in page.m.panels.clone() {
         let map = guard::panel_path(page.out_dir, &entry.file, &page.m)
             .and_then(|path| maps::read_map(&path));

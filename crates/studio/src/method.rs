@@ -17,7 +17,7 @@ use crate::error::StudioError;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Window {
-    /// `rectangular`, `hann` or `gaussian`.
+    /// `rectangular`, `hann`, `gaussian` or `tukey`.
     pub shape: WindowName,
     /// Lobe centre `(u, v)` in bins from DC.
     pub center: [f32; 2],
@@ -36,6 +36,8 @@ pub enum WindowName {
     Hann,
     /// Truncated Gaussian.
     Gaussian,
+    /// Flat top with raised-cosine edges (the reconstruction's default).
+    Tukey,
 }
 
 impl From<WindowName> for WindowShape {
@@ -44,6 +46,7 @@ impl From<WindowName> for WindowShape {
             WindowName::Rectangular => WindowShape::Rectangular,
             WindowName::Hann => WindowShape::Hann,
             WindowName::Gaussian => WindowShape::Gaussian,
+            WindowName::Tukey => WindowShape::Tukey,
         }
     }
 }
@@ -118,7 +121,9 @@ pub fn reconstruct(
     method: &Method,
     progress: &mut dyn Progress,
 ) -> Result<ReconstructSummary, StudioError> {
-    let request = method.request();
+    let mut request = method.request();
+    // The studio shows the intermediate maps of its scans.
+    request.options.intermediates = true;
     pipeline::check_output(capture_dir, out_dir)?;
     let spec = fringe_recon::CaptureSpec::load(capture_dir)?;
     let plan =

@@ -59,7 +59,10 @@ impl Cmd {
             &capture,
         )?;
         let t = std::time::Instant::now();
-        let summary = reconstruct(&capture, &recon, Request::default(), &mut Bar::new())
+        // The demo ends by pointing at `fringe report`, which shows the intermediate maps.
+        let mut request = Request::default();
+        request.options.intermediates = true;
+        let summary = reconstruct(&capture, &recon, request, &mut Bar::new())
             .with_context(|| format!("reconstructing {}", capture.display()))?;
         let t_recon = t.elapsed();
         let eval = evaluate(&recon, &capture, demo::STRONG_MODULATION)?;
