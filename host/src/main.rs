@@ -2,13 +2,11 @@
 //! turntable. A thin binary over the libraries: each subcommand lives in `cmd/<verb>.rs`.
 
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
-
-use fringe_sim::{Simulator, Written};
 
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod term;
 
 /// fringe: fringe-projection 3D scanning toolchain (patterns, projector, simulator, reconstruction).
 #[derive(Debug, Parser)]
@@ -52,93 +50,6 @@ enum Command {
     Devices(cmd::devices::Cmd),
     /// Set up the machine (udev rules for the projector, cameras and turntable).
     Setup(cmd::setup::Cmd),
-}
-
-/// Runs `f` with a spinner showing `message` on a terminal; returns its result and duration.
-fn with_spinner<T>(message: String, f: impl FnOnce() -> T) -> (T, Duration) {
-    let spinner = indicatif::ProgressBar::new_spinner();
-    spinner.set_message(message);
-    spinner.enable_steady_tick(Duration::from_millis(120));
-    let t = Instant::now();
-    let out = f();
-    let elapsed = t.elapsed();
-    spinner.finish_and_clear();
-    (out, elapsed)
-}
-
-/// Traces the scene (`make`), then renders and writes the capture to `out`, with spinners.
-/// Returns what was written and the tracing and writing durations.
-pub fn simulate(
-    make: impl FnOnce() -> anyhow::Result<Simulator>,
-    out: &std::path::Path,
-) -> anyhow::Result<(Written, [Duration; 2])> {
-    let (sim, trace) = with_spinner("tracing the scene".into(), make);
-    let sim = sim?;
-    let (written, write) = with_spinner(
-        format!(
-            "rendering {} frames and writing {}",
-            sim.frame_count() + sim.gray_frame_count(),
-            out.display()
-        ),
-        || sim.write_capture(out),
-    );
-    let written = anyhow::Context::with_context(written, || {
-        format!("writing the simulated capture to {}", out.display())
-    })?;
-    Ok((written, [trace, write]))
-}
-
-/// A terminal progress bar for the reconstruction and capture stages, one stage at a time.
-pub struct Bar(pub indicatif::ProgressBar);
-
-impl Default for Bar {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Bar {
-    /// A new bar.
-    pub fn new() -> Self {
-        let bar = indicatif::ProgressBar::new(1);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("  {msg:24} [{bar:30}] {pos}/{len}")
-                .expect("valid template"),
-        );
-        Self(bar)
-    }
-}
-
-impl fringe_recon::pipeline::Progress for Bar {
-    fn stage(&mut self, name: &str, total: u64) {
-        self.0.set_length(total.max(1));
-        self.0.set_position(0);
-        self.0.set_message(name.to_owned());
-    }
-    fn set(&mut self, done: u64) {
-        self.0.set_position(done);
-    }
-    fn finish(&mut self) {
-        self.0.finish_and_clear();
-    }
-}
-
-/// Set by SIGINT/SIGTERM: the capture stops after the current frame, leaving OUT.partial/.
-pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-#[cfg(unix)]
-extern "C" fn on_signal(_: libc::c_int) {
-    INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
-}
-
-/// Routes Ctrl-C and SIGTERM to [`INTERRUPTED`].
-pub fn catch_interrupts() {
-    #[cfg(unix)]
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

@@ -88,6 +88,7 @@ use crate::grid::Grid;
 
 /// Shape of the band-pass window around the +1 order lobe.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum WindowShape {
     /// 1 inside the ellipse, 0 outside.
     Rectangular,
@@ -175,8 +176,10 @@ impl std::str::FromStr for WindowShape {
 
 /// How a second frame cancels the zero order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum ZeroOrder {
     /// The second frame is the same pattern shifted by π: `I − I_π = 2B cos(…)`.
+    #[cfg_attr(feature = "clap", value(name = "pi"))]
     PiShifted,
     /// The second frame is the background `A` (uniform illumination at mean level).
     Background,

@@ -46,6 +46,7 @@ use crate::unwrapping::{Context, Kind};
 
 /// Phase retrieval method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[non_exhaustive]
 pub enum Method {
     /// FTP when the capture has one step, else phase shifting.

@@ -13,7 +13,7 @@ use fringe_capture::session::{self, Hooks};
 
 use fringe_capture::args::{PatternFlags, RigFlags, request};
 
-use crate::{Bar, INTERRUPTED, catch_interrupts};
+use crate::term::{Bar, INTERRUPTED, catch_interrupts};
 
 /// Arguments of `fringe capture`.
 #[derive(Debug, clap::Args)]
@@ -43,8 +43,7 @@ impl Cmd {
         }
         catch_interrupts();
         let mut bar = Bar::new();
-        let printer = bar.0.clone();
-        let mut note = move |m: &str| printer.suspend(|| println!("  {m}"));
+        let mut note = bar.printer();
         let hooks = |progress, note| Hooks {
             faults: &self.rig.sim_fault,
             pace: self.rig.pace(),

@@ -24,7 +24,7 @@ use fringe_sim::{SceneKind, SimOptions};
 
 use fringe_sim::args::SimArgs;
 
-use crate::{Bar, simulate};
+use crate::term::{Bar, simulate};
 
 /// Arguments of `fringe demo`.
 #[derive(Debug, clap::Args)]

@@ -1,100 +1,15 @@
 //! `fringe reconstruct DIR --out OUT`: decode a capture folder to phase, modulation, mask, and
 //! with a `rig.toml` depth and a point cloud (folder layout: `fringe_recon::pipeline`).
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
 
+use crate::term::Bar;
 use anyhow::Context;
 use fringe_recon::ReconError;
 use fringe_recon::ftp::{WindowShape, ZeroOrder};
 use fringe_recon::pipeline::{Progress, ReconstructOptions, ReconstructSummary};
 use fringe_recon::plan::SuiteOptions;
 use fringe_recon::plan::{self, Method, Request, Unwrap};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-
-/// Temporal unwrapping method on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum UnwrapArg {
-    /// Gray code when the capture has a `[gray]` table; quality-guided spatial unwrapping for
-    /// a single frequency of several periods; else hierarchical when the set contains
-    /// frequency 1, heterodyne when it plans, fused otherwise.
-    Auto,
-    /// Multi-frequency heterodyne (paper eqs. 16–25), e.g. 73/64/56.
-    Heterodyne,
-    /// Hierarchical from a unit frequency, e.g. 1/4/16/64.
-    Hierarchical,
-    /// Fused maximum likelihood over every frequency, with per-pixel order confidence.
-    Fused,
-    /// Number-theoretic (CRT lookup) for frequencies coprime with the highest.
-    NumberTheoretic,
-    /// Gray code + phase shift (needs the `[gray]` table of `fringe patterns --gray`).
-    Gray,
-    /// Spatial least squares (FTP, or the highest frequency of a phase-shift capture): DCT
-    /// Poisson solver, modulation-weighted PCG with a mask. Relative phase (up to 2πk).
-    LeastSquares,
-    /// Spatial quality-guided reliability sorting (FTP, or the highest frequency of a
-    /// phase-shift capture). Relative phase (up to 2πk).
-    Quality,
-}
-
-/// Phase retrieval method on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum MethodArg {
-    /// FTP when the capture has one step, else phase shifting.
-    Auto,
-    /// N-step phase shifting (paper eq. 10).
-    PhaseShift,
-    /// Fourier transform profilometry on one frame (paper §2.2.1).
-    Ftp,
-}
-
-/// How a second FTP frame cancels the zero order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum SecondKind {
-    /// The same fringes shifted by π.
-    Pi,
-    /// A uniformly lit background frame.
-    Background,
-}
-
-/// FTP window shape.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum WindowArg {
-    /// Rectangular (flat) window.
-    Rectangular,
-    /// Raised cosine.
-    Hann,
-    /// Truncated Gaussian.
-    Gaussian,
-    /// Flat top with raised-cosine edges, sized to pass the whole measured lobe.
-    Tukey,
-}
-
-impl From<UnwrapArg> for Unwrap {
-    fn from(u: UnwrapArg) -> Self {
-        match u {
-            UnwrapArg::Auto => Unwrap::Auto,
-            UnwrapArg::Heterodyne => Unwrap::Heterodyne,
-            UnwrapArg::Hierarchical => Unwrap::Hierarchical,
-            UnwrapArg::Fused => Unwrap::Fused,
-            UnwrapArg::NumberTheoretic => Unwrap::NumberTheoretic,
-            UnwrapArg::Gray => Unwrap::Gray,
-            UnwrapArg::LeastSquares => Unwrap::LeastSquares,
-            UnwrapArg::Quality => Unwrap::Quality,
-        }
-    }
-}
-
-impl From<MethodArg> for Method {
-    fn from(m: MethodArg) -> Self {
-        match m {
-            MethodArg::Auto => Method::Auto,
-            MethodArg::PhaseShift => Method::PhaseShift,
-            MethodArg::Ftp => Method::Ftp,
-        }
-    }
-}
 
 /// Arguments of `fringe reconstruct`.
 #[derive(Debug, clap::Args)]
@@ -106,11 +21,11 @@ pub struct Cmd {
     #[arg(long)]
     pub out: PathBuf,
     /// Phase retrieval method.
-    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
-    pub method: MethodArg,
+    #[arg(long, value_enum, default_value_t = Method::Auto)]
+    pub method: Method,
     /// Unwrapping method (temporal for phase shifting, spatial for FTP).
-    #[arg(long, value_enum, default_value_t = UnwrapArg::Auto)]
-    pub unwrap: UnwrapArg,
+    #[arg(long, value_enum, default_value_t = Unwrap::Auto)]
+    pub unwrap: Unwrap,
     /// FTP: the frame (index into images.files) to use [default: 0].
     #[arg(long)]
     pub frame: Option<usize>,
@@ -118,11 +33,11 @@ pub struct Cmd {
     #[arg(long)]
     pub second_frame: Option<usize>,
     /// FTP: what the second frame is.
-    #[arg(long, value_enum, default_value_t = SecondKind::Pi)]
-    pub second_kind: SecondKind,
+    #[arg(long, value_enum, default_value_t = ZeroOrder::PiShifted)]
+    pub second_kind: ZeroOrder,
     /// FTP: filter window shape.
-    #[arg(long, value_enum, default_value_t = WindowArg::Tukey)]
-    pub window: WindowArg,
+    #[arg(long, value_enum, default_value_t = WindowShape::Tukey)]
+    pub window: WindowShape,
     /// FTP: window centre U,V in FFT bins from DC [default: detected +1 order lobe].
     #[arg(long, value_parser = parse_pair)]
     pub window_center: Option<[f32; 2]>,
@@ -202,8 +117,8 @@ impl Cmd {
     /// The library request these arguments ask for.
     pub fn request(&self) -> Request {
         let mut r = Request::default();
-        r.method = self.method.into();
-        r.unwrap = self.unwrap.into();
+        r.method = self.method;
+        r.unwrap = self.unwrap;
         r.options = self.options();
         r.suite = self.suite_options();
         r
@@ -213,21 +128,8 @@ impl Cmd {
     pub fn suite_options(&self) -> SuiteOptions {
         let mut s = SuiteOptions::default();
         s.frame = self.frame;
-        s.second_frame = self.second_frame.map(|k| {
-            (
-                k,
-                match self.second_kind {
-                    SecondKind::Pi => ZeroOrder::PiShifted,
-                    SecondKind::Background => ZeroOrder::Background,
-                },
-            )
-        });
-        s.ftp.window = match self.window {
-            WindowArg::Rectangular => WindowShape::Rectangular,
-            WindowArg::Hann => WindowShape::Hann,
-            WindowArg::Gaussian => WindowShape::Gaussian,
-            WindowArg::Tukey => WindowShape::Tukey,
-        };
+        s.second_frame = self.second_frame.map(|k| (k, self.second_kind));
+        s.ftp.window = self.window;
         s.ftp.center = self.window_center;
         s.ftp.radius = self.window_radius;
         s.noise_sigma = self.noise_sigma;
@@ -327,55 +229,4 @@ pub fn print_timings(t: &fringe_recon::pipeline::StageTimes) {
     println!("  write       {}", ms(t.write));
     let total = t.read + t.decode + t.unwrap.unwrap_or(0.0) + t.triangulate + t.write;
     println!("  total       {}", ms(total));
-}
-
-/// An indicatif bar on stderr, shown only on a terminal and only once work has taken > 1 s.
-pub struct Bar {
-    bar: ProgressBar,
-    start: Instant,
-    terminal: bool,
-    shown: bool,
-}
-
-impl Bar {
-    /// A hidden bar that appears when needed.
-    pub fn new() -> Self {
-        let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::hidden());
-        bar.set_style(
-            ProgressStyle::with_template("{spinner} {msg:<18} [{bar:30}] {pos}/{len} {elapsed}")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        Self { bar, start: Instant::now(), terminal: std::io::stderr().is_terminal(), shown: false }
-    }
-
-    fn maybe_show(&mut self) {
-        if self.terminal && !self.shown && self.start.elapsed() > Duration::from_secs(1) {
-            self.bar.set_draw_target(ProgressDrawTarget::stderr());
-            self.bar.enable_steady_tick(Duration::from_millis(120));
-            self.shown = true;
-        }
-    }
-}
-
-impl Default for Bar {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Progress for Bar {
-    fn stage(&mut self, name: &str, total: u64) {
-        self.maybe_show();
-        self.bar.set_message(name.to_owned());
-        self.bar.set_length(total);
-        self.bar.set_position(0);
-    }
-    fn set(&mut self, done: u64) {
-        self.maybe_show();
-        self.bar.set_position(done);
-    }
-    fn finish(&mut self) {
-        self.bar.finish_and_clear();
-    }
 }

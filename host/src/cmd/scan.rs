@@ -11,7 +11,7 @@ use fringe_capture::session::{self, Hooks};
 
 use fringe_capture::args::{PatternFlags, RigFlags, request};
 
-use crate::{Bar, INTERRUPTED, catch_interrupts};
+use crate::term::{Bar, INTERRUPTED, catch_interrupts};
 
 /// Arguments of `fringe scan`.
 #[derive(Debug, clap::Args)]
@@ -37,8 +37,7 @@ impl Cmd {
             req.rig.scene, req.rig.seed
         );
         let mut bar = Bar::new();
-        let printer = bar.0.clone();
-        let mut note = move |m: &str| printer.suspend(|| println!("  {m}"));
+        let mut note = bar.printer();
         let hooks = Hooks {
             faults: &self.rig.sim_fault,
             pace: self.rig.pace(),

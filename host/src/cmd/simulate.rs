@@ -11,7 +11,7 @@ use fringe_recon::rig::Rig;
 use fringe_sim::args::SimArgs;
 use fringe_sim::{Sampling, SceneKind, SimOptions, Simulator};
 
-use crate::simulate;
+use crate::term::simulate;
 
 use fringe_sim::pattern_args::{PatternArgs, gray_summary, orientation_name};
 

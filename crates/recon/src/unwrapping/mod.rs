@@ -63,6 +63,17 @@ pub(crate) enum Kind {
     Spatial(&'static dyn Spatial),
 }
 
+#[cfg(feature = "clap")]
+impl clap::ValueEnum for Unwrap {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Unwrap::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.name()).help(self.help()))
+    }
+}
+
 impl Unwrap {
     /// Every method, `Auto` first.
     pub const ALL: [Unwrap; 8] = [
