@@ -74,7 +74,7 @@ pub enum BuildError {
     /// A file could not be read or written.
     #[error("{what} {}", path.display())]
     Io {
-        /// "reading" or "writing".
+        /// "reading", "writing" or "creating".
         what: &'static str,
         /// The file.
         path: PathBuf,
@@ -113,6 +113,23 @@ pub enum BuildError {
     /// The image could not be encoded.
     #[error(transparent)]
     Image(#[from] ImageError),
+    /// An image fails a plausibility check that is an error.
+    #[error("{}: {finding}", path.display())]
+    Implausible {
+        /// The file.
+        path: PathBuf,
+        /// The finding.
+        finding: crate::image::sanity::Finding,
+    },
+    /// An extracted image could not be encoded.
+    #[error("encoding {}", path.display())]
+    Encode {
+        /// The file it was for.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: ::image::ImageError,
+    },
     /// The pattern folder could not be read or packed.
     #[error(transparent)]
     Folder(#[from] FolderError),

@@ -16,4 +16,6 @@ pub mod controller;
 pub mod folder;
 pub mod i2c;
 pub mod image;
+#[cfg(feature = "folder")]
+pub mod inspect;
 pub mod sequence;

@@ -1,15 +1,8 @@
 //! `fringe firmware`: inspect, extract, create, build and flash DLP LightCrafter 4500 firmware
 //! images (format: `fringe_firmware::image`, flashing: `fringe_rig::flash`).
 
-use std::path::{Path, PathBuf};
-
-use anyhow::{Context, bail};
-use clap::Subcommand;
 use fringe_firmware::build::{BuildArgs, NewArgs};
-use fringe_firmware::image::info::describe;
-use fringe_firmware::image::sanity::{Finding, check_plausible as check_plausible_image};
-use fringe_firmware::image::splash::brg_to_rgb_in_place;
-use fringe_firmware::image::{self, FlashImage};
+use fringe_firmware::inspect::{ExtractArgs, InfoArgs};
 
 /// Arguments of `fringe firmware`.
 #[derive(Debug, clap::Args)]
@@ -18,7 +11,7 @@ pub struct Cmd {
     command: FirmwareCommand,
 }
 
-#[derive(Debug, Subcommand)]
+#[derive(Debug, clap::Subcommand)]
 enum FirmwareCommand {
     /// Print versions, flash table, splash images (size, compression) and the default sequence.
     Info(InfoArgs),
@@ -37,8 +30,8 @@ impl Cmd {
     /// Runs the subcommand.
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {
-            FirmwareCommand::Info(a) => a.run(),
-            FirmwareCommand::Extract(a) => a.run(),
+            FirmwareCommand::Info(a) => info(&a),
+            FirmwareCommand::Extract(a) => extract(&a),
             FirmwareCommand::New(a) => new(&a),
             FirmwareCommand::Build(a) => build(&a),
             FirmwareCommand::Flash(a) => flash::run(&a),
@@ -46,94 +39,26 @@ impl Cmd {
     }
 }
 
-fn load(path: &Path) -> anyhow::Result<Vec<u8>> {
-    image::read_image(path).with_context(|| format!("reading {}", path.display()))
-}
-
-fn parse<'a>(path: &Path, bytes: &'a [u8]) -> anyhow::Result<FlashImage<'a>> {
-    FlashImage::parse(bytes)
-        .with_context(|| format!("{} is not a valid firmware image", path.display()))
-}
-
-/// Prints the plausibility findings of `img` as warnings and fails on the first one that
-/// `fatal` rejects (see `fringe_firmware::image::sanity`).
-pub fn check_plausible(
-    path: &Path,
-    img: &FlashImage<'_>,
-    fatal: fn(&Finding) -> bool,
-) -> anyhow::Result<()> {
-    let mut first_fatal = None;
-    check_plausible_image(img, |f| {
-        if fatal(&f) {
-            first_fatal.get_or_insert(f);
-        } else {
-            eprintln!("warning: {}: {f}", path.display());
-        }
-    });
-    match first_fatal {
-        Some(f) => bail!("{}: {f}", path.display()),
-        None => Ok(()),
+/// Prints each warning on stderr.
+fn warn(warnings: &[String]) {
+    for w in warnings {
+        eprintln!("warning: {w}");
     }
 }
 
-#[derive(Debug, clap::Args)]
-struct InfoArgs {
-    /// Firmware image (.bin).
-    image: PathBuf,
+fn info(a: &InfoArgs) -> anyhow::Result<()> {
+    let mut warnings = Vec::new();
+    let checked = a.run(&mut warnings, |text| print!("{text}"));
+    warn(&warnings);
+    Ok(checked?)
 }
 
-impl InfoArgs {
-    fn run(self) -> anyhow::Result<()> {
-        let bytes = load(&self.image)?;
-        let img = parse(&self.image, &bytes)?;
-        print!("{}", describe(&img));
-        check_plausible(&self.image, &img, Finding::is_error)
-    }
-}
-
-#[derive(Debug, clap::Args)]
-struct ExtractArgs {
-    /// Firmware image (.bin).
-    image: PathBuf,
-    /// Output folder (created if missing); files `splash_NNN.png`.
-    dir: PathBuf,
-}
-
-fn encode_png(width: u32, height: u32, rgb: Vec<u8>) -> anyhow::Result<Vec<u8>> {
-    let buf = ::image::RgbImage::from_raw(width, height, rgb).context("image buffer size")?;
-    let mut out = std::io::Cursor::new(Vec::new());
-    buf.write_to(&mut out, ::image::ImageFormat::Png)?;
-    Ok(out.into_inner())
-}
-
-impl ExtractArgs {
-    fn run(self) -> anyhow::Result<()> {
-        let bytes = load(&self.image)?;
-        let img = parse(&self.image, &bytes)?;
-        check_plausible(&self.image, &img, Finding::is_error)?;
-        std::fs::create_dir_all(&self.dir)
-            .with_context(|| format!("creating {}", self.dir.display()))?;
-        let mut n = 0;
-        for b in img.blobs() {
-            let mut px = vec![0u8; b.header.decoded_len()];
-            b.decode_into(&mut px)?;
-            brg_to_rgb_in_place(&mut px);
-            let png = encode_png(b.header.width as u32, b.header.height as u32, px)?;
-            let path = self.dir.join(format!("splash_{:03}.png", b.index));
-            image::write_atomic(&path, &png)
-                .with_context(|| format!("writing {}", path.display()))?;
-            println!(
-                "{}: {}x{}, {}",
-                path.display(),
-                b.header.width,
-                b.header.height,
-                b.header.compression.name()
-            );
-            n += 1;
-        }
-        println!("{n} splash images written to {}", self.dir.display());
-        Ok(())
-    }
+fn extract(a: &ExtractArgs) -> anyhow::Result<()> {
+    let mut warnings = Vec::new();
+    let n = a.run(&mut warnings, |e| println!("{e}"));
+    warn(&warnings);
+    println!("{} splash images written to {}", n?, a.dir.display());
+    Ok(())
 }
 
 fn new(a: &NewArgs) -> anyhow::Result<()> {
@@ -145,9 +70,7 @@ fn new(a: &NewArgs) -> anyhow::Result<()> {
 fn build(a: &BuildArgs) -> anyhow::Result<()> {
     let mut warnings = Vec::new();
     let built = a.run(&mut warnings);
-    for w in &warnings {
-        eprintln!("warning: {w}");
-    }
+    warn(&warnings);
     print!("{}", built?);
     Ok(())
 }
