@@ -953,246 +953,366 @@ fn four_step<T: Sample, const B: usize>(
     }
 }
 
-/// Decodes pixels `x0..x0+B` of one row.
+/// The sums of one block over every frequency: what [`block`] unwraps and tests.
+struct BlockSums<const B: usize, const NF: usize> {
+    /// Each frequency's wrapped phase, in `[0, 2π)`.
+    wr: [[f32; B]; NF],
+    /// Each frequency's squared modulation `B_i²` (the fused decoder's weights); fused mode only.
+    wt: [[f32; B]; NF],
+    /// The smallest `C² + S²` over the frequencies: compared with the threshold once at the end
+    /// (a select on floats; a `bool` array `&=`-ed per frequency kept the output loop scalar).
+    c2s2_least: [f32; B],
+    /// The brightest sample over every frame.
+    vmax: [f32; B],
+    /// `C² + S²` of frequency `hi` (the one modulation and background come from).
+    c2s2_hi: [f32; B],
+    /// The sum of frequency `hi`'s frames.
+    sum_hi: [f32; B],
+}
+
+/// The absolute phase of one block and what its unwrapping found.
+struct Unwrapped<const B: usize> {
+    /// The absolute phase of the first frequency.
+    abs: [f32; B],
+    /// The fringe order (kept only when intermediates are written, or by the fused decoder).
+    order: [f32; B],
+    /// The heterodyne beat phases (kept only when intermediates are written).
+    beats: [[f32; B]; 3],
+    /// The fused confidence test (true where it passes or is not run).
+    confident: [bool; B],
+    /// Its confidence `Λ` (nats), when it is run.
+    llr: [f32; B],
+}
+
+/// `C`, `S` and the frame sum of one frequency's frames `fr` over pixels `x0..x0+B`, also
+/// raising `vmax`: the N = 4 shortcut, else groups of four frames and then the rest.
 #[inline(always)]
-///
-/// `NF` ≥ the plan's frequency count sizes the wrapped-phase rows; `INTER` says whether
-/// `out.inter` is set (so beats and orders are only kept when they are written out).
-fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
+fn frequency_sums<T: Sample, const B: usize>(
+    p: &DecodePlan,
+    fr: &[&[T]],
+    x0: usize,
+    vmax: &mut [f32; B],
+) -> ([f32; B], [f32; B], [f32; B]) {
+    let n = p.steps;
+    let mut c = [0.0f32; B];
+    let mut s = [0.0f32; B];
+    let mut sum = [0.0f32; B];
+    let mut k = 0;
+    if let Some(sign) = p.four_step {
+        four_step::<T, B>(
+            [arr(fr[0], x0), arr(fr[1], x0), arr(fr[2], x0), arr(fr[3], x0)],
+            sign,
+            &mut c,
+            &mut s,
+            &mut sum,
+            vmax,
+        );
+        k = n;
+    }
+    while k + 4 <= n {
+        accumulate::<T, B, 4>(
+            [arr(fr[k], x0), arr(fr[k + 1], x0), arr(fr[k + 2], x0), arr(fr[k + 3], x0)],
+            [p.cos_w[k], p.cos_w[k + 1], p.cos_w[k + 2], p.cos_w[k + 3]],
+            [p.sin_w[k], p.sin_w[k + 1], p.sin_w[k + 2], p.sin_w[k + 3]],
+            &mut c,
+            &mut s,
+            &mut sum,
+            vmax,
+        );
+        k += 4;
+    }
+    match n - k {
+        3 => accumulate::<T, B, 3>(
+            [arr(fr[k], x0), arr(fr[k + 1], x0), arr(fr[k + 2], x0)],
+            [p.cos_w[k], p.cos_w[k + 1], p.cos_w[k + 2]],
+            [p.sin_w[k], p.sin_w[k + 1], p.sin_w[k + 2]],
+            &mut c,
+            &mut s,
+            &mut sum,
+            vmax,
+        ),
+        2 => accumulate::<T, B, 2>(
+            [arr(fr[k], x0), arr(fr[k + 1], x0)],
+            [p.cos_w[k], p.cos_w[k + 1]],
+            [p.sin_w[k], p.sin_w[k + 1]],
+            &mut c,
+            &mut s,
+            &mut sum,
+            vmax,
+        ),
+        1 => accumulate::<T, B, 1>(
+            [arr(fr[k], x0)],
+            [p.cos_w[k]],
+            [p.sin_w[k]],
+            &mut c,
+            &mut s,
+            &mut sum,
+            vmax,
+        ),
+        _ => {}
+    }
+    (c, s, sum)
+}
+
+/// The wrapped phases and modulation sums of pixels `x0..x0+B` for every frequency;
+/// `fused` says whether the fused decoder's weights are wanted.
+#[inline(always)]
+fn block_sums<T: Sample, const B: usize, const NF: usize>(
     p: &DecodePlan,
     rows: &[&[T]],
     x0: usize,
-    out: &mut RowOut<'_>,
-) {
+    fused: bool,
+) -> BlockSums<B, NF> {
     let n = p.steps;
-    let mut wr = [[0.0f32; B]; NF];
-    let fused = out.fused.is_some();
-    // Each frequency's squared modulation B_i² (the fused decoder's weights); fused mode only.
-    let mut wt = [[0.0f32; B]; NF];
     let b_scale_sq = p.b_scale * p.b_scale;
-    // The smallest `C² + S²` over the frequencies: compared with the threshold once at the end
-    // (a select on floats; a `bool` array `&=`-ed per frequency kept the output loop scalar).
-    let mut c2s2_least = [f32::INFINITY; B];
-    let mut vmax = [0.0f32; B];
-    let mut c2s2_hi = [0.0f32; B];
-    let mut sum_hi = [0.0f32; B];
+    let mut out = BlockSums {
+        wr: [[0.0f32; B]; NF],
+        wt: [[0.0f32; B]; NF],
+        c2s2_least: [f32::INFINITY; B],
+        vmax: [0.0f32; B],
+        c2s2_hi: [0.0f32; B],
+        sum_hi: [0.0f32; B],
+    };
     for fi in 0..p.nfreq {
-        let mut c = [0.0f32; B];
-        let mut s = [0.0f32; B];
-        let mut sum = [0.0f32; B];
         let fr = &rows[fi * n..(fi + 1) * n];
-        let mut k = 0;
-        if let Some(sign) = p.four_step {
-            four_step::<T, B>(
-                [arr(fr[0], x0), arr(fr[1], x0), arr(fr[2], x0), arr(fr[3], x0)],
-                sign,
-                &mut c,
-                &mut s,
-                &mut sum,
-                &mut vmax,
-            );
-            k = n;
-        }
-        while k + 4 <= n {
-            accumulate::<T, B, 4>(
-                [arr(fr[k], x0), arr(fr[k + 1], x0), arr(fr[k + 2], x0), arr(fr[k + 3], x0)],
-                [p.cos_w[k], p.cos_w[k + 1], p.cos_w[k + 2], p.cos_w[k + 3]],
-                [p.sin_w[k], p.sin_w[k + 1], p.sin_w[k + 2], p.sin_w[k + 3]],
-                &mut c,
-                &mut s,
-                &mut sum,
-                &mut vmax,
-            );
-            k += 4;
-        }
-        match n - k {
-            3 => accumulate::<T, B, 3>(
-                [arr(fr[k], x0), arr(fr[k + 1], x0), arr(fr[k + 2], x0)],
-                [p.cos_w[k], p.cos_w[k + 1], p.cos_w[k + 2]],
-                [p.sin_w[k], p.sin_w[k + 1], p.sin_w[k + 2]],
-                &mut c,
-                &mut s,
-                &mut sum,
-                &mut vmax,
-            ),
-            2 => accumulate::<T, B, 2>(
-                [arr(fr[k], x0), arr(fr[k + 1], x0)],
-                [p.cos_w[k], p.cos_w[k + 1]],
-                [p.sin_w[k], p.sin_w[k + 1]],
-                &mut c,
-                &mut s,
-                &mut sum,
-                &mut vmax,
-            ),
-            1 => accumulate::<T, B, 1>(
-                [arr(fr[k], x0)],
-                [p.cos_w[k]],
-                [p.sin_w[k]],
-                &mut c,
-                &mut s,
-                &mut sum,
-                &mut vmax,
-            ),
-            _ => {}
-        }
-        let w = &mut wr[fi];
+        let (c, s, sum) = frequency_sums::<T, B>(p, fr, x0, &mut out.vmax);
+        let w = &mut out.wr[fi];
+        let least = &mut out.c2s2_least;
         let mut c2s2 = [0.0f32; B];
         for j in 0..B {
             c2s2[j] = c[j] * c[j] + s[j] * s[j];
-            c2s2_least[j] = if c2s2[j] < c2s2_least[j] { c2s2[j] } else { c2s2_least[j] };
+            least[j] = if c2s2[j] < least[j] { c2s2[j] } else { least[j] };
             let ph = atan2(s[j], c[j]) - p.offset;
             let ph = wrap_positive(ph);
             w[j] = if ph >= TAU { ph - TAU } else { ph };
         }
         if fused {
             for j in 0..B {
-                wt[fi][j] = c2s2[j] * b_scale_sq;
+                out.wt[fi][j] = c2s2[j] * b_scale_sq;
             }
         }
         // Outside the loop: a conditional store inside it became masked stores.
         if fi == p.hi {
-            c2s2_hi = c2s2;
-            sum_hi = sum;
+            out.c2s2_hi = c2s2;
+            out.sum_hi = sum;
         }
     }
+    out
+}
 
-    // Temporal unwrapping.
-    let mut abs = [0.0f32; B];
-    let mut order = [0.0f32; B];
-    let mut beats = [[0.0f32; B]; 3];
+/// Unwraps one block with the fused decoder and runs its confidence test, writing the
+/// confidence (and residuals, when wanted) of pixels `x0..x0+B`.
+#[inline(always)]
+fn unwrap_fused<const B: usize, const NF: usize>(
+    p: &DecodePlan,
+    fr: &mut FusedSlices<'_>,
+    sums: &BlockSums<B, NF>,
+    x0: usize,
+    u: &mut Unwrapped<B>,
+) {
+    let nf = p.nfreq;
+    let (mut margin, mut resid) = ([0f32; B], [0f32; B]);
+    fr.plan.unwrap_block::<B>(
+        &sums.wr[..nf],
+        &sums.wt[..nf],
+        &mut u.abs,
+        &mut u.order,
+        &mut margin,
+        &mut resid,
+    );
+    if let Some(rs) = fr.resid.as_deref_mut() {
+        *arr_mut::<f32, B>(rs, x0) = resid;
+    }
+    let conf: &mut [f32; B] = arr_mut(fr.confidence, x0);
+    match fr.llr {
+        Some((k, min)) => {
+            for j in 0..B {
+                u.llr[j] = margin[j] * k;
+                conf[j] = wrong_order_probability(u.llr[j]);
+                u.confident[j] = u.llr[j] >= min; // false for NaN too
+            }
+        }
+        None => *conf = margin,
+    }
+}
+
+/// Unwraps one block temporally by the plan's scheme; orders and beats are kept only when
+/// `INTER`.
+#[inline(always)]
+fn unwrap_temporal<const B: usize, const NF: usize, const INTER: bool>(
+    p: &DecodePlan,
+    wr: &[[f32; B]; NF],
+    u: &mut Unwrapped<B>,
+) {
     const INV_TAU: f32 = 1.0 / TAU;
-    // The fused confidence test (true where it passes or is not run).
-    let mut confident = [true; B];
-    // Its confidence `Λ` (nats), when it is run.
-    let mut llr = [f32::INFINITY; B];
-    if let Some(fr) = out.fused.as_mut() {
-        let nf = p.nfreq;
-        let (mut margin, mut resid) = ([0f32; B], [0f32; B]);
-        fr.plan.unwrap_block::<B>(
-            &wr[..nf],
-            &wt[..nf],
-            &mut abs,
-            &mut order,
-            &mut margin,
-            &mut resid,
-        );
-        if let Some(rs) = fr.resid.as_deref_mut() {
-            *arr_mut::<f32, B>(rs, x0) = resid;
+    let (abs, order) = (&mut u.abs, &mut u.order);
+    match &p.scheme {
+        Scheme::Heterodyne3 { idx, swap, .. } => {
+            let [r12, r1] = p.het;
+            let (w1, w2, w3) = (&wr[idx[0]], &wr[idx[1]], &wr[idx[2]]);
+            let swap = *swap;
+            let [b12, b23, b123] = &mut u.beats;
+            for j in 0..B {
+                let p12 = wrap_positive(w1[j] - w2[j]); // eq. 16
+                let p23 = wrap_positive(w2[j] - w3[j]); // eq. 17
+                let d = if swap { p23 - p12 } else { p12 - p23 };
+                let p123 = wrap_positive(d); // eq. 18
+                let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
+                let u12 = p12 + TAU * k12; // eq. 23
+                let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
+                abs[j] = w1[j] + TAU * k1; // eq. 25
+                if INTER {
+                    order[j] = k1;
+                    b12[j] = p12;
+                    b23[j] = p23;
+                    b123[j] = p123;
+                }
+            }
         }
-        let conf: &mut [f32; B] = arr_mut(fr.confidence, x0);
-        match fr.llr {
-            Some((k, min)) => {
-                for j in 0..B {
-                    llr[j] = margin[j] * k;
-                    conf[j] = wrong_order_probability(llr[j]);
-                    confident[j] = llr[j] >= min; // false for NaN too
+        Scheme::Heterodyne2 { idx, .. } => {
+            let r1 = p.het[1];
+            let (w1, w2) = (&wr[idx[0]], &wr[idx[1]]);
+            let b12 = &mut u.beats[0];
+            for j in 0..B {
+                let p12 = wrap_positive(w1[j] - w2[j]);
+                let k1 = round((r1 * p12 - w1[j]) * INV_TAU);
+                abs[j] = w1[j] + TAU * k1;
+                if INTER {
+                    order[j] = k1;
+                    b12[j] = p12;
                 }
             }
-            None => *conf = margin,
         }
-    } else {
-        match &p.scheme {
-            Scheme::Heterodyne3 { idx, swap, .. } => {
-                let [r12, r1] = p.het;
-                let (w1, w2, w3) = (&wr[idx[0]], &wr[idx[1]], &wr[idx[2]]);
-                let swap = *swap;
-                let [b12, b23, b123] = &mut beats;
+        Scheme::Hierarchical { levels, .. } => {
+            *abs = wr[levels[0]];
+            for (l, &li) in levels.iter().enumerate().skip(1) {
+                let ratio = p.hier_ratios[l];
+                let wl = &wr[li];
                 for j in 0..B {
-                    let p12 = wrap_positive(w1[j] - w2[j]); // eq. 16
-                    let p23 = wrap_positive(w2[j] - w3[j]); // eq. 17
-                    let d = if swap { p23 - p12 } else { p12 - p23 };
-                    let p123 = wrap_positive(d); // eq. 18
-                    let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
-                    let u12 = p12 + TAU * k12; // eq. 23
-                    let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
-                    abs[j] = w1[j] + TAU * k1; // eq. 25
+                    let k = round((ratio * abs[j] - wl[j]) * INV_TAU);
+                    abs[j] = wl[j] + TAU * k;
                     if INTER {
-                        order[j] = k1;
-                        b12[j] = p12;
-                        b23[j] = p23;
-                        b123[j] = p123;
-                    }
-                }
-            }
-            Scheme::Heterodyne2 { idx, .. } => {
-                let r1 = p.het[1];
-                let (w1, w2) = (&wr[idx[0]], &wr[idx[1]]);
-                let b12 = &mut beats[0];
-                for j in 0..B {
-                    let p12 = wrap_positive(w1[j] - w2[j]);
-                    let k1 = round((r1 * p12 - w1[j]) * INV_TAU);
-                    abs[j] = w1[j] + TAU * k1;
-                    if INTER {
-                        order[j] = k1;
-                        b12[j] = p12;
-                    }
-                }
-            }
-            Scheme::Hierarchical { levels, .. } => {
-                abs = wr[levels[0]];
-                for (l, &li) in levels.iter().enumerate().skip(1) {
-                    let ratio = p.hier_ratios[l];
-                    let wl = &wr[li];
-                    for j in 0..B {
-                        let k = round((ratio * abs[j] - wl[j]) * INV_TAU);
-                        abs[j] = wl[j] + TAU * k;
-                        if INTER {
-                            order[j] = k;
-                        }
+                        order[j] = k;
                     }
                 }
             }
         }
     }
+}
 
+/// Writes the phase, modulation and mask of pixels `x0..x0+B`; returns which pixels were
+/// measured (modulated enough, unsaturated, bright enough), kept by the confidence test or not.
+#[inline(always)]
+fn write_block<const B: usize, const NF: usize>(
+    p: &DecodePlan,
+    sums: &BlockSums<B, NF>,
+    u: &Unwrapped<B>,
+    out: &mut RowOut<'_>,
+    x0: usize,
+) -> [bool; B] {
     let phase: &mut [f32; B] = arr_mut(out.phase, x0);
     let modulation: &mut [f32; B] = arr_mut(out.modulation, x0);
     let mask: &mut [u8; B] = arr_mut(out.mask, x0);
     let mut measured = [false; B];
     // Branch-free: `&` (not `&&`) and selects on values, so this loop vectorises.
     for j in 0..B {
-        measured[j] =
-            (c2s2_least[j] >= p.c2s2_min) & (vmax[j] < p.saturation) & (sum_hi[j] >= p.sum_min);
-        let valid = measured[j] & confident[j];
-        phase[j] = if valid { abs[j] } else { f32::NAN };
-        modulation[j] = c2s2_hi[j].sqrt() * p.b_scale;
+        measured[j] = (sums.c2s2_least[j] >= p.c2s2_min)
+            & (sums.vmax[j] < p.saturation)
+            & (sums.sum_hi[j] >= p.sum_min);
+        let valid = measured[j] & u.confident[j];
+        phase[j] = if valid { u.abs[j] } else { f32::NAN };
+        modulation[j] = sums.c2s2_hi[j].sqrt() * p.b_scale;
         mask[j] = u8::from(valid).wrapping_neg();
     }
-    if fused {
-        let (mut v, mut f, mut doubtful) = (0u32, 0u32, 0u32);
+    measured
+}
+
+/// Adds the fused confidence test's findings on pixels `x0..x0+B` to the row's counts.
+#[inline(always)]
+fn count_fused<const B: usize>(
+    measured: &[bool; B],
+    u: &Unwrapped<B>,
+    out: &mut RowOut<'_>,
+    x0: usize,
+) {
+    let (confident, llr) = (&u.confident, &u.llr);
+    let (mut v, mut f, mut doubtful) = (0u32, 0u32, 0u32);
+    for j in 0..B {
+        v += u32::from(measured[j]);
+        f += u32::from(measured[j] & !confident[j]);
+        // `!(Λ >= cap)`: NaN is binned (as never kept) too.
+        doubtful += u32::from(measured[j] & !(llr[j] >= LLR_BINNED));
+    }
+    let c = &mut *out.counts;
+    c.valid += v as usize;
+    c.flagged += f as usize;
+    // Most pixels are far from doubtful: only the rare ones are binned one by one.
+    c.hist.add_above(u64::from(v - doubtful));
+    if doubtful > 0 {
+        let conf: &[f32; B] = arr(out.fused.as_ref().expect("fused").confidence, x0);
         for j in 0..B {
-            v += u32::from(measured[j]);
-            f += u32::from(measured[j] & !confident[j]);
-            // `!(Λ >= cap)`: NaN is binned (as never kept) too.
-            doubtful += u32::from(measured[j] & !(llr[j] >= LLR_BINNED));
-        }
-        let c = &mut *out.counts;
-        c.valid += v as usize;
-        c.flagged += f as usize;
-        // Most pixels are far from doubtful: only the rare ones are binned one by one.
-        c.hist.add_above(u64::from(v - doubtful));
-        if doubtful > 0 {
-            let conf: &[f32; B] = arr(out.fused.as_ref().expect("fused").confidence, x0);
-            for j in 0..B {
-                if measured[j] && !(llr[j] >= LLR_BINNED) {
-                    c.hist.add(llr[j], conf[j]);
-                }
+            if measured[j] && !(llr[j] >= LLR_BINNED) {
+                c.hist.add(llr[j], conf[j]);
             }
         }
     }
+}
+
+/// Writes the intermediates of pixels `x0..x0+B`: wrapped phases, beats, orders and the
+/// background of `n`-step frequency `hi`.
+#[inline(always)]
+fn write_inter<const B: usize, const NF: usize>(
+    ir: &mut InterRow<'_>,
+    sums: &BlockSums<B, NF>,
+    u: &Unwrapped<B>,
+    n: usize,
+    x0: usize,
+) {
+    for (fi, dst) in ir.wrapped.iter_mut().enumerate() {
+        *arr_mut::<f32, B>(dst, x0) = sums.wr[fi];
+    }
+    for (bi, dst) in ir.beats.iter_mut().enumerate() {
+        *arr_mut::<f32, B>(dst, x0) = u.beats[bi];
+    }
+    *arr_mut::<f32, B>(ir.order, x0) = u.order;
+    let bg: &mut [f32; B] = arr_mut(ir.background, x0);
+    let inv_n = 1.0 / n as f32;
+    for j in 0..B {
+        bg[j] = sums.sum_hi[j] * inv_n;
+    }
+}
+
+/// Decodes pixels `x0..x0+B` of one row.
+///
+/// `NF` ≥ the plan's frequency count sizes the wrapped-phase rows; `INTER` says whether
+/// `out.inter` is set (so beats and orders are only kept when they are written out).
+#[inline(always)]
+fn block<T: Sample, const B: usize, const NF: usize, const INTER: bool>(
+    p: &DecodePlan,
+    rows: &[&[T]],
+    x0: usize,
+    out: &mut RowOut<'_>,
+) {
+    let fused = out.fused.is_some();
+    let sums = block_sums::<T, B, NF>(p, rows, x0, fused);
+    let mut u = Unwrapped {
+        abs: [0.0f32; B],
+        order: [0.0f32; B],
+        beats: [[0.0f32; B]; 3],
+        confident: [true; B],
+        llr: [f32::INFINITY; B],
+    };
+    if let Some(fr) = out.fused.as_mut() {
+        unwrap_fused(p, fr, &sums, x0, &mut u);
+    } else {
+        unwrap_temporal::<B, NF, INTER>(p, &sums.wr, &mut u);
+    }
+    let measured = write_block(p, &sums, &u, out, x0);
+    if fused {
+        count_fused(&measured, &u, out, x0);
+    }
     if let Some(ir) = out.inter.as_mut().filter(|_| INTER) {
-        for (fi, dst) in ir.wrapped.iter_mut().enumerate() {
-            *arr_mut::<f32, B>(dst, x0) = wr[fi];
-        }
-        for (bi, dst) in ir.beats.iter_mut().enumerate() {
-            *arr_mut::<f32, B>(dst, x0) = beats[bi];
-        }
-        *arr_mut::<f32, B>(ir.order, x0) = order;
-        let bg: &mut [f32; B] = arr_mut(ir.background, x0);
-        let inv_n = 1.0 / n as f32;
-        for j in 0..B {
-            bg[j] = sum_hi[j] * inv_n;
-        }
+        write_inter(ir, &sums, &u, p.steps, x0);
     }
 }
 

@@ -477,46 +477,14 @@ impl Ftp {
     ) -> Result<FtpResult, FtpError> {
         let (w, h) = (self.width, self.height);
         let n = w * h;
-        if frame.len() != n {
-            return Err(FtpError::Shape(format!(
-                "frame has {} values, plan is {w}x{h} = {n}",
-                frame.len()
-            )));
-        }
-        if mask.is_some_and(|m| m.len() != n) || second.is_some_and(|(s, _)| s.len() != n) {
-            return Err(FtpError::Shape(format!("mask/second frame size differs from {w}x{h}")));
-        }
-        if w < 8 || h < 8 {
-            return Err(FtpError::Shape(format!("frame {w}x{h} is too small (need 8x8)")));
-        }
+        self.check_shape(frame, mask, second)?;
         let mut warnings = Vec::new();
         let scale_second = match second {
             Some((_, ZeroOrder::PiShifted)) => 0.5,
             _ => 1.0,
         };
         let second = second.map(|(s, _)| (s, scale_second));
-        let stats = self.stats(frame, mask, second, saturation);
-        let count = stats.count;
-        let mean = if count > 0 { stats.sum / count as f64 } else { 0.0 };
-        let std =
-            if count > 0 { (stats.sum2 / count as f64 - mean * mean).max(0.0).sqrt() } else { 0.0 };
-        if count < 64 || std <= 0.5 {
-            return Err(FtpError::Blank { std: std as f32, valid: count });
-        }
-        if stats.saturated > 0 {
-            let frac = stats.saturated as f64 / count as f64;
-            if frac > 0.001 {
-                warnings.push(format!(
-                    "{:.2}% of valid pixels are saturated (>= {saturation}); their fringes are clipped",
-                    100.0 * frac
-                ));
-            }
-        }
-        // Zero-order cancellation: subtract the mean of the frame, or of the scaled difference.
-        let offset = match second {
-            Some(_) => (stats.sum_diff / count as f64) as f32,
-            None => mean as f32,
-        };
+        let (count, offset) = self.zero_order(frame, mask, second, saturation, &mut warnings)?;
         if !(0.0..=MAX_MARGIN).contains(&params.margin) {
             return Err(FtpError::Parameter(format!(
                 "margin {} must be between 0 and {MAX_MARGIN} of each side",
@@ -543,9 +511,115 @@ impl Ftp {
         let mut modulation = vec![0f32; n.max(spectrum_len)];
         let profile = self.rows_forward(p, &input, &mut wrapped, &mut modulation);
         let (re, im) = (&wrapped[..spectrum_len], &modulation[..spectrum_len]);
+        let (center, radius, peak_ratio) = self.window(p, re, im, &profile, params)?;
+        let padded_window = WindowInfo { shape: params.window, center, radius };
 
-        // Lobe detection: row power profile peak away from DC (in padded bins).
+        // Band of columns the window touches.
+        let u_lo = ((center[0] - radius[0]).floor().max(0.0)) as usize;
+        let u_hi = ((center[0] + radius[0]).ceil() as usize).min(hw - 1);
+        let band = self.filter_band(p, re, im, u_lo, u_hi, &padded_window);
+        let spectrum = params.spectrum.then(|| self.display_spectrum(&input, params.margin));
+        let pass = InversePass {
+            band: &band,
+            cols: [u_lo, u_hi],
+            carrier: [center[0] / pw as f32, center[1] / ph as f32],
+            remove_carrier: params.remove_carrier,
+            all_valid: count == n,
+        };
+        self.rows_inverse(p, &input, &pass, &mut wrapped[..n], &mut modulation[..n]);
+        for v in [&mut wrapped, &mut modulation] {
+            v.truncate(n);
+            v.shrink_to_fit();
+        }
         let scale = geom.scale();
+        let window = WindowInfo {
+            shape: params.window,
+            center: [center[0] / scale[0], center[1] / scale[1]],
+            radius: [radius[0] / scale[0], radius[1] / scale[1]],
+        };
+        Ok(FtpResult {
+            wrapped: Grid::from_vec(w, h, wrapped).expect("size"),
+            modulation: Grid::from_vec(w, h, modulation).expect("size"),
+            window,
+            carrier: pass.carrier,
+            peak_ratio,
+            spectrum,
+            transform: [pw, ph],
+            warnings,
+        })
+    }
+
+    /// Checks that `frame`, `mask` and `second` are all of this plan's size, at least 8×8.
+    fn check_shape(
+        &self,
+        frame: &[f32],
+        mask: Option<&[bool]>,
+        second: Option<(&[f32], ZeroOrder)>,
+    ) -> Result<(), FtpError> {
+        let (w, h) = (self.width, self.height);
+        let n = w * h;
+        if frame.len() != n {
+            return Err(FtpError::Shape(format!(
+                "frame has {} values, plan is {w}x{h} = {n}",
+                frame.len()
+            )));
+        }
+        if mask.is_some_and(|m| m.len() != n) || second.is_some_and(|(s, _)| s.len() != n) {
+            return Err(FtpError::Shape(format!("mask/second frame size differs from {w}x{h}")));
+        }
+        if w < 8 || h < 8 {
+            return Err(FtpError::Shape(format!("frame {w}x{h} is too small (need 8x8)")));
+        }
+        Ok(())
+    }
+
+    /// The valid pixel count and the zero-order offset (the mean of the frame, or of the scaled
+    /// difference with `second`); fails on a blank frame, warns when many pixels saturate.
+    fn zero_order(
+        &self,
+        frame: &[f32],
+        mask: Option<&[bool]>,
+        second: Option<(&[f32], f32)>,
+        saturation: f32,
+        warnings: &mut Vec<String>,
+    ) -> Result<(usize, f32), FtpError> {
+        let stats = self.stats(frame, mask, second, saturation);
+        let count = stats.count;
+        let mean = if count > 0 { stats.sum / count as f64 } else { 0.0 };
+        let std =
+            if count > 0 { (stats.sum2 / count as f64 - mean * mean).max(0.0).sqrt() } else { 0.0 };
+        if count < 64 || std <= 0.5 {
+            return Err(FtpError::Blank { std: std as f32, valid: count });
+        }
+        if stats.saturated > 0 {
+            let frac = stats.saturated as f64 / count as f64;
+            if frac > 0.001 {
+                warnings.push(format!(
+                    "{:.2}% of valid pixels are saturated (>= {saturation}); their fringes are clipped",
+                    100.0 * frac
+                ));
+            }
+        }
+        let offset = match second {
+            Some(_) => (stats.sum_diff / count as f64) as f32,
+            None => mean as f32,
+        };
+        Ok((count, offset))
+    }
+
+    /// The filter window in padded bins, `(centre, radius, peak ratio)`: the caller's centre and
+    /// radius when given (checked), else the detected lobe (the peak of the row power `profile`
+    /// away from DC) and its extent.
+    fn window(
+        &self,
+        p: &Plans,
+        re: &[f32],
+        im: &[f32],
+        profile: &[f64],
+        params: &FtpParams,
+    ) -> Result<([f32; 2], [f32; 2], f32), FtpError> {
+        let (w, h) = (self.width, self.height);
+        let scale = p.geom.scale();
         let (center, peak_ratio) = match params.center {
             Some(c) => {
                 if !(c[0] > 0.0 && c[0] < (w / 2 + 1) as f32 && c[1].abs() < h as f32 / 2.0) {
@@ -559,7 +633,7 @@ impl Ftp {
                 }
                 ([c[0] * scale[0], c[1] * scale[1]], f32::INFINITY)
             }
-            None => self.detect(p, re, im, &profile, params.min_peak_ratio)?,
+            None => self.detect(p, re, im, profile, params.min_peak_ratio)?,
         };
         let radius = match params.radius {
             Some(r) => {
@@ -571,74 +645,54 @@ impl Ftp {
                 }
                 [r[0] * scale[0], r[1] * scale[1]]
             }
-            None => self.lobe_extent(p, re, im, &profile, center, params.window),
+            None => self.lobe_extent(p, re, im, profile, center, params.window),
         };
-        let padded_window = WindowInfo { shape: params.window, center, radius };
+        Ok((center, radius, peak_ratio))
+    }
 
-        // Band of columns the window touches.
-        let u_lo = ((center[0] - radius[0]).floor().max(0.0)) as usize;
-        let u_hi = ((center[0] + radius[0]).ceil() as usize).min(hw - 1);
-        let band = self.filter_band(p, re, im, u_lo, u_hi, &padded_window);
-        let spectrum = params.spectrum.then(|| self.display_spectrum(&input, params.margin));
-
-        // Inverse row FFTs of the frame's rows, phase and modulation of the cropped rows, row by
-        // row (overwriting the half spectrum).
-        let carrier = [center[0] / pw as f32, center[1] / ph as f32];
+    /// The last pass: inverse row FFTs of the filtered `pass.band`, then the phase and
+    /// modulation of each frame row (the padded row cropped) into `wrapped` and `modulation`.
+    fn rows_inverse(
+        &self,
+        p: &Plans,
+        input: &Input<'_>,
+        pass: &InversePass<'_>,
+        wrapped: &mut [f32],
+        modulation: &mut [f32],
+    ) {
+        let (w, pw, ph) = (input.width, p.geom.pw, p.geom.ph);
+        let [u_lo, u_hi] = pass.cols;
+        let carrier = pass.carrier;
         let norm = 2.0 / ((pw * ph) as f32);
-        let remove = params.remove_carrier;
-        let all_valid = count == n;
         let scratch_len = p.row_inv.get_inplace_scratch_len();
         let zero = Complex32::new(0.0, 0.0);
-        let (left, top) = (geom.left, geom.top);
-        wrapped[..n]
-            .par_chunks_mut(w)
-            .zip(modulation[..n].par_chunks_mut(w))
-            .enumerate()
-            .for_each_init(
-                || (vec![zero; pw], vec![zero; scratch_len]),
-                |(g, scratch), (y, (ph_row, md))| {
-                    // Only the band is non-zero in this row's spectrum.
-                    g.fill(zero);
-                    for (b, dst) in g[u_lo..=u_hi].chunks_mut(BAND_LANES).enumerate() {
-                        let src = (b * ph + top + y) * BAND_LANES;
-                        dst.copy_from_slice(&band[src..src + dst.len()]);
-                    }
-                    p.row_inv.process_with_scratch(g, scratch);
-                    let cy = 2.0 * PI * carrier[1] * y as f32;
-                    let rows = y * w..(y + 1) * w;
-                    // Pixels to blank: none when every pixel counted as valid.
-                    let check =
-                        (!all_valid).then(|| (&frame[rows.clone()], mask.map(|m| &m[rows])));
-                    phase_row(
-                        self.simd,
-                        &g[left..left + w],
-                        check,
-                        norm,
-                        remove.then_some([2.0 * PI * carrier[0], cy]),
-                        ph_row,
-                        md,
-                    );
-                },
-            );
-        for v in [&mut wrapped, &mut modulation] {
-            v.truncate(n);
-            v.shrink_to_fit();
-        }
-        let window = WindowInfo {
-            shape: params.window,
-            center: [center[0] / scale[0], center[1] / scale[1]],
-            radius: [radius[0] / scale[0], radius[1] / scale[1]],
-        };
-        Ok(FtpResult {
-            wrapped: Grid::from_vec(w, h, wrapped).expect("size"),
-            modulation: Grid::from_vec(w, h, modulation).expect("size"),
-            window,
-            carrier,
-            peak_ratio,
-            spectrum,
-            transform: [pw, ph],
-            warnings,
-        })
+        let (left, top) = (p.geom.left, p.geom.top);
+        wrapped.par_chunks_mut(w).zip(modulation.par_chunks_mut(w)).enumerate().for_each_init(
+            || (vec![zero; pw], vec![zero; scratch_len]),
+            |(g, scratch), (y, (ph_row, md))| {
+                // Only the band is non-zero in this row's spectrum.
+                g.fill(zero);
+                for (b, dst) in g[u_lo..=u_hi].chunks_mut(BAND_LANES).enumerate() {
+                    let src = (b * ph + top + y) * BAND_LANES;
+                    dst.copy_from_slice(&pass.band[src..src + dst.len()]);
+                }
+                p.row_inv.process_with_scratch(g, scratch);
+                let cy = 2.0 * PI * carrier[1] * y as f32;
+                let rows = y * w..(y + 1) * w;
+                // Pixels to blank: none when every pixel counted as valid.
+                let check = (!pass.all_valid)
+                    .then(|| (&input.frame[rows.clone()], input.mask.map(|m| &m[rows])));
+                phase_row(
+                    self.simd,
+                    &g[left..left + w],
+                    check,
+                    norm,
+                    pass.remove_carrier.then_some([2.0 * PI * carrier[0], cy]),
+                    ph_row,
+                    md,
+                );
+            },
+        );
     }
 
     /// Statistics of the valid pixels, in parallel over fixed bands of rows and summed in band
@@ -1021,6 +1075,20 @@ const ROW_GROUP: usize = 16;
 
 /// Adjacent band columns filtered per task: 8 complex values are one 64-byte cache line.
 const BAND_LANES: usize = 8;
+
+/// What the last pass takes from the filtered spectrum.
+struct InversePass<'a> {
+    /// The filtered band, block-major as [`Ftp::filter_band`] leaves it.
+    band: &'a [Complex32],
+    /// The band's first and last columns `u_lo`, `u_hi` (padded bins).
+    cols: [usize; 2],
+    /// The carrier in cycles per padded pixel, `(u/PW, v/PH)`.
+    carrier: [f32; 2],
+    /// Whether the carrier's linear phase is subtracted.
+    remove_carrier: bool,
+    /// Whether every pixel counted as valid (so none are blanked).
+    all_valid: bool,
+}
 
 /// The frame as the row FFTs read it: zero order removed, invalid pixels zeroed.
 struct Input<'a> {

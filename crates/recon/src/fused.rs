@@ -240,6 +240,8 @@ impl FusedPlan {
         }
     }
 
+    /// [`FusedPlan::unwrap_block`] at fixed sizes: `N` frequencies, `D = N − 1` lattice
+    /// dimensions, `K = 3^D` candidate offsets.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn block_nd<const N: usize, const D: usize, const K: usize, const B: usize>(
@@ -251,16 +253,8 @@ impl FusedPlan {
         margin: &mut [f32; B],
         resid: &mut [f32; B],
     ) {
-        let cm: [[f32; N]; D] =
-            std::array::from_fn(|a| std::array::from_fn(|i| self.coord[a * N + i]));
-        let gm: [[f32; D]; D] =
-            std::array::from_fn(|a| std::array::from_fn(|b| self.gram[a * D + b]));
-        let gb: [[f32; N]; D] =
-            std::array::from_fn(|a| std::array::from_fn(|i| self.basis[a * N + i]));
-        let fr: [f32; N] = std::array::from_fn(|i| self.freqs[i] as f32);
-        let cands: [[f32; D]; K] = std::array::from_fn(|ci| {
-            std::array::from_fn(|d| ((ci / 3usize.pow(d as u32)) % 3) as f32 - 1.0)
-        });
+        let lat = self.lattice::<N, D, K>();
+        let (gb, fr) = (&lat.gb, &lat.fr);
         // Fixed-size views: no bounds checks in the pixel loop, so it vectorises.
         let wrapped: &[[f32; B]; N] = wrapped.try_into().expect("one wrapped map per frequency");
         let weight_sq: &[[f32; B]; N] = weight_sq.try_into().expect("one weight map per frequency");
@@ -268,113 +262,22 @@ impl FusedPlan {
         let f_hi = fr[hi];
         let gb_hi: [f32; D] = std::array::from_fn(|d| gb[d][hi]);
         let eps = self.eps;
-        const INV_TAU: f32 = 1.0 / TAU;
         // Every step below is a loop over the block's pixels `j` with a fixed body, so each
         // vectorises (a per-pixel body holding the whole candidate search did not).
-        let mut u = [[0f32; B]; N];
-        for i in 0..N {
-            for j in 0..B {
-                u[i][j] = wrapped[i][j] * INV_TAU;
-            }
-        }
-        // Babai rounding: lattice coordinates c = C u, rounded point a, offset e0 = a − c.
-        let mut a = [[0f32; B]; D];
-        let mut e0 = [[0f32; B]; D];
-        for d in 0..D {
-            for j in 0..B {
-                let mut c = 0f32;
-                for i in 0..N {
-                    c += cm[d][i] * u[i][j];
-                }
-                a[d][j] = round(c);
-                e0[d][j] = a[d][j] - c;
-            }
-        }
-        // q(e0 + c) = e0ᵀG e0 + 2 cᵀ(G e0) + cᵀG c: one product G e0 per pixel, then two
-        // multiply-adds per candidate.
-        let mut g = [[0f32; B]; D];
-        let mut base = [0f32; B];
-        for x in 0..D {
-            for j in 0..B {
-                let mut r = 0f32;
-                for y in 0..D {
-                    r += gm[x][y] * e0[y][j];
-                }
-                g[x][j] = r + r;
-                base[j] += e0[x][j] * r;
-            }
-        }
-        let cc: [f32; K] = std::array::from_fn(|ci| {
-            let c = &cands[ci];
-            (0..D).map(|x| c[x] * (0..D).map(|y| gm[x][y] * c[y]).sum::<f32>()).sum()
-        });
+        let (u, a, e0) = babai::<N, D, B>(&lat.cm, wrapped);
+        let (g, base) = quadratic::<D, B>(&lat.gm, &e0);
         // Best and runner-up by min/max alone: each candidate's index is stored in the low
         // mantissa bits of its distance, so the float order is kept and the
         // winner's index comes back out of `best` (a relative perturbation below 2^-15,
         // far below the noise). Cheaper than tracking the winner with selects.
         let tag_bits = usize::BITS - (K - 1).leading_zeros();
         let keep = !((1u32 << tag_bits) - 1);
-        let mut best = [f32::INFINITY; B];
-        let mut second = [f32::INFINITY; B];
-        if D == 2 {
-            // Three frequencies (the paper's case): the nine candidates c ∈ {−1,0,1}² unrolled,
-            // so `c·g` is sums, not products (the same values as the general loop).
-            let cc9: &[f32; 9] = cc[..].try_into().expect("nine candidates for D = 2");
-            for j in 0..B {
-                let (q0, q1) = (g[0][j], g[D - 1][j]);
-                let rows = [base[j] - q1, base[j], base[j] + q1];
-                let cols = [-q0, 0.0, q0];
-                let (mut bst, mut snd) = (f32::INFINITY, f32::INFINITY);
-                for (c1, &r) in rows.iter().enumerate() {
-                    for (c0, &c) in cols.iter().enumerate() {
-                        let ci = 3 * c1 + c0;
-                        let q = (r + c) + cc9[ci];
-                        // Tagged with the two offsets in two bits each (decoded by masks).
-                        let tag = (c1 << 2 | c0) as u32;
-                        let q = f32::from_bits((q.to_bits() & keep) | tag);
-                        let hi_q = if q > bst { q } else { bst };
-                        snd = if hi_q < snd { hi_q } else { snd };
-                        bst = if q < bst { q } else { bst };
-                    }
-                }
-                best[j] = bst;
-                second[j] = snd;
-            }
-        }
-        for (ci, (cand, &ccv)) in cands.iter().zip(&cc).enumerate().filter(|_| D != 2) {
-            let tag = ci as u32;
-            for j in 0..B {
-                let mut q = base[j] + ccv;
-                for d in 0..D {
-                    q += cand[d] * g[d][j];
-                }
-                // (Float compares: a tiny negative q from rounding stays in order.)
-                let q = f32::from_bits((q.to_bits() & keep) | tag);
-                let hi_q = if q > best[j] { q } else { best[j] };
-                second[j] = if hi_q < second[j] { hi_q } else { second[j] };
-                best[j] = if q < best[j] { q } else { best[j] };
-            }
-        }
-        // The winner's offsets: base-3 digits of its index, minus one (for D = 2 two 2-bit
-        // fields).
-        let mut bd = [[0f32; B]; D];
-        if D == 2 {
-            for j in 0..B {
-                let t = best[j].to_bits() & !keep;
-                bd[0][j] = (t & 3) as f32 - 1.0;
-                bd[D - 1][j] = (t >> 2) as f32 - 1.0;
-            }
+        let (best, second) = if D == 2 {
+            nearest_nine::<D, K, B>(&lat.cc, &g, &base, keep)
         } else {
-            for j in 0..B {
-                let mut idx = (best[j].to_bits() & !keep) as f32;
-                for d in 0..D {
-                    // floor(idx / 3) for a small non-negative integer idx.
-                    let q3 = round((idx - 1.0) * (1.0 / 3.0));
-                    bd[d][j] = idx - 3.0 * q3 - 1.0;
-                    idx = q3;
-                }
-            }
-        }
+            nearest::<N, D, K, B>(&lat, &g, &base, keep)
+        };
+        let bd = winner_offsets::<D, B>(&best, keep);
         // Orders of every frequency, then the weighted fit.
         for j in 0..B {
             let mut k = [0f32; N];
@@ -408,6 +311,28 @@ impl FusedPlan {
         }
     }
 
+    /// This plan's matrices at the fixed sizes of [`FusedPlan::block_nd`].
+    #[inline(always)]
+    fn lattice<const N: usize, const D: usize, const K: usize>(&self) -> Lattice<N, D, K> {
+        let gm: [[f32; D]; D] =
+            std::array::from_fn(|a| std::array::from_fn(|b| self.gram[a * D + b]));
+        let cands: [[f32; D]; K] = std::array::from_fn(|ci| {
+            std::array::from_fn(|d| ((ci / 3usize.pow(d as u32)) % 3) as f32 - 1.0)
+        });
+        let cc: [f32; K] = std::array::from_fn(|ci| {
+            let c = &cands[ci];
+            (0..D).map(|x| c[x] * (0..D).map(|y| gm[x][y] * c[y]).sum::<f32>()).sum()
+        });
+        Lattice {
+            cm: std::array::from_fn(|a| std::array::from_fn(|i| self.coord[a * N + i])),
+            gm,
+            gb: std::array::from_fn(|a| std::array::from_fn(|i| self.basis[a * N + i])),
+            fr: std::array::from_fn(|i| self.freqs[i] as f32),
+            cands,
+            cc,
+        }
+    }
+
     /// Decodes whole images: `wrapped[i]` and modulation `weight[i]` per frequency (capture order), each
     /// `out.*.len()` long. Runs on both cores, AVX2 when the CPU has it.
     ///
@@ -436,6 +361,165 @@ impl FusedPlan {
                 run_chunk_on(SimdPath::detect(), self, wrapped, weight, start, ph, or, mg, rs);
             });
     }
+}
+
+/// [`FusedPlan`]'s matrices at fixed sizes: `N` frequencies, `D = N − 1` lattice dimensions,
+/// `K = 3^D` candidate offsets.
+struct Lattice<const N: usize, const D: usize, const K: usize> {
+    /// `C`: the lattice coordinates of `−P u`.
+    cm: [[f32; N]; D],
+    /// The Gram matrix `G` of the reduced basis.
+    gm: [[f32; D]; D],
+    /// The integer basis vectors `g_d`.
+    gb: [[f32; N]; D],
+    /// The frequencies, capture order.
+    fr: [f32; N],
+    /// The candidate offsets `c ∈ {−1, 0, 1}^D`: digit `d` of candidate `ci` is base-3 digit
+    /// `d` of `ci`, minus one.
+    cands: [[f32; D]; K],
+    /// `cᵀG c` of each candidate.
+    cc: [f32; K],
+}
+
+/// Babai rounding of one block: the wrapped phases in cycles `u`, the lattice coordinates
+/// `c = C u` rounded to `a`, and the offset `e0 = a − c`.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn babai<const N: usize, const D: usize, const B: usize>(
+    cm: &[[f32; N]; D],
+    wrapped: &[[f32; B]; N],
+) -> ([[f32; B]; N], [[f32; B]; D], [[f32; B]; D]) {
+    const INV_TAU: f32 = 1.0 / TAU;
+    let mut u = [[0f32; B]; N];
+    for i in 0..N {
+        for j in 0..B {
+            u[i][j] = wrapped[i][j] * INV_TAU;
+        }
+    }
+    let mut a = [[0f32; B]; D];
+    let mut e0 = [[0f32; B]; D];
+    for d in 0..D {
+        for j in 0..B {
+            let mut c = 0f32;
+            for i in 0..N {
+                c += cm[d][i] * u[i][j];
+            }
+            a[d][j] = round(c);
+            e0[d][j] = a[d][j] - c;
+        }
+    }
+    (u, a, e0)
+}
+
+/// The parts of the distance `q(e0 + c) = e0ᵀG e0 + 2 cᵀ(G e0) + cᵀG c` that do not depend
+/// on the candidate `c`: `(2 G e0, e0ᵀG e0)`, one product `G e0` per pixel, so each candidate
+/// then costs two multiply-adds.
+#[inline(always)]
+fn quadratic<const D: usize, const B: usize>(
+    gm: &[[f32; D]; D],
+    e0: &[[f32; B]; D],
+) -> ([[f32; B]; D], [f32; B]) {
+    let mut g = [[0f32; B]; D];
+    let mut base = [0f32; B];
+    for x in 0..D {
+        for j in 0..B {
+            let mut r = 0f32;
+            for y in 0..D {
+                r += gm[x][y] * e0[y][j];
+            }
+            g[x][j] = r + r;
+            base[j] += e0[x][j] * r;
+        }
+    }
+    (g, base)
+}
+
+/// The best and runner-up tagged distances for three frequencies (the paper's case, `D = 2`):
+/// the nine candidates `c ∈ {−1,0,1}²` unrolled, so `c·g` is sums, not products (the same
+/// values as [`nearest`]). Tagged with the two offsets in two bits each.
+#[inline(always)]
+fn nearest_nine<const D: usize, const K: usize, const B: usize>(
+    cc: &[f32; K],
+    g: &[[f32; B]; D],
+    base: &[f32; B],
+    keep: u32,
+) -> ([f32; B], [f32; B]) {
+    let mut best = [f32::INFINITY; B];
+    let mut second = [f32::INFINITY; B];
+    let cc9: &[f32; 9] = cc[..].try_into().expect("nine candidates for D = 2");
+    for j in 0..B {
+        let (q0, q1) = (g[0][j], g[D - 1][j]);
+        let rows = [base[j] - q1, base[j], base[j] + q1];
+        let cols = [-q0, 0.0, q0];
+        let (mut bst, mut snd) = (f32::INFINITY, f32::INFINITY);
+        for (c1, &r) in rows.iter().enumerate() {
+            for (c0, &c) in cols.iter().enumerate() {
+                let ci = 3 * c1 + c0;
+                let q = (r + c) + cc9[ci];
+                // Tagged with the two offsets in two bits each (decoded by masks).
+                let tag = (c1 << 2 | c0) as u32;
+                let q = f32::from_bits((q.to_bits() & keep) | tag);
+                let hi_q = if q > bst { q } else { bst };
+                snd = if hi_q < snd { hi_q } else { snd };
+                bst = if q < bst { q } else { bst };
+            }
+        }
+        best[j] = bst;
+        second[j] = snd;
+    }
+    (best, second)
+}
+
+/// The best and runner-up distances over every candidate, each tagged with its index.
+#[inline(always)]
+fn nearest<const N: usize, const D: usize, const K: usize, const B: usize>(
+    lat: &Lattice<N, D, K>,
+    g: &[[f32; B]; D],
+    base: &[f32; B],
+    keep: u32,
+) -> ([f32; B], [f32; B]) {
+    let mut best = [f32::INFINITY; B];
+    let mut second = [f32::INFINITY; B];
+    for (ci, (cand, &ccv)) in lat.cands.iter().zip(&lat.cc).enumerate() {
+        let tag = ci as u32;
+        for j in 0..B {
+            let mut q = base[j] + ccv;
+            for d in 0..D {
+                q += cand[d] * g[d][j];
+            }
+            // (Float compares: a tiny negative q from rounding stays in order.)
+            let q = f32::from_bits((q.to_bits() & keep) | tag);
+            let hi_q = if q > best[j] { q } else { best[j] };
+            second[j] = if hi_q < second[j] { hi_q } else { second[j] };
+            best[j] = if q < best[j] { q } else { best[j] };
+        }
+    }
+    (best, second)
+}
+
+/// The winner's offsets from the tag in `best`: base-3 digits of its index, minus one (for
+/// `D = 2` two 2-bit fields).
+#[inline(always)]
+fn winner_offsets<const D: usize, const B: usize>(best: &[f32; B], keep: u32) -> [[f32; B]; D] {
+    let mut bd = [[0f32; B]; D];
+    if D == 2 {
+        for j in 0..B {
+            let t = best[j].to_bits() & !keep;
+            bd[0][j] = (t & 3) as f32 - 1.0;
+            bd[D - 1][j] = (t >> 2) as f32 - 1.0;
+        }
+    } else {
+        for j in 0..B {
+            let mut idx = (best[j].to_bits() & !keep) as f32;
+            for d in 0..D {
+                // floor(idx / 3) for a small non-negative integer idx.
+                let q3 = round((idx - 1.0) * (1.0 / 3.0));
+                bd[d][j] = idx - 3.0 * q3 - 1.0;
+                idx = q3;
+            }
+        }
+    }
+    bd
 }
 
 crate::simd::simd_fn! {

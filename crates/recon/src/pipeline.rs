@@ -479,10 +479,62 @@ pub fn finish_timed(
     decode_seconds: f64,
 ) -> Result<ReconstructSummary, ReconError> {
     let (w, h) = (capture.frames.width, capture.frames.height);
-    let pattern = &capture.spec.pattern;
     check_output(&capture.dir, out_dir)?;
     result.warnings.extend(capture.rig_warnings.iter().cloned());
-    let d = &result.decoded;
+    check_valid(capture, &result.decoded, opts)?;
+    let mut timings =
+        StageTimes { read: capture.read_seconds, decode: decode_seconds, ..StageTimes::default() };
+    let start = std::time::Instant::now();
+    let cloud = match (&capture.rig, opts.triangulate) {
+        (Some(rig), true) => Some(triangulate_result(capture, rig, &mut result, progress)),
+        _ => None,
+    };
+    timings.triangulate = start.elapsed().as_secs_f64();
+
+    let start = std::time::Instant::now();
+    let files = output_files(capture, &result, cloud.as_ref());
+    // Write: the whole folder as one unit (staged sibling renamed into place), the files in
+    // parallel, the manifest last.
+    progress.stage("writing", files.len() as u64 + 1);
+    let staged = io::out_dir::StagedDir::new(out_dir)?;
+    {
+        use rayon::prelude::*;
+        files
+            .par_iter()
+            .with_max_len(1)
+            .try_for_each(|(name, out)| write_output(&staged, name, out, (w, h)))?;
+    }
+    progress.set(files.len() as u64);
+    timings.write = start.elapsed().as_secs_f64();
+
+    let names = output_names(&result, cloud.is_some());
+    let valid_fraction = result.decoded.valid_fraction();
+    let mut manifest = manifest(capture, &result, opts, &names, cloud.as_ref());
+    manifest.extra.insert("stage_seconds".into(), timings.to_json());
+    let manifest_bytes = manifest.to_json();
+    staged.write(MANIFEST_FILE, &manifest_bytes)?;
+    staged.commit()?;
+    progress.finish();
+
+    Ok(ReconstructSummary {
+        width: w,
+        height: h,
+        method: result.method,
+        unwrap: result.unwrap,
+        valid_fraction,
+        points: cloud.as_ref().map_or(0, |c| c.points.len()),
+        files: names,
+        warnings: result.warnings,
+        timings,
+    })
+}
+
+/// Fails with the reasons when the decoder kept no pixel at all.
+fn check_valid(
+    capture: &Capture,
+    d: &Decoded,
+    opts: &ReconstructOptions,
+) -> Result<(), ReconError> {
     if d.valid_fraction() == 0.0 {
         let saturation = opts.saturation.unwrap_or(capture.frames.full_scale());
         return Err(ReconError::NoValidPixels(crate::validity::explain_no_valid(
@@ -492,50 +544,57 @@ pub fn finish_timed(
             opts.min_modulation,
         )));
     }
-    let mut timings =
-        StageTimes { read: capture.read_seconds, decode: decode_seconds, ..StageTimes::default() };
-    let start = std::time::Instant::now();
-    let cloud: Option<Cloud> = match (&capture.rig, opts.triangulate) {
-        (Some(rig), true) => {
-            progress.stage("triangulating", 1);
-            let c = triangulate(rig, pattern, result.frequency, w, h, &d.phase, &d.modulation);
-            let vertical = pattern.orientation == crate::Orientation::Vertical;
-            if let Some(s) = sensitivity(rig, vertical, &c.points) {
-                result.extra.insert(
-                    "triangulation".into(),
-                    json!({"depth_mm_per_mrad": s.depth_mm_per_mrad,
-                           "other_orientation_depth_mm_per_mrad": s.other_orientation_depth_mm_per_mrad,
-                           "definition": "median depth change per milliradian of projector angle across the fringes"}),
-                );
-                if s.ratio() > SENSITIVITY_WARN_RATIO {
-                    let (this, other) = if vertical {
-                        ("vertical", "horizontal")
-                    } else {
-                        ("horizontal", "vertical")
-                    };
-                    result.warnings.push(format!(
-                        "{this} fringes on this rig: depth changes {:.3} mm per mrad of projector angle across them, \
-                         {:.0}x less sensitive than {other} fringes ({:.3} mm/mrad): the camera-projector baseline \
-                         runs nearly along the fringes, so every phase error becomes a large depth error; project {other} fringes",
-                        s.depth_mm_per_mrad,
-                        s.ratio(),
-                        s.other_orientation_depth_mm_per_mrad
-                    ));
-                }
-            }
-            progress.set(1);
-            Some(c)
-        }
-        _ => None,
-    };
-    timings.triangulate = start.elapsed().as_secs_f64();
+    Ok(())
+}
 
-    // The outputs, rendered PNGs first (the longest jobs start first).
-    let start = std::time::Instant::now();
+/// Triangulates the decoded phase with `rig`, noting the fringes' depth sensitivity in
+/// `result` (and warning when the other orientation would be much more sensitive).
+fn triangulate_result(
+    capture: &Capture,
+    rig: &Rig,
+    result: &mut DecodeResult,
+    progress: &mut dyn Progress,
+) -> Cloud {
+    let (w, h) = (capture.frames.width, capture.frames.height);
+    let pattern = &capture.spec.pattern;
+    progress.stage("triangulating", 1);
+    let d = &result.decoded;
+    let c = triangulate(rig, pattern, result.frequency, w, h, &d.phase, &d.modulation);
+    let vertical = pattern.orientation == crate::Orientation::Vertical;
+    if let Some(s) = sensitivity(rig, vertical, &c.points) {
+        result.extra.insert(
+            "triangulation".into(),
+            json!({"depth_mm_per_mrad": s.depth_mm_per_mrad,
+                   "other_orientation_depth_mm_per_mrad": s.other_orientation_depth_mm_per_mrad,
+                   "definition": "median depth change per milliradian of projector angle across the fringes"}),
+        );
+        if s.ratio() > SENSITIVITY_WARN_RATIO {
+            let (this, other) =
+                if vertical { ("vertical", "horizontal") } else { ("horizontal", "vertical") };
+            result.warnings.push(format!(
+                "{this} fringes on this rig: depth changes {:.3} mm per mrad of projector angle across them, \
+                 {:.0}x less sensitive than {other} fringes ({:.3} mm/mrad): the camera-projector baseline \
+                 runs nearly along the fringes, so every phase error becomes a large depth error; project {other} fringes",
+                s.depth_mm_per_mrad,
+                s.ratio(),
+                s.other_orientation_depth_mm_per_mrad
+            ));
+        }
+    }
+    progress.set(1);
+    c
+}
+
+/// The files of the output folder but the manifest, rendered PNGs first (the longest jobs
+/// start first).
+fn output_files<'a>(
+    capture: &Capture,
+    result: &'a DecodeResult,
+    cloud: Option<&'a Cloud>,
+) -> Vec<(String, Output<'a>)> {
     let d = &result.decoded;
     let f = result.frequency;
-    let relative = is_relative(&result.unwrap);
-    let phase_title = if relative {
+    let phase_title = if is_relative(&result.unwrap) {
         format!("Unwrapped phase (up to a constant 2πk), f = {f}")
     } else {
         format!("Absolute phase, f = {f}")
@@ -561,7 +620,7 @@ pub fn finish_timed(
         ("modulation.npy".into(), Output::Npy(&d.modulation)),
         ("mask.png".into(), Output::Mask(&d.mask)),
     ];
-    if let Some(c) = &cloud {
+    if let Some(c) = cloud {
         files.push(("depth.npy".into(), Output::Npy(&c.depth)));
         let comment = format!(
             "fringe {} reconstruction of {}\nx y z in mm (camera frame), quality = modulation B",
@@ -573,22 +632,11 @@ pub fn finish_timed(
     for p in &result.panels {
         files.push((p.file.clone(), Output::Npy(&p.data)));
     }
+    files
+}
 
-    // Write: the whole folder as one unit (staged sibling renamed into place), the files in
-    // parallel, the manifest last.
-    progress.stage("writing", files.len() as u64 + 1);
-    let staged = io::out_dir::StagedDir::new(out_dir)?;
-    {
-        use rayon::prelude::*;
-        files
-            .par_iter()
-            .with_max_len(1)
-            .try_for_each(|(name, out)| write_output(&staged, name, out, (w, h)))?;
-    }
-    progress.set(files.len() as u64);
-    timings.write = start.elapsed().as_secs_f64();
-
-    // Manifest.
+/// The names of the output folder's files as the manifest lists them, itself last.
+fn output_names(result: &DecodeResult, cloud: bool) -> Vec<String> {
     let mut names: Vec<String> = vec![
         "phase.npy".into(),
         "modulation.npy".into(),
@@ -596,30 +644,12 @@ pub fn finish_timed(
         "phase.png".into(),
         "modulation.png".into(),
     ];
-    if cloud.is_some() {
+    if cloud {
         names.extend(["depth.npy".into(), "points.ply".into()]);
     }
     names.extend(result.panels.iter().map(|p| p.file.clone()));
     names.push(MANIFEST_FILE.into());
-    let valid_fraction = d.valid_fraction();
-    let mut manifest = manifest(capture, &result, opts, &names, cloud.as_ref());
-    manifest.extra.insert("stage_seconds".into(), timings.to_json());
-    let manifest_bytes = manifest.to_json();
-    staged.write(MANIFEST_FILE, &manifest_bytes)?;
-    staged.commit()?;
-    progress.finish();
-
-    Ok(ReconstructSummary {
-        width: w,
-        height: h,
-        method: result.method,
-        unwrap: result.unwrap,
-        valid_fraction,
-        points: cloud.as_ref().map_or(0, |c| c.points.len()),
-        files: names,
-        warnings: result.warnings,
-        timings,
-    })
+    names
 }
 
 /// The manifest of a decode result written as `files`.

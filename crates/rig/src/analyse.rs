@@ -7,9 +7,9 @@
 use std::io::Write;
 
 use fringe_protocol::prelude::*;
-use fringe_protocol::{Message, MessageAssembler, ReplyAssembler, ReplyData};
+use fringe_protocol::{Frame, Message, MessageAssembler, ReplyAssembler, ReplyData};
 
-use crate::transcript::{self, Record};
+use crate::transcript::{self, OutRecord, Record};
 
 /// What the analyser counted.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -37,118 +37,25 @@ enum Open {
 /// Analyses `records` (in file order; line numbers count from 1), writing one line per
 /// message and reply to `o` (only the `PROBLEM` lines when `quiet`).
 pub fn analyse(records: &[Record], quiet: bool, o: &mut dyn Write) -> std::io::Result<Analysis> {
-    let mut st = Analysis::default();
-    let mut asm = MessageAssembler::new();
+    let mut a = Analyser {
+        st: Analysis::default(),
+        asm: MessageAssembler::new(),
+        canon: Vec::new(),
+        first_line: 0,
+        last: None,
+        open: Open::Closed,
+        quiet,
+    };
     let mut replies = ReplyAssembler::new();
-    let mut canon: Vec<([u8; 64], Option<[u8; 64]>)> = Vec::new();
-    let mut first_line = 0usize;
-    let mut last: Option<Message> = None;
-    let mut open = Open::Closed;
     for (line, rec) in records.iter().enumerate() {
         let line = line + 1;
         match rec {
             Record::Meta { source, scenario, .. } if !quiet => {
                 writeln!(o, "# {source} {scenario}")?;
             }
-            Record::Out(out) => {
-                let hex = match transcript::report_from_hex(&out.hex) {
-                    Ok(h) => h,
-                    Err(e) => {
-                        problem(o, &mut st, line, &format!("OUT report: {e}"))?;
-                        continue;
-                    }
-                };
-                // canonical_hex when the recorder wrote one (foreign captures may lack it).
-                let c = if out.canonical_hex.is_empty() {
-                    None
-                } else {
-                    match transcript::report_from_hex(&out.canonical_hex) {
-                        Ok(c) => Some(c),
-                        Err(e) => {
-                            problem(o, &mut st, line, &format!("canonical_hex: {e}"))?;
-                            None
-                        }
-                    }
-                };
-                if asm.is_idle() {
-                    first_line = line;
-                    canon.clear();
-                }
-                canon.push((hex, c));
-                let frame = match asm.push(&hex) {
-                    Ok(Some(f)) => f,
-                    Ok(None) => continue,
-                    Err(e) => {
-                        problem(o, &mut st, line, &format!("malformed message: {e}"))?;
-                        canon.clear();
-                        continue;
-                    }
-                };
-                st.messages += 1;
-                let h = frame.header();
-                let head = format!(
-                    "line {first_line:>4}  {} seq {:>3} flags 0x{:02x}  0x{:04x}",
-                    if h.flags.is_read() { "R" } else { "W" },
-                    h.seq,
-                    h.flags.0,
-                    frame.code()
-                );
-                let msg = match Message::from_frame(&frame) {
-                    Ok(m) => m,
-                    Err(e) => {
-                        problem(o, &mut st, first_line, &format!("{head}  {e}"))?;
-                        last = None;
-                        continue;
-                    }
-                };
-                if !quiet {
-                    writeln!(o, "{head}  {}: {}", msg.name(), describe(&msg, open))?;
-                }
-                match msg.to_frame(frame.flags(), frame.seq()) {
-                    Ok(again) => {
-                        let ours: Vec<[u8; 64]> = again.reports().collect();
-                        // Valid bytes must equal the wire bytes; with canonical_hex, all 64.
-                        let differs = |i: usize| -> bool {
-                            let n = again.valid_bytes(i);
-                            match (ours.get(i), canon.get(i)) {
-                                (Some(a), Some((raw, c))) => {
-                                    a[..n] != raw[..n] || c.is_some_and(|c| c != *a)
-                                }
-                                _ => true,
-                            }
-                        };
-                        let n = ours.len().max(canon.len());
-                        if let Some(i) = (0..n).find(|&i| differs(i)) {
-                            let rec = canon
-                                .get(i)
-                                .map(|(raw, c)| transcript::to_hex(c.as_ref().unwrap_or(raw)))
-                                .unwrap_or_default();
-                            let enc =
-                                ours.get(i).map(|r| transcript::to_hex(r)).unwrap_or_default();
-                            problem(
-                                o,
-                                &mut st,
-                                first_line,
-                                &format!(
-                                    "re-encoding differs in report {i}:\n      recorded {rec}\n      encoded  {enc}"
-                                ),
-                            )?;
-                        }
-                    }
-                    Err(e) => problem(o, &mut st, first_line, &format!("re-encoding: {e}"))?,
-                }
-                if let Message::MailboxControl(m) = &msg {
-                    open = match m {
-                        MailboxControl::Close => Open::Closed,
-                        MailboxControl::ImageLut => Open::Images,
-                        MailboxControl::PatternLut => Open::Patterns,
-                        MailboxControl::VarExpLut => Open::VarExp,
-                    };
-                }
-                last = Some(msg);
-            }
+            Record::Out(out) => a.out_record(o, line, out)?,
             Record::In(inr) => {
-                reply_record(o, &mut st, &mut replies, &last, open, quiet, line, inr)?
+                reply_record(o, &mut a.st, &mut replies, &a.last, a.open, quiet, line, inr)?
             }
             Record::Call { api, args } if !quiet => writeln!(o, "# call {api} {args}")?,
             Record::Note { text } if !quiet => writeln!(o, "# note {text}")?,
@@ -156,11 +63,151 @@ pub fn analyse(records: &[Record], quiet: bool, o: &mut dyn Write) -> std::io::R
             _ => {}
         }
     }
-    if !asm.is_idle() {
-        problem(o, &mut st, first_line, "transcript ends inside a message")?;
+    if !a.asm.is_idle() {
+        problem(o, &mut a.st, a.first_line, "transcript ends inside a message")?;
     }
-    st.reply_open = !replies.is_idle();
-    Ok(st)
+    a.st.reply_open = !replies.is_idle();
+    Ok(a.st)
+}
+
+/// The analyser's state between OUT records.
+struct Analyser {
+    /// What was counted so far.
+    st: Analysis,
+    /// Reassembles messages from OUT reports.
+    asm: MessageAssembler,
+    /// The current message's reports so far: the recorded bytes, and `canonical_hex` when the
+    /// recorder wrote one.
+    canon: Vec<([u8; 64], Option<[u8; 64]>)>,
+    /// The line of the current message's first report.
+    first_line: usize,
+    /// The last message decoded: what the next reply answers.
+    last: Option<Message>,
+    /// The mailbox state.
+    open: Open,
+    /// Only `PROBLEM` lines are written.
+    quiet: bool,
+}
+
+impl Analyser {
+    /// One OUT record (line `line`): its report added to the message being reassembled, and the
+    /// message analysed once complete.
+    fn out_record(
+        &mut self,
+        o: &mut dyn Write,
+        line: usize,
+        out: &OutRecord,
+    ) -> std::io::Result<()> {
+        let hex = match transcript::report_from_hex(&out.hex) {
+            Ok(h) => h,
+            Err(e) => return problem(o, &mut self.st, line, &format!("OUT report: {e}")),
+        };
+        // canonical_hex when the recorder wrote one (foreign captures may lack it).
+        let c = if out.canonical_hex.is_empty() {
+            None
+        } else {
+            match transcript::report_from_hex(&out.canonical_hex) {
+                Ok(c) => Some(c),
+                Err(e) => {
+                    problem(o, &mut self.st, line, &format!("canonical_hex: {e}"))?;
+                    None
+                }
+            }
+        };
+        if self.asm.is_idle() {
+            self.first_line = line;
+            self.canon.clear();
+        }
+        self.canon.push((hex, c));
+        match self.asm.push(&hex) {
+            Ok(Some(frame)) => self.message(o, &frame),
+            Ok(None) => Ok(()),
+            Err(e) => {
+                problem(o, &mut self.st, line, &format!("malformed message: {e}"))?;
+                self.canon.clear();
+                Ok(())
+            }
+        }
+    }
+
+    /// One reassembled message: described, re-encoded and compared with its recorded reports;
+    /// mailbox controls also change the mailbox state.
+    fn message(&mut self, o: &mut dyn Write, frame: &Frame) -> std::io::Result<()> {
+        self.st.messages += 1;
+        let h = frame.header();
+        let head = format!(
+            "line {:>4}  {} seq {:>3} flags 0x{:02x}  0x{:04x}",
+            self.first_line,
+            if h.flags.is_read() { "R" } else { "W" },
+            h.seq,
+            h.flags.0,
+            frame.code()
+        );
+        let msg = match Message::from_frame(frame) {
+            Ok(m) => m,
+            Err(e) => {
+                problem(o, &mut self.st, self.first_line, &format!("{head}  {e}"))?;
+                self.last = None;
+                return Ok(());
+            }
+        };
+        if !self.quiet {
+            writeln!(o, "{head}  {}: {}", msg.name(), describe(&msg, self.open))?;
+        }
+        self.check_reencoding(o, &msg, frame)?;
+        if let Message::MailboxControl(m) = &msg {
+            self.open = match m {
+                MailboxControl::Close => Open::Closed,
+                MailboxControl::ImageLut => Open::Images,
+                MailboxControl::PatternLut => Open::Patterns,
+                MailboxControl::VarExpLut => Open::VarExp,
+            };
+        }
+        self.last = Some(msg);
+        Ok(())
+    }
+
+    /// Re-encodes `msg` as `frame` was sent and reports the first report that differs from the
+    /// recorded one: the valid bytes must equal the wire bytes; with `canonical_hex`, all 64.
+    fn check_reencoding(
+        &mut self,
+        o: &mut dyn Write,
+        msg: &Message,
+        frame: &Frame,
+    ) -> std::io::Result<()> {
+        let again = match msg.to_frame(frame.flags(), frame.seq()) {
+            Ok(again) => again,
+            Err(e) => {
+                return problem(o, &mut self.st, self.first_line, &format!("re-encoding: {e}"));
+            }
+        };
+        let ours: Vec<[u8; 64]> = again.reports().collect();
+        let canon = &self.canon;
+        let differs = |i: usize| -> bool {
+            let n = again.valid_bytes(i);
+            match (ours.get(i), canon.get(i)) {
+                (Some(a), Some((raw, c))) => a[..n] != raw[..n] || c.is_some_and(|c| c != *a),
+                _ => true,
+            }
+        };
+        let n = ours.len().max(canon.len());
+        if let Some(i) = (0..n).find(|&i| differs(i)) {
+            let rec = canon
+                .get(i)
+                .map(|(raw, c)| transcript::to_hex(c.as_ref().unwrap_or(raw)))
+                .unwrap_or_default();
+            let enc = ours.get(i).map(|r| transcript::to_hex(r)).unwrap_or_default();
+            problem(
+                o,
+                &mut self.st,
+                self.first_line,
+                &format!(
+                    "re-encoding differs in report {i}:\n      recorded {rec}\n      encoded  {enc}"
+                ),
+            )?;
+        }
+        Ok(())
+    }
 }
 
 /// One IN record: the reply it completes (if any), parsed as the reply to `last`.
