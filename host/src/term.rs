@@ -4,6 +4,7 @@ use std::io::IsTerminal;
 use std::time::{Duration, Instant};
 
 use fringe_recon::pipeline::Progress;
+use fringe_rig::flash::{FlashProgress, Phase};
 use fringe_sim::{Simulator, Written};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -59,8 +60,8 @@ pub fn catch_interrupts() {
     }
 }
 
-/// The progress bar of reconstruction, capture and scan stages: on stderr, shown only on a
-/// terminal and only once work has taken > 1 s.
+/// The progress bar of reconstruction, capture, scan and flash stages: on stderr, shown only
+/// on a terminal and only once work has taken > 1 s.
 pub struct Bar {
     bar: ProgressBar,
     start: Instant,
@@ -113,6 +114,31 @@ impl Progress for Bar {
         self.bar.set_position(done);
     }
     fn finish(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+impl FlashProgress for Bar {
+    fn begin(&mut self, phase: Phase, total: u64) {
+        let name = match phase {
+            Phase::Comparing => "comparing bytes",
+            Phase::Erasing => "erasing sectors",
+            Phase::Downloading => "downloading bytes",
+            Phase::Verifying => "verifying",
+        };
+        self.stage(name, total);
+    }
+    fn advance(&mut self, n: u64) {
+        self.maybe_show();
+        self.bar.inc(n);
+    }
+    fn note(&mut self, text: &str) {
+        self.bar.suspend(|| eprintln!("{text}"));
+    }
+}
+
+impl Drop for Bar {
+    fn drop(&mut self) {
         self.bar.finish_and_clear();
     }
 }

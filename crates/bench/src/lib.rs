@@ -13,6 +13,7 @@
 
 pub mod compare;
 pub mod e2e;
+pub mod lines;
 pub mod numpy;
 mod suite;
 

@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 
 use fringe_rig::devices::{CameraBackend, DevicesConfig, DevicesError, ProjectorBackend};
+use fringe_sim::args::CameraSize;
 use fringe_sim::pattern_args::PatternArgs;
 use fringe_sim::rig::{Fault, Pace};
 
@@ -15,17 +16,6 @@ use crate::session::{CaptureRequest, PatternRequest, SimRequest};
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ArgsError {
-    /// `--camera` is not `WIDTHxHEIGHT`.
-    #[error("--camera must be WIDTHxHEIGHT, e.g. 1280x1024 (got '{0}')")]
-    CameraSyntax(String),
-    /// `--camera` is outside the simulator's range.
-    #[error("--camera {width}x{height} is out of range: 8..=16384 per side")]
-    CameraRange {
-        /// Width asked for.
-        width: u32,
-        /// Height asked for.
-        height: u32,
-    },
     /// The rig file could not be read.
     #[error(transparent)]
     Devices(#[from] DevicesError),
@@ -90,7 +80,7 @@ pub struct RigFlags {
     pub noise: f64,
     /// Virtual rig: camera size WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x1024")]
-    pub camera: String,
+    pub camera: CameraSize,
     /// Attempts after a failed one (a sync fault retries the capture).
     #[arg(long, default_value_t = 2)]
     pub retries: u32,
@@ -106,17 +96,6 @@ pub struct RigFlags {
     pub frame_format: String,
 }
 
-fn camera_size(s: &str) -> Result<[u32; 2], ArgsError> {
-    let bad = || ArgsError::CameraSyntax(s.to_owned());
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
-    let (w, h): (u32, u32) =
-        (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
-    if !(8..=16384).contains(&w) || !(8..=16384).contains(&h) {
-        return Err(ArgsError::CameraRange { width: w, height: h });
-    }
-    Ok([w, h])
-}
-
 impl RigFlags {
     /// The rig part of a request.
     fn sim_request(&self) -> Result<SimRequest, ArgsError> {
@@ -124,7 +103,7 @@ impl RigFlags {
             scene: self.scene.clone(),
             seed: self.seed,
             noise: self.noise,
-            camera: camera_size(&self.camera)?,
+            camera: [self.camera.width, self.camera.height],
             rig_file: None,
         };
         if self.rig != "sim" {

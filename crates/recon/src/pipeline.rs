@@ -135,6 +135,19 @@ pub struct ReconstructSummary {
     pub timings: StageTimes,
 }
 
+/// One line (`1280x1024 phase-shift (heterodyne unwrapping), 97.1% valid, 1310720 points`),
+/// then one `warning: …` line per warning.
+impl std::fmt::Display for ReconstructSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (w, h, valid) = (self.width, self.height, 100.0 * self.valid_fraction);
+        write!(f, "{w}x{h} {} ({} unwrapping), {valid:.1}% valid", self.method, self.unwrap)?;
+        if self.points > 0 {
+            write!(f, ", {} points", self.points)?;
+        }
+        self.warnings.iter().try_for_each(|w| write!(f, "\nwarning: {w}"))
+    }
+}
+
 /// Wall-clock seconds of the stages of one reconstruction, as `reconstruction.json` lists them
 /// under `stage_seconds`.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -152,10 +165,30 @@ pub struct StageTimes {
 }
 
 impl StageTimes {
+    /// The sum of every stage, seconds.
+    pub fn total(&self) -> f64 {
+        self.read + self.decode + self.unwrap.unwrap_or(0.0) + self.triangulate + self.write
+    }
+
     /// The `stage_seconds` object of the manifest.
     pub fn to_json(&self) -> Value {
         json!({"read": self.read, "decode": self.decode, "unwrap": self.unwrap,
                "triangulate": self.triangulate, "write": self.write})
+    }
+}
+
+/// `stage times:`, then one line per stage in milliseconds and the total.
+impl std::fmt::Display for StageTimes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let ms = |s: f64| format!("{:8.1} ms", 1e3 * s);
+        let unwrap = self.unwrap.map_or_else(|| "(in the decode pass)".into(), ms);
+        writeln!(f, "stage times:")?;
+        writeln!(f, "  read        {}", ms(self.read))?;
+        writeln!(f, "  decode      {}", ms(self.decode))?;
+        writeln!(f, "  unwrap      {unwrap}")?;
+        writeln!(f, "  triangulate {}", ms(self.triangulate))?;
+        writeln!(f, "  write       {}", ms(self.write))?;
+        write!(f, "  total       {}", ms(self.total()))
     }
 }
 

@@ -47,7 +47,7 @@ pub struct Cmd {
     pub noise: f64,
     /// Simulated camera WIDTHxHEIGHT (with --rig sim).
     #[arg(long, default_value = "1280x1024")]
-    pub camera: String,
+    pub camera: fringe_sim::args::CameraSize,
     /// Noise seed (with --rig sim).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -62,16 +62,6 @@ pub struct Cmd {
     pub skip_failed: bool,
 }
 
-fn camera_size(s: &str) -> anyhow::Result<(u32, u32)> {
-    let (w, h) =
-        s.split_once(['x', 'X']).context("--camera must be WIDTHxHEIGHT, e.g. 1280x1024")?;
-    let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
-    if !(64..=16384).contains(&w) || !(64..=16384).contains(&h) {
-        bail!("--camera {w}x{h} is out of range: 64..=16384 per side");
-    }
-    Ok((w, h))
-}
-
 impl Cmd {
     /// Runs the command.
     pub fn run(self) -> anyhow::Result<()> {
@@ -83,14 +73,13 @@ impl Cmd {
         let dir = match self.rig.as_deref() {
             Some("sim") => {
                 let dir = self.calib.clone().unwrap_or_else(|| sibling(&self.out, "_calib"));
-                let (w, h) = camera_size(&self.camera)?;
                 let sim = fringe_sim::calib::CalibSim {
                     poses: self.poses,
                     noise_sigma: self.noise,
                     seed: self.seed,
                     ..Default::default()
                 };
-                let rig = fringe_sim::setup::default_rig(w, h);
+                let rig = fringe_sim::setup::default_rig(self.camera.width, self.camera.height);
                 eprintln!("simulating {} poses into {}", self.poses, dir.display());
                 truth = Some(sim.write(&rig, &dir)?);
                 dir

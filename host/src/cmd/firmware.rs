@@ -79,58 +79,9 @@ fn build(a: &BuildArgs) -> anyhow::Result<()> {
 mod flash {
     use std::time::Instant;
 
-    use fringe_rig::flash::{FlashProgress, Phase};
-    use indicatif::{ProgressBar, ProgressStyle};
+    use crate::term::Bar;
 
     pub use fringe_rig::flash_args::FlashArgs;
-
-    /// Progress bar: bytes, rate, time left.
-    #[derive(Default)]
-    struct Bar {
-        bar: Option<ProgressBar>,
-    }
-
-    impl FlashProgress for Bar {
-        fn begin(&mut self, phase: Phase, total: u64) {
-            if let Some(b) = self.bar.take() {
-                b.finish_and_clear();
-            }
-            let bytes = "{msg:>11} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} {eta} left";
-            let (name, template) = match phase {
-                Phase::Comparing => ("comparing", bytes),
-                Phase::Erasing => {
-                    ("erasing", "{msg:>11} [{bar:40}] {pos}/{len} sectors {eta} left")
-                }
-                Phase::Downloading => ("downloading", bytes),
-                Phase::Verifying => ("verifying", "{msg:>11} {spinner}"),
-            };
-            let b = ProgressBar::new(total);
-            if let Ok(style) = ProgressStyle::with_template(template) {
-                b.set_style(style.progress_chars("=> "));
-            }
-            b.set_message(name);
-            self.bar = Some(b);
-        }
-        fn advance(&mut self, n: u64) {
-            if let Some(b) = &self.bar {
-                b.inc(n);
-            }
-        }
-        fn note(&mut self, text: &str) {
-            match &self.bar {
-                Some(b) => b.println(text),
-                None => eprintln!("{text}"),
-            }
-        }
-    }
-
-    impl Drop for Bar {
-        fn drop(&mut self) {
-            if let Some(b) = self.bar.take() {
-                b.finish_and_clear();
-            }
-        }
-    }
 
     /// Runs the flash.
     pub fn run(args: &FlashArgs) -> anyhow::Result<()> {
@@ -146,7 +97,7 @@ mod flash {
             args.mode()
         );
         let start = Instant::now();
-        let done = args.run(&image.bytes, &mut Bar::default())?;
+        let done = args.run(&image.bytes, &mut Bar::new())?;
         print!("{done}");
         println!("done in {:.1} s", start.elapsed().as_secs_f64());
         Ok(())

@@ -7,7 +7,7 @@ use crate::term::Bar;
 use anyhow::Context;
 use fringe_recon::ReconError;
 use fringe_recon::ftp::{WindowShape, ZeroOrder};
-use fringe_recon::pipeline::{Progress, ReconstructOptions, ReconstructSummary};
+use fringe_recon::pipeline::{Progress, ReconstructOptions};
 use fringe_recon::plan::SuiteOptions;
 use fringe_recon::plan::{self, Method, Request, Unwrap};
 
@@ -149,9 +149,9 @@ impl Cmd {
             .map_err(with_flag)
             .with_context(|| format!("reconstructing {}", self.dir.display()))?;
         bar.finish();
-        print_summary(&self.out, &summary);
+        println!("{}: {summary}", self.out.display());
         if self.verbose {
-            print_timings(&summary.timings);
+            println!("{}", summary.timings);
         }
         Ok(())
     }
@@ -196,37 +196,4 @@ fn with_flag(e: ReconError) -> anyhow::Error {
         }
         _ => e.into(),
     }
-}
-
-/// Prints the short human summary of a reconstruction.
-pub fn print_summary(out: &std::path::Path, s: &ReconstructSummary) {
-    println!(
-        "{}: {}x{} {} ({} unwrapping), {:.1}% valid{}",
-        out.display(),
-        s.width,
-        s.height,
-        s.method,
-        s.unwrap,
-        100.0 * s.valid_fraction,
-        if s.points > 0 { format!(", {} points", s.points) } else { String::new() }
-    );
-    for w in &s.warnings {
-        println!("warning: {w}");
-    }
-}
-
-/// Prints the stage timings of a reconstruction, one line each.
-pub fn print_timings(t: &fringe_recon::pipeline::StageTimes) {
-    let ms = |s: f64| format!("{:8.1} ms", 1e3 * s);
-    println!("stage times:");
-    println!("  read        {}", ms(t.read));
-    println!("  decode      {}", ms(t.decode));
-    match t.unwrap {
-        Some(u) => println!("  unwrap      {}", ms(u)),
-        None => println!("  unwrap      (in the decode pass)"),
-    }
-    println!("  triangulate {}", ms(t.triangulate));
-    println!("  write       {}", ms(t.write));
-    let total = t.read + t.decode + t.unwrap.unwrap_or(0.0) + t.triangulate + t.write;
-    println!("  total       {}", ms(total));
 }
