@@ -162,10 +162,14 @@ mod tests {
     use super::*;
 
     /// The page's unwrapping menu offers exactly the library's methods by their library names,
-    /// less Gray code (the studio's scans project no Gray-code frames).
+    /// less Gray code (the studio's scans project no Gray-code frames), and the page as written
+    /// names none itself.
     #[test]
     fn the_unwrapping_menu_is_the_library_vocabulary() {
-        let html = crate::assets::INDEX_HTML;
+        let raw = crate::assets::INDEX_HTML;
+        let start = raw.find(r#"<select id="unwrap">"#).expect("unwrap menu");
+        assert!(!raw[start..].split("</select>").next().unwrap().contains("<option"));
+        let html = crate::assets::index_html();
         let start = html.find(r#"<select id="unwrap">"#).expect("unwrap menu");
         let menu = &html[start..start + html[start..].find("</select>").expect("menu end")];
         let offered: Vec<&str> =

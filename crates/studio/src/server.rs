@@ -104,7 +104,7 @@ async fn check(State(s): State<Arc<Shared>>, req: HttpRequest, next: Next) -> Re
 }
 
 async fn index() -> Response {
-    asset("text/html; charset=utf-8", crate::assets::INDEX_HTML)
+    asset("text/html; charset=utf-8", crate::assets::index_html())
 }
 
 async fn history(State(s): State<Arc<Shared>>) -> Response {
