@@ -47,6 +47,19 @@
 //! with AVX-512 (`fringe bench --filter phase-shift`, medians of 5): heterodyne 1.79× the
 //! read+write floor on AVX-512, 4.38× on AVX2, 6.18× portable; the machine was shared, so
 //! only ratios of that one run count.
+//!
+//! A later profile of `block_het3` on the AMD EPYC (`perf annotate -s fringe_recon::simd::avx2`,
+//! `--sort srcline`) found its unwrapping and output loops scalar again: the whole of eqs. 16–25
+//! in `vsubss`/`vaddss`/`vmulss`, one pixel at a time, inside a branch per pixel. LLVM unrolls
+//! the 8-pixel loops fully before vectorising; with the absolute phase used only by
+//! `if valid { abs } else { NaN }` it sank each pixel's unwrapping into a branch on its validity
+//! (a select turned into control flow), and the `swap` test in the loop added another branch.
+//! Now `swap` is a constant parameter, the absolute phases are kept whole (`black_box`) before
+//! a separate output loop, and the NaN select is done on bits with an opaque mask
+//! (`select_nan`). Same arithmetic in the same order (outputs bit-identical); on that machine
+//! the default build went from 34 ms to 21 ms per 12-frame 2448×2048 decode (medians of 5,
+//! the same run's read+write floor 6.3 ms: 5.5× → 3.4×). What remains is the arithmetic
+//! itself: `atan2` (about a third of the samples) and the wrapping selects.
 
 use std::f64::consts::TAU as TAU64;
 
@@ -751,14 +764,11 @@ fn band_generic<T: Sample, const B: usize>(
                 modulation: &mut band.modulation[o.clone()],
                 mask: &mut band.mask[o],
             };
-            let mut x0 = 0;
-            while x0 + B <= w {
-                block_het3::<T, B>(plan, &rows, sign, *swap, x0, &mut out);
-                x0 += B;
-            }
-            while x0 < w {
-                block_het3::<T, 1>(plan, &rows, sign, *swap, x0, &mut out);
-                x0 += 1;
+            // `swap` as a constant: a test of it inside the pixel loop kept that loop scalar.
+            if *swap {
+                row_het3::<T, B, true>(plan, &rows, sign, &mut out);
+            } else {
+                row_het3::<T, B, false>(plan, &rows, sign, &mut out);
             }
         }
         return;
@@ -851,11 +861,10 @@ struct Het3Out<'a> {
 /// indexed by constants and stays in registers. The same operations in the same order as
 /// [`block`], so the same bits.
 #[inline(always)]
-fn block_het3<T: Sample, const B: usize>(
+fn block_het3<T: Sample, const B: usize, const SWAP: bool>(
     p: &DecodePlan,
     rows: &[&[T]; 12],
     sign: f32,
-    swap: bool,
     x0: usize,
     out: &mut Het3Out<'_>,
 ) {
@@ -884,20 +893,62 @@ fn block_het3<T: Sample, const B: usize>(
     let modulation: &mut [f32; B] = arr_mut(out.modulation, x0);
     let mask: &mut [u8; B] = arr_mut(out.mask, x0);
     let [w1, w2, w3] = &wr;
+    let mut abs = [0.0f32; B];
     for j in 0..B {
         let p12 = wrap_positive(w1[j] - w2[j]); // eq. 16
         let p23 = wrap_positive(w2[j] - w3[j]); // eq. 17
-        let d = if swap { p23 - p12 } else { p12 - p23 };
+        let d = if SWAP { p23 - p12 } else { p12 - p23 };
         let p123 = wrap_positive(d); // eq. 18
         let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
         let u12 = p12 + TAU * k12; // eq. 23
         let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
-        let abs = w1[j] + TAU * k1; // eq. 25
+        abs[j] = w1[j] + TAU * k1; // eq. 25
+    }
+    // `abs` kept whole: with it folded into the select below, LLVM sank each pixel's whole
+    // unwrapping into a branch on its validity, one pixel at a time (seen in a profile).
+    let abs = std::hint::black_box(abs);
+    let mut keep = [0u32; B];
+    for j in 0..B {
         let valid =
             (c2s2_least[j] >= p.c2s2_min) & (vmax[j] < p.saturation) & (sum_hi[j] >= p.sum_min);
-        phase[j] = if valid { abs } else { f32::NAN };
-        modulation[j] = c2s2_hi[j].sqrt() * p.b_scale;
+        keep[j] = u32::from(valid).wrapping_neg();
         mask[j] = u8::from(valid).wrapping_neg();
+    }
+    select_nan(&abs, &keep, phase);
+    for j in 0..B {
+        modulation[j] = c2s2_hi[j].sqrt() * p.b_scale;
+    }
+}
+
+/// `out = x` where `keep` is all ones, NaN (the bits of [`f32::NAN`]) where it is 0: a select
+/// on bits. `keep` goes through `black_box` so LLVM cannot turn the select back into a branch
+/// per pixel (which it did when it knew the mask came from a comparison).
+#[inline(always)]
+fn select_nan<const B: usize>(x: &[f32; B], keep: &[u32; B], out: &mut [f32; B]) {
+    let keep = std::hint::black_box(*keep);
+    for j in 0..B {
+        let m = keep[j];
+        out[j] = f32::from_bits((x[j].to_bits() & m) | (f32::NAN.to_bits() & !m));
+    }
+}
+
+/// One row of [`block_het3`]: full blocks, then the tail pixel by pixel.
+#[inline(always)]
+fn row_het3<T: Sample, const B: usize, const SWAP: bool>(
+    p: &DecodePlan,
+    rows: &[&[T]; 12],
+    sign: f32,
+    out: &mut Het3Out<'_>,
+) {
+    let w = p.width;
+    let mut x0 = 0;
+    while x0 + B <= w {
+        block_het3::<T, B, SWAP>(p, rows, sign, x0, out);
+        x0 += B;
+    }
+    while x0 < w {
+        block_het3::<T, 1, SWAP>(p, rows, sign, x0, out);
+        x0 += 1;
     }
 }
 

@@ -51,12 +51,9 @@ pub const MAX_FUSED: usize = 6;
 pub struct FusedPlan {
     freqs: Vec<u32>,
     hi: usize,
-    /// `C` (row-major `(n−1) × n`): lattice coordinates of `−P u`.
-    coord: Vec<f32>,
-    /// Gram matrix of the reduced basis, `(n−1) × (n−1)`.
-    gram: Vec<f32>,
-    /// Integer basis vectors `g_d` (row-major `(n−1) × n`) whose projections span the lattice.
-    basis: Vec<f32>,
+    /// The lattice's matrices and candidate offsets at the fixed sizes of this set, built once
+    /// (building them per block of pixels was most of the decoder's time).
+    lattice: Lattices,
     /// Smallest distance between lattice points, cycles.
     min_distance: f64,
     /// `t` is reported in `[−eps, 1 − eps)`, `eps = 0.02 / f_hi` (well below one projector pixel).
@@ -186,12 +183,13 @@ impl FusedPlan {
             }
         }
         let hi = (0..n).max_by_key(|&i| freqs[i]).expect("n >= 2");
+        let gram: Vec<f32> = gram.iter().map(|&x| x as f32).collect();
+        let basis: Vec<f32> = ints.iter().flatten().map(|&x| x as f32).collect();
+        let fr: Vec<f32> = freqs.iter().map(|&f| f as f32).collect();
         Ok(Self {
             freqs: freqs.to_vec(),
             hi,
-            coord,
-            gram: gram.iter().map(|&x| x as f32).collect::<Vec<_>>(),
-            basis: ints.iter().flatten().map(|&x| x as f32).collect(),
+            lattice: Lattices::new(&coord, &gram, &basis, &fr),
             min_distance,
             eps: 0.02 / freqs[hi] as f32,
         })
@@ -231,12 +229,13 @@ impl FusedPlan {
         margin: &mut [f32; B],
         resid: &mut [f32; B],
     ) {
-        match self.freqs.len() {
-            2 => self.block_nd::<2, 1, 3, B>(wrapped, weight_sq, phase, order, margin, resid),
-            3 => self.block_nd::<3, 2, 9, B>(wrapped, weight_sq, phase, order, margin, resid),
-            4 => self.block_nd::<4, 3, 27, B>(wrapped, weight_sq, phase, order, margin, resid),
-            5 => self.block_nd::<5, 4, 81, B>(wrapped, weight_sq, phase, order, margin, resid),
-            _ => self.block_nd::<6, 5, 243, B>(wrapped, weight_sq, phase, order, margin, resid),
+        let (w, ws) = (wrapped, weight_sq);
+        match &self.lattice {
+            Lattices::N2(l) => self.block_nd::<2, 1, 3, B>(l, w, ws, phase, order, margin, resid),
+            Lattices::N3(l) => self.block_nd::<3, 2, 9, B>(l, w, ws, phase, order, margin, resid),
+            Lattices::N4(l) => self.block_nd::<4, 3, 27, B>(l, w, ws, phase, order, margin, resid),
+            Lattices::N5(l) => self.block_nd::<5, 4, 81, B>(l, w, ws, phase, order, margin, resid),
+            Lattices::N6(l) => self.block_nd::<6, 5, 243, B>(l, w, ws, phase, order, margin, resid),
         }
     }
 
@@ -246,6 +245,7 @@ impl FusedPlan {
     #[allow(clippy::too_many_arguments)]
     fn block_nd<const N: usize, const D: usize, const K: usize, const B: usize>(
         &self,
+        lat: &Lattice<N, D, K>,
         wrapped: &[[f32; B]],
         weight_sq: &[[f32; B]],
         phase: &mut [f32; B],
@@ -253,7 +253,6 @@ impl FusedPlan {
         margin: &mut [f32; B],
         resid: &mut [f32; B],
     ) {
-        let lat = self.lattice::<N, D, K>();
         let (gb, fr) = (&lat.gb, &lat.fr);
         // Fixed-size views: no bounds checks in the pixel loop, so it vectorises.
         let wrapped: &[[f32; B]; N] = wrapped.try_into().expect("one wrapped map per frequency");
@@ -311,28 +310,6 @@ impl FusedPlan {
         }
     }
 
-    /// This plan's matrices at the fixed sizes of [`FusedPlan::block_nd`].
-    #[inline(always)]
-    fn lattice<const N: usize, const D: usize, const K: usize>(&self) -> Lattice<N, D, K> {
-        let gm: [[f32; D]; D] =
-            std::array::from_fn(|a| std::array::from_fn(|b| self.gram[a * D + b]));
-        let cands: [[f32; D]; K] = std::array::from_fn(|ci| {
-            std::array::from_fn(|d| ((ci / 3usize.pow(d as u32)) % 3) as f32 - 1.0)
-        });
-        let cc: [f32; K] = std::array::from_fn(|ci| {
-            let c = &cands[ci];
-            (0..D).map(|x| c[x] * (0..D).map(|y| gm[x][y] * c[y]).sum::<f32>()).sum()
-        });
-        Lattice {
-            cm: std::array::from_fn(|a| std::array::from_fn(|i| self.coord[a * N + i])),
-            gm,
-            gb: std::array::from_fn(|a| std::array::from_fn(|i| self.basis[a * N + i])),
-            fr: std::array::from_fn(|i| self.freqs[i] as f32),
-            cands,
-            cc,
-        }
-    }
-
     /// Decodes whole images: `wrapped[i]` and modulation `weight[i]` per frequency (capture order), each
     /// `out.*.len()` long. Runs on both cores, AVX2 when the CPU has it.
     ///
@@ -365,6 +342,7 @@ impl FusedPlan {
 
 /// [`FusedPlan`]'s matrices at fixed sizes: `N` frequencies, `D = N − 1` lattice dimensions,
 /// `K = 3^D` candidate offsets.
+#[derive(Debug, Clone)]
 struct Lattice<const N: usize, const D: usize, const K: usize> {
     /// `C`: the lattice coordinates of `−P u`.
     cm: [[f32; N]; D],
@@ -379,6 +357,53 @@ struct Lattice<const N: usize, const D: usize, const K: usize> {
     cands: [[f32; D]; K],
     /// `cᵀG c` of each candidate.
     cc: [f32; K],
+}
+
+impl<const N: usize, const D: usize, const K: usize> Lattice<N, D, K> {
+    /// The matrices of a plan (`coord` and `basis` row-major `D × N`, `gram` `D × D`) and the
+    /// frequencies `fr`, at these sizes.
+    fn new(coord: &[f32], gram: &[f32], basis: &[f32], fr: &[f32]) -> Box<Self> {
+        let gm: [[f32; D]; D] = std::array::from_fn(|a| std::array::from_fn(|b| gram[a * D + b]));
+        let cands: [[f32; D]; K] = std::array::from_fn(|ci| {
+            std::array::from_fn(|d| ((ci / 3usize.pow(d as u32)) % 3) as f32 - 1.0)
+        });
+        let cc: [f32; K] = std::array::from_fn(|ci| {
+            let c = &cands[ci];
+            (0..D).map(|x| c[x] * (0..D).map(|y| gm[x][y] * c[y]).sum::<f32>()).sum()
+        });
+        Box::new(Lattice {
+            cm: std::array::from_fn(|a| std::array::from_fn(|i| coord[a * N + i])),
+            gm,
+            gb: std::array::from_fn(|a| std::array::from_fn(|i| basis[a * N + i])),
+            fr: std::array::from_fn(|i| fr[i]),
+            cands,
+            cc,
+        })
+    }
+}
+
+/// A plan's [`Lattice`] at its number of frequencies (2 to [`MAX_FUSED`]).
+#[derive(Debug, Clone)]
+enum Lattices {
+    N2(Box<Lattice<2, 1, 3>>),
+    N3(Box<Lattice<3, 2, 9>>),
+    N4(Box<Lattice<4, 3, 27>>),
+    N5(Box<Lattice<5, 4, 81>>),
+    N6(Box<Lattice<6, 5, 243>>),
+}
+
+impl Lattices {
+    /// See [`Lattice::new`]; the count is `fr.len()`.
+    fn new(coord: &[f32], gram: &[f32], basis: &[f32], fr: &[f32]) -> Self {
+        let a = (coord, gram, basis, fr);
+        match fr.len() {
+            2 => Lattices::N2(Lattice::new(a.0, a.1, a.2, a.3)),
+            3 => Lattices::N3(Lattice::new(a.0, a.1, a.2, a.3)),
+            4 => Lattices::N4(Lattice::new(a.0, a.1, a.2, a.3)),
+            5 => Lattices::N5(Lattice::new(a.0, a.1, a.2, a.3)),
+            _ => Lattices::N6(Lattice::new(a.0, a.1, a.2, a.3)),
+        }
+    }
 }
 
 /// Babai rounding of one block: the wrapped phases in cycles `u`, the lattice coordinates
@@ -811,46 +836,60 @@ pub fn refine_with_neighbours(prob: &mut [f32], phase: &[f32], width: usize) {
     if width == 0 {
         return;
     }
+    // The few changed pixels are collected first, so the map is not copied to read the
+    // neighbours' own probabilities.
+    let own: &[f32] = prob;
+    let changes: Vec<(usize, f32)> = own
+        .par_chunks(width)
+        .enumerate()
+        .flat_map_iter(|(y, row)| {
+            // The cheap test first: nearly every pixel is far from doubtful.
+            row.iter().enumerate().filter(|&(_, &p)| p > REFINE_ABOVE).filter_map(move |(x, &p)| {
+                refined(own, phase, width, x, y, p).map(|q| (y * width + x, q))
+            })
+        })
+        .collect();
+    for (i, q) in changes {
+        prob[i] = q;
+    }
+}
+
+/// The neighbour-sharpened probability of pixel `(x, y)` of probability `p` (see
+/// [`refine_with_neighbours`]), `None` where it keeps its own.
+fn refined(own: &[f32], phase: &[f32], width: usize, x: usize, y: usize, p: f32) -> Option<f32> {
     let h = phase.len() / width;
-    let own = prob.to_vec();
-    let (own, w) = (&own[..], width as isize);
-    prob.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
-        for (x, p) in row.iter_mut().enumerate() {
-            let i = y * width + x;
-            if !(*p > REFINE_ABOVE) || !phase[i].is_finite() {
-                continue;
-            }
-            let (xi, yi) = (x as isize, y as isize);
-            let at = |dx: isize, dy: isize| {
-                let (xa, ya) = (xi + dx, yi + dy);
-                let inside = xa >= 0 && xa < w && ya >= 0 && (ya as usize) < h;
-                let j = (ya * w + xa) as usize;
-                (inside && phase[j].is_finite() && own[j] <= NEIGHBOUR_MAX_P).then(|| phase[j])
-            };
-            let mut d = [0f32; PAIRS.len()];
-            let mut m = 0;
-            for &(dx, dy) in &PAIRS {
-                if let (Some(a), Some(b)) = (at(-dx, -dy), at(dx, dy)) {
-                    d[m] = phase[i] - 0.5 * (a + b);
-                    m += 1;
-                }
-            }
-            if m < 3 {
-                continue;
-            }
-            let d = &mut d[..m];
-            d.sort_by(f32::total_cmp);
-            let med = d[m / 2];
-            let agree = d.iter().filter(|&&v| (v - med).abs() <= PI / 4.0).count();
-            if agree < 3 || 2 * agree < m {
-                continue;
-            }
-            let odds = *p / (1.0 - *p);
-            let odds =
-                if med.abs() < PI / 2.0 { odds * NEIGHBOUR_ODDS } else { odds / NEIGHBOUR_ODDS };
-            *p = if odds.is_finite() { odds / (1.0 + odds) } else { 1.0 };
+    let i = y * width + x;
+    if !(p > REFINE_ABOVE) || !phase[i].is_finite() {
+        return None;
+    }
+    let (xi, yi, w) = (x as isize, y as isize, width as isize);
+    let at = |dx: isize, dy: isize| {
+        let (xa, ya) = (xi + dx, yi + dy);
+        let inside = xa >= 0 && xa < w && ya >= 0 && (ya as usize) < h;
+        let j = (ya * w + xa) as usize;
+        (inside && phase[j].is_finite() && own[j] <= NEIGHBOUR_MAX_P).then(|| phase[j])
+    };
+    let mut d = [0f32; PAIRS.len()];
+    let mut m = 0;
+    for &(dx, dy) in &PAIRS {
+        if let (Some(a), Some(b)) = (at(-dx, -dy), at(dx, dy)) {
+            d[m] = phase[i] - 0.5 * (a + b);
+            m += 1;
         }
-    });
+    }
+    if m < 3 {
+        return None;
+    }
+    let d = &mut d[..m];
+    d.sort_by(f32::total_cmp);
+    let med = d[m / 2];
+    let agree = d.iter().filter(|&&v| (v - med).abs() <= PI / 4.0).count();
+    if agree < 3 || 2 * agree < m {
+        return None;
+    }
+    let odds = p / (1.0 - p);
+    let odds = if med.abs() < PI / 2.0 { odds * NEIGHBOUR_ODDS } else { odds / NEIGHBOUR_ODDS };
+    Some(if odds.is_finite() { odds / (1.0 + odds) } else { 1.0 })
 }
 
 /// The histogram of the valid pixels (`is_valid`) by their probability of a wrong order.
@@ -865,7 +904,14 @@ pub(crate) fn histogram_of<V: Sync>(
         .map(|(p, v)| {
             let mut hist = WrongOrderHistogram::default();
             for (&p, v) in p.iter().zip(v) {
-                if is_valid(v) {
+                if !is_valid(v) {
+                    continue;
+                }
+                // Most pixels are far from doubtful: below 1e-18, `Λ = ln((1 − p)/p)` > 41.4
+                // is above the binned range whatever its rounding, so no logarithm is needed.
+                if p < 1e-18 {
+                    hist.add_above(1);
+                } else {
                     hist.add(((1.0 - p) / p).ln(), p);
                 }
             }
