@@ -274,7 +274,7 @@ impl FusedPlan {
         let (best, second) = if D == 2 {
             nearest_nine::<D, K, B>(&lat.cc, &g, &base, keep)
         } else {
-            nearest::<N, D, K, B>(&lat, &g, &base, keep)
+            nearest::<N, D, K, B>(lat, &g, &base, keep)
         };
         let bd = winner_offsets::<D, B>(&best, keep);
         // Orders of every frequency, then the weighted fit.
