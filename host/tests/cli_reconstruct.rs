@@ -72,7 +72,7 @@ fn expect_error_with(dir: &Path, extra: &[&str], needles: &[&str]) {
 }
 
 #[test]
-fn reconstructs_a_capture_and_writes_the_contract_files() {
+fn reconstructs_a_capture_and_writes_every_output_file() {
     let tmp = tempfile::tempdir().unwrap();
     write_capture(tmp.path());
     let elsewhere = tempfile::tempdir().unwrap();

@@ -2,7 +2,7 @@
 //! mutations of valid inputs (capture descriptions and folders, rig files, firmware images and
 //! splash blobs, transcripts, HID reports) never panic, never take over 1 s for one case, and the
 //! whole run stays under 1 GB. Seeded (fixed ChaCha seeds), so a failure is reproducible; the
-//! seeds of the valid inputs are in `tests/corpus/` and `tests/transcripts/`. Over 10⁵ cases.
+//! seeds of the valid inputs are in `tests/corpus/` and `tests/transcripts/`. Over 10⁶ cases.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -218,12 +218,12 @@ fn parsers_survive_random_and_mutated_input() {
     let reports: Vec<u8> = transcripts[0].iter().copied().take(4096).collect();
 
     let mut total = 0;
-    total += property("capture.toml", 1, 30_000, |r| mutate(r, &capture), capture_text);
-    total += property("rig.toml", 2, 20_000, |r| mutate(r, &rig), rig_text);
+    total += property("capture.toml", 1, 300_000, |r| mutate(r, &capture), capture_text);
+    total += property("rig.toml", 2, 200_000, |r| mutate(r, &rig), rig_text);
     total += property(
         "transcript",
         3,
-        6_000,
+        60_000,
         |r| {
             let t = &transcripts[r.random_range(0..transcripts.len())];
             // One window of lines keeps each case small.
@@ -233,12 +233,12 @@ fn parsers_survive_random_and_mutated_input() {
         },
         transcript,
     );
-    total += property("protocol messages", 4, 20_000, |r| mutate(r, &reports), protocol_messages);
-    total += property("protocol replies", 5, 15_000, |r| mutate(r, &reports), protocol_replies);
+    total += property("protocol messages", 4, 200_000, |r| mutate(r, &reports), protocol_messages);
+    total += property("protocol replies", 5, 150_000, |r| mutate(r, &reports), protocol_replies);
     total += property(
         "firmware image",
         6,
-        4_000,
+        40_000,
         |r| {
             let mut img = base[..splash_at].to_vec();
             img.extend(mutate(r, &base[splash_at..]));
@@ -249,8 +249,8 @@ fn parsers_survive_random_and_mutated_input() {
     let mut header =
         SplashHeader::new(912, 4, fringe_firmware::image::Compression::None, 0).to_bytes().to_vec();
     header.extend(std::iter::repeat_n(0x5A, 64));
-    total += property("splash blob", 7, 10_000, |r| mutate(r, &header), splash_blob);
-    assert!(total >= 100_000, "{total} cases");
+    total += property("splash blob", 7, 100_000, |r| mutate(r, &header), splash_blob);
+    assert!(total >= 1_000_000, "{total} cases");
     if let Some(peak) = peak_rss() {
         assert!(peak < 1 << 30, "peak memory {peak} bytes");
     }

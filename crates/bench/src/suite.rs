@@ -13,7 +13,7 @@ use crate::{BenchError, Case, Runner};
 const TH: Thresholds = Thresholds { min_modulation: 5.0, saturation: 255.0, min_background: 0.0 };
 
 /// The fused decode as `fringe reconstruct --unwrap fused` runs it: the noise pre-pass on
-/// sampled rows, then the foundation decoder's streaming pass with the fused kernel and its
+/// sampled rows, then the phase-shift decoder's streaming pass with the fused kernel and its
 /// confidence test inside it (phase, modulation, mask and confidence, as the heterodyne
 /// decode gives phase, modulation and mask).
 pub struct FusedBench {

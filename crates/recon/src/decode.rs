@@ -312,7 +312,7 @@ impl DecodePlan {
             }
         }
         let scheme = Scheme::plan(&pattern.frequencies, method)?;
-        // φ = atan2(−shift·Σ I_k sin δ_k, Σ I_k cos δ_k) − offset, δ_k = 2πk/N (CONTRACTS.md).
+        // φ = atan2(−shift·Σ I_k sin δ_k, Σ I_k cos δ_k) − offset, δ_k = 2πk/N (paper eq. 10).
         let shift = f64::from(pattern.shift);
         let (cos_w, sin_w) = (0..n)
             .map(|k| {

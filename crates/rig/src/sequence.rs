@@ -106,7 +106,7 @@ pub struct SequenceArgs {
     /// How 8-bit patterns are reduced to lower depths (with --capture).
     #[cfg_attr(
         feature = "clap",
-        arg(long, value_enum, default_value = "floyd-steinberg", conflicts_with = "count")
+        arg(long, value_enum, default_value_t = fringe_firmware::folder::QUANTISATION, conflicts_with = "count")
     )]
     pub dither: Dither,
     /// Where the composites go (with --capture); default `DIR/composites`.

@@ -16,8 +16,11 @@ use std::time::{Duration, Instant};
 use base64::Engine;
 use serde_json::{Value, json};
 
-const CHROMIUM: &str = "/usr/bin/chromium";
-const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
+/// The first file named `name` on `PATH`, like the shell's `command -v`.
+fn on_path(name: &str) -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path).map(|d| d.join(name)).find(|p| p.is_file())
+}
 
 /// A chromedriver process and one browser session.
 struct Browser {
@@ -52,9 +55,9 @@ fn post(agent: &ureq::Agent, url: &str, body: &Value) -> Value {
 }
 
 impl Browser {
-    fn start(profile: &Path) -> Browser {
+    fn start(profile: &Path, chromium: &Path, chromedriver: &Path) -> Browser {
         let port = free_port();
-        let driver = Command::new(CHROMEDRIVER)
+        let driver = Command::new(chromedriver)
             .arg(format!("--port={port}"))
             .stdout(Stdio::null())
             .stderr(Stdio::null())
@@ -74,7 +77,7 @@ impl Browser {
         let caps = json!({"capabilities": {"alwaysMatch": {
             "browserName": "chrome",
             "goog:loggingPrefs": {"browser": "ALL"},
-            "goog:chromeOptions": {"binary": CHROMIUM, "args": [
+            "goog:chromeOptions": {"binary": chromium, "args": [
                 "--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--window-size=1500,1100",
                 "--enable-unsafe-swiftshader", "--use-angle=swiftshader", "--no-first-run",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -179,19 +182,19 @@ fn artefacts() -> PathBuf {
 
 #[test]
 fn studio_in_headless_chromium() {
-    if !Path::new(CHROMIUM).exists() || !Path::new(CHROMEDRIVER).exists() {
-        let msg = format!(
-            "{CHROMIUM} or {CHROMEDRIVER} is not installed (Debian: apt-get install -y chromium chromium-driver)"
-        );
+    let (Some(chromium), Some(chromedriver)) = (on_path("chromium"), on_path("chromedriver"))
+    else {
+        let msg = "chromium or chromedriver is not on PATH \
+                   (Debian: apt-get install -y chromium chromium-driver)";
         if std::env::var("CI").is_ok_and(|v| v == "true") {
             panic!("{msg}");
         }
         eprintln!("skipping: {msg}");
         return;
-    }
+    };
     let studio = common::studio(1280, 1024, None);
     let profile = tempfile::tempdir().unwrap();
-    let b = Browser::start(profile.path());
+    let b = Browser::start(profile.path(), &chromium, &chromedriver);
     let out = artefacts();
 
     // The page loads, connects and shows the rig, with no console errors.

@@ -34,7 +34,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
     if freqs.len() > 1 {
         warnings.push(format!(
             "spatial unwrapping uses only the highest frequency ({f}); the capture's other \
-             frequencies {:?} are not used (a temporal --unwrap uses them all)",
+             frequencies {:?} are not used (a temporal unwrapping method uses them all)",
             freqs.iter().filter(|&&g| g != f).collect::<Vec<_>>()
         ));
     }

@@ -73,7 +73,7 @@ impl Temporal for Fused {
             warnings.push(format!(
                 "{} of valid pixels masked: probability of a wrong fringe order above {:.2e} \
                  (log-likelihood ratio below {:.2} nats), for an expected wrong-order share of \
-                 at most {rate:.1e} (--max-wrong-rate)",
+                 at most {rate:.1e} (option max_wrong_rate)",
                 share(s.flagged, s.valid),
                 s.max_kept_probability(),
                 s.min_llr,

@@ -4,6 +4,7 @@
 //! Written here rather than depending on elf2uf2-rs (a binary crate with a USB-copy front end
 //! and its own dependency tree) because the conversion is ~100 lines: ELF32 program headers
 //! → 256-byte flash pages → one 512-byte UF2 block per page.
+#![forbid(unsafe_code)]
 
 use std::collections::BTreeMap;
 use std::process::ExitCode;
