@@ -96,8 +96,8 @@ pub enum PlanError {
     },
     /// Gray-code unwrapping needs the code frames.
     #[error(
-        "unwrap method gray needs a [gray] table in capture.toml (written with the Gray-code \
-         patterns)"
+        "unwrap method gray needs a [gray] table in capture.toml (fringe patterns --gray writes \
+         it)"
     )]
     NoGrayTable,
     /// Reference-plane heights need the model's parameters.
