@@ -887,7 +887,6 @@ fn block_het3<T: Sample, const B: usize, const SWAP: bool>(
             (c2s2_hi, sum_hi) = (c2s2, sum);
         }
     }
-    const INV_TAU: f32 = 1.0 / TAU;
     let [r12, r1] = p.het;
     let phase: &mut [f32; B] = arr_mut(out.phase, x0);
     let modulation: &mut [f32; B] = arr_mut(out.modulation, x0);
@@ -895,14 +894,7 @@ fn block_het3<T: Sample, const B: usize, const SWAP: bool>(
     let [w1, w2, w3] = &wr;
     let mut abs = [0.0f32; B];
     for j in 0..B {
-        let p12 = wrap_positive(w1[j] - w2[j]); // eq. 16
-        let p23 = wrap_positive(w2[j] - w3[j]); // eq. 17
-        let d = if SWAP { p23 - p12 } else { p12 - p23 };
-        let p123 = wrap_positive(d); // eq. 18
-        let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
-        let u12 = p12 + TAU * k12; // eq. 23
-        let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
-        abs[j] = w1[j] + TAU * k1; // eq. 25
+        abs[j] = heterodyne3(w1[j], w2[j], w3[j], SWAP, [r12, r1]).abs;
     }
     // `abs` kept whole: with it folded into the select below, LLVM sank each pixel's whole
     // unwrapping into a branch on its validity, one pixel at a time (seen in a profile).
@@ -930,6 +922,31 @@ fn select_nan<const B: usize>(x: &[f32; B], keep: &[u32; B], out: &mut [f32; B])
         let m = keep[j];
         out[j] = f32::from_bits((x[j].to_bits() & m) | (f32::NAN.to_bits() & !m));
     }
+}
+
+/// One pixel of three-frequency heterodyne unwrapping (paper eqs. 16–25).
+struct Heterodyne3 {
+    /// The absolute phase of the first frequency.
+    abs: f32,
+    /// Its fringe order.
+    order: f32,
+    /// The beat phases `φ₁₂`, `φ₂₃`, `φ₁₂₃`.
+    beats: [f32; 3],
+}
+
+/// Unwraps wrapped phases `w1, w2, w3` (in the scheme's order; `swap` reverses the second
+/// beat) with the ratios `[r12, r1]`: the one body of [`block_het3`] and of the general block.
+#[inline(always)]
+fn heterodyne3(w1: f32, w2: f32, w3: f32, swap: bool, [r12, r1]: [f32; 2]) -> Heterodyne3 {
+    const INV_TAU: f32 = 1.0 / TAU;
+    let p12 = wrap_positive(w1 - w2); // eq. 16
+    let p23 = wrap_positive(w2 - w3); // eq. 17
+    let d = if swap { p23 - p12 } else { p12 - p23 };
+    let p123 = wrap_positive(d); // eq. 18
+    let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
+    let u12 = p12 + TAU * k12; // eq. 23
+    let k1 = round((r1 * u12 - w1) * INV_TAU); // eq. 24
+    Heterodyne3 { abs: w1 + TAU * k1, order: k1, beats: [p12, p23, p123] } // eq. 25
 }
 
 /// One row of [`block_het3`]: full blocks, then the tail pixel by pixel.
@@ -1204,19 +1221,13 @@ fn unwrap_temporal<const B: usize, const NF: usize, const INTER: bool>(
             let swap = *swap;
             let [b12, b23, b123] = &mut u.beats;
             for j in 0..B {
-                let p12 = wrap_positive(w1[j] - w2[j]); // eq. 16
-                let p23 = wrap_positive(w2[j] - w3[j]); // eq. 17
-                let d = if swap { p23 - p12 } else { p12 - p23 };
-                let p123 = wrap_positive(d); // eq. 18
-                let k12 = round((r12 * p123 - p12) * INV_TAU); // eq. 22
-                let u12 = p12 + TAU * k12; // eq. 23
-                let k1 = round((r1 * u12 - w1[j]) * INV_TAU); // eq. 24
-                abs[j] = w1[j] + TAU * k1; // eq. 25
+                let h = heterodyne3(w1[j], w2[j], w3[j], swap, [r12, r1]);
+                abs[j] = h.abs;
                 if INTER {
-                    order[j] = k1;
-                    b12[j] = p12;
-                    b23[j] = p23;
-                    b123[j] = p123;
+                    order[j] = h.order;
+                    b12[j] = h.beats[0];
+                    b23[j] = h.beats[1];
+                    b123[j] = h.beats[2];
                 }
             }
         }
