@@ -132,22 +132,30 @@ fn ftp_gives_a_relative_phase() {
 
 /// Heights above the reference plane (`--reference-plane`, the paper's Fig. 4 model with the
 /// rig's `[reference_plane]`) against the simulator's truth `h = L − z` of the sphere scene,
-/// whose background is the reference plane; `--height-filter` smooths them without moving
-/// them.
+/// whose background is the reference plane; `--height-filter` smooths them (the step between
+/// neighbouring pixels shrinks) without moving them.
 #[test]
 fn reference_plane_heights_match_the_truth() {
     let dir = tempfile::tempdir().unwrap();
     let cap = simulate(dir.path(), "cap", "sphere", &[]);
     let (_, z) = fringe_recon::io::npy::read::<f32>(&cap.join("truth/depth.npy")).unwrap();
-    // Median and 95th percentile of |h − (L − z)|, and the sphere's height.
-    let heights = |name: &str, extra: &[&str]| -> (f64, f64, f64) {
+    // Median and 95th percentile of |h − (L − z)|, the sphere's height, and the median step
+    // |h(x+1) − h(x)| between valid neighbours along rows (the noise the filter takes out).
+    let heights = |name: &str, extra: &[&str]| -> (f64, f64, f64, f64) {
         let mut args = vec!["--reference-plane"];
         args.extend(extra);
         let (m, _) = judge(&cap, name, &args);
         let l = m["reference_plane"]["distance_mm"].as_f64().unwrap();
         let rec = cap.with_file_name(format!("rec-{name}"));
-        let (_, h) =
+        let (shape, h) =
             fringe_recon::io::npy::read::<f32>(&rec.join("intermediate/height.npy")).unwrap();
+        let mut steps: Vec<f64> = h
+            .chunks(shape[1])
+            .flat_map(|row| row.windows(2).map(|p| f64::from((p[1] - p[0]).abs())))
+            .filter(|d| d.is_finite())
+            .collect();
+        steps.sort_by(f64::total_cmp);
+        let step = steps[steps.len() / 2];
         let mut e = Vec::new();
         let mut top = 0f64;
         for (&h, &z) in h.iter().zip(&z) {
@@ -159,16 +167,22 @@ fn reference_plane_heights_match_the_truth() {
         }
         assert!(e.len() > 40_000 && top > 30.0, "{name}: {} pixels, highest {top} mm", e.len());
         e.sort_by(f64::total_cmp);
-        (e[e.len() / 2], e[e.len() * 95 / 100], top)
+        (e[e.len() / 2], e[e.len() * 95 / 100], top, step)
     };
     // Measured: median 0.04 mm, 95th percentile 1.7 mm on a 70 mm sphere (the Fig. 4 model is
     // exact only for parallel optical axes; the default rig's projector is toed in).
-    let (median, p95, top) = heights("rp", &[]);
+    let (median, p95, top, step) = heights("rp", &[]);
     eprintln!(
-        "reference-plane heights: |error| median {median:.3} mm, p95 {p95:.3} mm ({top:.1} mm sphere)"
+        "reference-plane heights: |error| median {median:.3} mm, p95 {p95:.3} mm ({top:.1} mm \
+         sphere), neighbour step {step:.4} mm"
     );
     assert!(median < 0.5 && p95 < 3.0, "median {median} mm, p95 {p95} mm");
-    let (median, p95, _) = heights("rpf", &["--height-filter", "median:2"]);
-    eprintln!("with --height-filter median:2: median {median:.3} mm, p95 {p95:.3} mm");
+    let (median, p95, _, filtered) = heights("rpf", &["--height-filter", "median:2"]);
+    eprintln!(
+        "with --height-filter median:2: median {median:.3} mm, p95 {p95:.3} mm, neighbour \
+         step {filtered:.4} mm"
+    );
     assert!(median < 0.5 && p95 < 3.0, "filtered: median {median} mm, p95 {p95} mm");
+    // A 5x5 median over noise of this kind cuts the pixel-to-pixel step by half or more.
+    assert!(filtered < 0.6 * step, "filter step {filtered} mm vs unfiltered {step} mm");
 }

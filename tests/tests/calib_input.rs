@@ -35,7 +35,7 @@ fn a_folder_without_calib_toml_needs_board() {
     assert!(e.contains("no calib.toml") && e.contains("--board"), "{e}");
     let board = Board::from_args("9x7", 20.0).unwrap();
     assert!(CalibFolder::open(&calib, Some(board)).is_ok());
-    assert!(Board::from_args("9by7", 20.0).unwrap_err().contains("COLSxROWS"));
+    assert!(Board::from_args("9by7", 20.0).unwrap_err().to_string().contains("COLSxROWS"));
 }
 
 #[test]

@@ -39,9 +39,55 @@ struct CalibToml {
     board: Board,
 }
 
+impl BoardKind {
+    /// The name in `calib.toml`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoardKind::Checkerboard => "checkerboard",
+            BoardKind::Circles => "circles",
+        }
+    }
+}
+
+/// A board description no target has, naming the field and its limit.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum BoardError {
+    /// The size is not written `COLSxROWS`.
+    #[error("board must be COLSxROWS inner corners, e.g. 9x7 (got '{text}')")]
+    Syntax {
+        /// The text given.
+        text: String,
+    },
+    /// Too few or too many points along a side.
+    #[error("board cols and rows must be 2..=100 inner corners (got {cols}x{rows})")]
+    Size {
+        /// Columns given.
+        cols: u32,
+        /// Rows given.
+        rows: u32,
+    },
+    /// A square side or circle spacing out of range.
+    #[error("board {field} must be in (0, 1000) mm (got {value})")]
+    Pitch {
+        /// `square_mm` or `spacing_mm`.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// No square side or circle spacing.
+    #[error("a {kind} board needs {field}")]
+    MissingPitch {
+        /// `checkerboard` or `circles`.
+        kind: &'static str,
+        /// `square_mm` or `spacing_mm`.
+        field: &'static str,
+    },
+}
+
 impl Board {
     /// A checkerboard of `cols × rows` inner corners and `square` mm squares.
-    pub fn checkerboard(cols: u32, rows: u32, square: f64) -> Result<Self, String> {
+    pub fn checkerboard(cols: u32, rows: u32, square: f64) -> Result<Self, BoardError> {
         let b = Board {
             kind: BoardKind::Checkerboard,
             cols,
@@ -53,16 +99,11 @@ impl Board {
         Ok(b)
     }
 
-    /// Parses `--board COLSxROWS` with `--square MM`.
-    pub fn from_args(board: &str, square: f64) -> Result<Self, String> {
-        let (c, r) = board.split_once(['x', 'X']).ok_or_else(|| {
-            format!("--board must be COLSxROWS inner corners, e.g. 9x7 (got '{board}')")
-        })?;
-        let parse = |s: &str| {
-            s.trim()
-                .parse::<u32>()
-                .map_err(|_| format!("--board must be COLSxROWS, e.g. 9x7 (got '{board}')"))
-        };
+    /// A checkerboard from its size written `COLSxROWS` (inner corners) and `square` mm.
+    pub fn from_args(board: &str, square: f64) -> Result<Self, BoardError> {
+        let syntax = || BoardError::Syntax { text: board.to_owned() };
+        let (c, r) = board.split_once(['x', 'X']).ok_or_else(syntax)?;
+        let parse = |s: &str| s.trim().parse::<u32>().map_err(|_| syntax());
         Self::checkerboard(parse(c)?, parse(r)?, square)
     }
 
@@ -74,22 +115,20 @@ impl Board {
         }
     }
 
-    /// Checks the values; the message names the field and its limit.
-    pub fn check(&self) -> Result<(), String> {
-        if !(2..=100).contains(&self.cols) || !(2..=100).contains(&self.rows) {
-            return Err(format!(
-                "board cols and rows must be 2..=100 inner corners (got {}x{})",
-                self.cols, self.rows
-            ));
+    /// Checks the values; the error names the field and its limit.
+    pub fn check(&self) -> Result<(), BoardError> {
+        let (cols, rows) = (self.cols, self.rows);
+        if !(2..=100).contains(&cols) || !(2..=100).contains(&rows) {
+            return Err(BoardError::Size { cols, rows });
         }
-        let (name, v) = match self.kind {
+        let (field, v) = match self.kind {
             BoardKind::Checkerboard => ("square_mm", self.square_mm),
             BoardKind::Circles => ("spacing_mm", self.spacing_mm),
         };
         match v {
             Some(v) if v.is_finite() && v > 0.0 && v < 1000.0 => Ok(()),
-            Some(v) => Err(format!("board {name} must be in (0, 1000) mm (got {v})")),
-            None => Err(format!("a {:?} board needs {name}", self.kind).to_lowercase()),
+            Some(value) => Err(BoardError::Pitch { field, value }),
+            None => Err(BoardError::MissingPitch { kind: self.kind.name(), field }),
         }
     }
 
@@ -107,7 +146,7 @@ impl Board {
             path: path.clone(),
             message: e.message().to_owned(),
         })?;
-        t.board.check().map_err(|message| CalibError::Input { path, message })?;
+        t.board.check().map_err(|source| CalibError::Board { path, source })?;
         Ok(t.board)
     }
 

@@ -12,12 +12,15 @@ use crate::board::Board;
 use crate::detect::{self, Image};
 use crate::folder::MIN_POSES;
 
+/// The error of a [`PoseSource`]: the device's own error, kept whole (with its causes).
+pub type SourceError = Box<dyn std::error::Error + Send + Sync>;
+
 /// What the guided loop needs from the rig.
 pub trait PoseSource {
     /// A live frame under flat white light.
-    fn grab(&mut self) -> Result<Image, String>;
+    fn grab(&mut self) -> Result<Image, SourceError>;
     /// Writes `dir/board.png`, `dir/vertical/` and `dir/horizontal/` for the current pose.
-    fn capture_pose(&mut self, dir: &Path) -> Result<(), String>;
+    fn capture_pose(&mut self, dir: &Path) -> Result<(), SourceError>;
 }
 
 /// Feedback on one live frame.
@@ -146,7 +149,7 @@ pub fn run(
         }
         let img = source
             .grab()
-            .map_err(|message| CalibError::Pose { pose: format!("live frame {frame}"), message })?;
+            .map_err(|source| CalibError::Source { step: format!("live frame {frame}"), source })?;
         let before = coverage.share();
         let fb = coverage.look(&img, cols, rows);
         let Some(corners) = fb.corners else {
@@ -159,7 +162,7 @@ pub fn run(
         let name = format!("pose_{kept:02}");
         source
             .capture_pose(&dir.join(&name))
-            .map_err(|message| CalibError::Pose { pose: name.clone(), message })?;
+            .map_err(|source| CalibError::Source { step: name.clone(), source })?;
         coverage.keep(&img, &corners);
         kept += 1;
         let missing = uncovered_regions(&coverage);

@@ -61,6 +61,14 @@ pub enum CalibError {
         /// What is wrong.
         message: String,
     },
+    /// The `[board]` table of `calib.toml` is invalid.
+    #[error("{}: {source}", path.display())]
+    Board {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        source: crate::board::BoardError,
+    },
     /// The folder names no board.
     #[error(
         "{dir}: no calib.toml describing the board: add one ([board] kind = \"checkerboard\", cols, rows, square_mm) or pass --board COLSxROWS --square MM"
@@ -76,6 +84,14 @@ pub enum CalibError {
         pose: String,
         /// What is wrong and what to do.
         message: String,
+    },
+    /// The rig failed to grab a frame or capture a pose.
+    #[error("{step}: {source}")]
+    Source {
+        /// The live frame or pose.
+        step: String,
+        /// The device's error.
+        source: crate::guided::SourceError,
     },
     /// A fringe folder could not be decoded.
     #[error("{path}: cannot decode the fringes: {message}")]

@@ -149,12 +149,12 @@ pub enum CaptureError {
         first: usize,
     },
     /// A frame could not be encoded.
-    #[error("{path}: {message}")]
+    #[error("{path}: {source}")]
     Encode {
         /// The file.
         path: PathBuf,
-        /// The encoder's message.
-        message: String,
+        /// What failed.
+        source: store::EncodeError,
     },
     /// A file could not be written or read.
     #[error("{path}: {source}")]

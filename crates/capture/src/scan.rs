@@ -11,11 +11,9 @@ use std::path::Path;
 use fringe_recon::pipeline::{Progress, ReconstructSummary};
 use fringe_recon::plan::{self, Request};
 pub use fringe_sim::eval::Evaluation;
+use fringe_sim::eval::STRONG_MODULATION;
 
 use crate::CaptureError;
-
-/// Modulation above which a scan must have no wrong fringe order (at σ = 2).
-pub const STRONG_MODULATION: f64 = 60.0;
 
 /// Reconstructs capture folder `capture` into `out`.
 pub fn reconstruct(

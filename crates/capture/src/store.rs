@@ -51,26 +51,28 @@ impl FrameFormat {
     /// Writes `frame` to `path` through a temporary sibling and a rename (no fsync here:
     /// [`PartialCapture::finish`] syncs; a frame torn by a power loss has the wrong length
     /// and is captured again on resume). `scratch` is reused between frames.
-    pub fn write(self, frame: &Frame, path: &Path, scratch: &mut Vec<u8>) -> Result<u64, String> {
+    pub fn write(
+        self,
+        frame: &Frame,
+        path: &Path,
+        scratch: &mut Vec<u8>,
+    ) -> Result<u64, EncodeError> {
         let tmp = fringe_recon::io::temp_name(path);
         let result = (|| {
-            let mut f = File::create_new(&tmp).map_err(|e| e.to_string())?;
+            let mut f = File::create_new(&tmp)?;
             let n = match (self, frame.format) {
                 (FrameFormat::Bmp, PixelFormat::Mono8) => write_bmp8(&mut f, frame)?,
                 (FrameFormat::Bmp, other) => {
-                    return Err(format!(
-                        "BMP holds 8-bit grey only, not {}; use png",
-                        other.name()
-                    ));
+                    return Err(EncodeError::BmpDepth { format: other.name() });
                 }
                 (FrameFormat::Png, _) => {
                     encode_png(frame, scratch)?;
-                    f.write_all(scratch).map_err(|e| e.to_string())?;
+                    f.write_all(scratch)?;
                     scratch.len() as u64
                 }
             };
             drop(f);
-            std::fs::rename(&tmp, path).map_err(|e| e.to_string())?;
+            std::fs::rename(&tmp, path)?;
             Ok(n)
         })();
         if result.is_err() {
@@ -80,8 +82,26 @@ impl FrameFormat {
     }
 }
 
+/// Why a frame file could not be written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EncodeError {
+    /// BMP frames are 8-bit grey.
+    #[error("BMP holds 8-bit grey only, not {format}; use png")]
+    BmpDepth {
+        /// The frame's pixel format.
+        format: &'static str,
+    },
+    /// The PNG encoder failed.
+    #[error("cannot encode PNG: {0}")]
+    Png(#[from] image::ImageError),
+    /// Creating, writing or renaming the file failed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+}
+
 /// PNG, 8- or 16-bit grey (16-bit samples big endian, as PNG stores them).
-fn encode_png(frame: &Frame, out: &mut Vec<u8>) -> Result<(), String> {
+fn encode_png(frame: &Frame, out: &mut Vec<u8>) -> Result<(), EncodeError> {
     out.clear();
     let (w, h) = (frame.width, frame.height);
     let be: Vec<u8>;
@@ -93,15 +113,14 @@ fn encode_png(frame: &Frame, out: &mut Vec<u8>) -> Result<(), String> {
         }
     };
     let cursor = &mut std::io::Cursor::new(out);
-    image::write_buffer_with_format(cursor, data, w, h, colour, image::ImageFormat::Png)
-        .map_err(|e| e.to_string())
+    Ok(image::write_buffer_with_format(cursor, data, w, h, colour, image::ImageFormat::Png)?)
 }
 
 /// An 8-bit grey-palette BMP stored top-down (negative height), written straight from the
 /// frame buffer: no encoder pass and no copy when rows are a multiple of 4 bytes. Our own
 /// writer because this is the per-frame hot path (5 MB at 70 fps on the 2448×2048 camera);
 /// `image`'s BMP encoder flips rows into a second buffer first.
-fn write_bmp8(f: &mut File, frame: &Frame) -> Result<u64, String> {
+fn write_bmp8(f: &mut File, frame: &Frame) -> Result<u64, std::io::Error> {
     let (w, h) = (frame.width as usize, frame.height as usize);
     let stride = (w + 3) & !3;
     let offset = 14 + 40 + 1024;
@@ -125,15 +144,14 @@ fn write_bmp8(f: &mut File, frame: &Frame) -> Result<u64, String> {
     for i in 0..=255u8 {
         head.extend_from_slice(&[i, i, i, 0]);
     }
-    let err = |e: std::io::Error| e.to_string();
-    f.write_all(&head).map_err(err)?;
+    f.write_all(&head)?;
     if stride == w {
-        f.write_all(&frame.data[..w * h]).map_err(err)?;
+        f.write_all(&frame.data[..w * h])?;
     } else {
         let mut row = vec![0u8; stride];
         for r in frame.data.chunks_exact(w).take(h) {
             row[..w].copy_from_slice(r);
-            f.write_all(&row).map_err(err)?;
+            f.write_all(&row)?;
         }
     }
     Ok(size as u64)
@@ -313,7 +331,7 @@ impl PartialCapture {
         let path = self.dir.join(&name);
         let bytes = format
             .write(frame, &path, &mut self.buf)
-            .map_err(|m| CaptureError::Encode { path: path.clone(), message: m })?;
+            .map_err(|source| CaptureError::Encode { path: path.clone(), source })?;
         self.append(&FrameRecord {
             pattern: i,
             file: Some(name),

@@ -25,6 +25,55 @@ pub enum ReconError {
         /// What the decoder said.
         message: String,
     },
+    /// A frame's header is refused: its size, sample format, or a mismatch with the first.
+    #[error("{}: cannot read image: {source}", path.display())]
+    Frame {
+        /// The frame.
+        path: PathBuf,
+        /// What its header breaks.
+        source: crate::io::image_header::FrameError,
+    },
+    /// The frames together are too large to decode.
+    #[error(
+        "{}: cannot read image: the frames up to this one take {total} bytes decoded, above \
+         the limit of {limit} bytes for one capture",
+        path.display()
+    )]
+    CaptureTooLarge {
+        /// The frame that crossed the limit.
+        path: PathBuf,
+        /// Bytes of the frames up to it, decoded.
+        total: u64,
+        /// The limit ([`crate::frames::MAX_CAPTURE_BYTES`]).
+        limit: u64,
+    },
+    /// The rig's projector does not address the capture's pattern pixels.
+    #[error(
+        "{}: {source} (pattern.width and pattern.height of {})",
+        path.display(),
+        crate::capture::CAPTURE_FILE
+    )]
+    ProjectorSize {
+        /// The rig file.
+        path: PathBuf,
+        /// The sizes.
+        source: crate::rig::ProjectorSizeError,
+    },
+    /// The rig's camera is not the size of the frames.
+    #[error(
+        "{}: camera is {}x{} but the frames are {}x{} ({first})",
+        path.display(), camera[0], camera[1], frames[0], frames[1]
+    )]
+    CameraSize {
+        /// The rig file.
+        path: PathBuf,
+        /// The camera's width and height in the rig.
+        camera: [u32; 2],
+        /// The frames' width and height.
+        frames: [u32; 2],
+        /// The first frame's name.
+        first: String,
+    },
     /// An image does not fit the others (size, bit depth) or the rig.
     #[error("{path}: {message}")]
     Mismatch {
@@ -53,6 +102,14 @@ pub enum ReconError {
     /// Reference-plane heights could not be computed.
     #[error(transparent)]
     ReferencePlane(#[from] crate::refplane::RefPlaneError),
+    /// The `[gray]` table is invalid.
+    #[error("{}: {source}", path.display())]
+    GrayTable {
+        /// The `capture.toml`.
+        path: PathBuf,
+        /// What is wrong.
+        source: crate::graycode::GrayTableError,
+    },
     /// The `[gray]` table's frequency is not one of the capture's.
     #[error("[gray] frequency {frequency} is not one of the capture's frequencies {frequencies:?}")]
     GrayFrequency {
@@ -87,7 +144,7 @@ pub enum ReconError {
     },
     /// The decode masked every pixel; the message names the tests that rejected them.
     #[error("{0}")]
-    NoValidPixels(String),
+    NoValidPixels(crate::validity::NoValidPixels),
     /// A file refused before reading (not regular, too large, outside its folder).
     #[error(transparent)]
     Input(#[from] crate::io::safe_read::InputError),

@@ -236,25 +236,18 @@ fn check_frames(
     spec: &CaptureSpec,
     allow_outside: bool,
 ) -> Result<(Vec<PathBuf>, Vec<FrameHeader>), ReconError> {
-    let image_err =
-        |path: &Path, message: String| ReconError::Image { path: path.to_owned(), message };
     let mut paths: Vec<PathBuf> = Vec::with_capacity(spec.images.files.len());
     let mut headers: Vec<FrameHeader> = Vec::with_capacity(paths.capacity());
     let mut total = 0u64;
     for name in &spec.images.files {
         let (path, h) = frame_header(dir, name, allow_outside)?;
         if let Some(first) = headers.first() {
-            h.check_against(first, &paths[0]).map_err(|m| image_err(&path, m))?;
+            h.check_against(first, &paths[0])
+                .map_err(|source| ReconError::Frame { path: path.clone(), source })?;
         }
         total += h.decoded_bytes();
         if total > MAX_CAPTURE_BYTES {
-            return Err(image_err(
-                &path,
-                format!(
-                    "the frames up to this one take {total} bytes decoded, above the limit of \
-                     {MAX_CAPTURE_BYTES} bytes for one capture"
-                ),
-            ));
+            return Err(ReconError::CaptureTooLarge { path, total, limit: MAX_CAPTURE_BYTES });
         }
         paths.push(path);
         headers.push(h);
@@ -274,7 +267,7 @@ pub fn frame_header(
     let path = confined(dir, Path::new(name), allow_outside)
         .map_err(|e| image_err(&dir.join(name), strip_path(e.to_string(), &dir.join(name))))?;
     let h = read_header(&path).map_err(|e| image_err(&path, strip_path(e.to_string(), &path)))?;
-    h.check().map_err(|m| image_err(&path, m))?;
+    h.check().map_err(|source| ReconError::Frame { path: path.clone(), source })?;
     Ok((path, h))
 }
 

@@ -274,9 +274,26 @@ pub struct FtpResult {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum FtpError {
-    /// Sizes disagree.
-    #[error("FTP: {0}")]
-    Shape(String),
+    /// An input does not hold one value per pixel of the plan's frame size.
+    #[error("FTP: {what} has {len} values, the plan is {width}x{height} = {}", width * height)]
+    Shape {
+        /// `frame`, `mask` or `second frame`.
+        what: &'static str,
+        /// Values it holds.
+        len: usize,
+        /// The plan's width.
+        width: usize,
+        /// The plan's height.
+        height: usize,
+    },
+    /// The frame is smaller than 8×8.
+    #[error("FTP: frame {width}x{height} is too small (need 8x8)")]
+    TooSmall {
+        /// Frame width.
+        width: usize,
+        /// Frame height.
+        height: usize,
+    },
     /// The frame carries no fringes (constant, or nothing valid).
     #[error(
         "FTP: the frame is blank: standard deviation {std:.3} grey levels over {valid} valid pixels (need > 0.5 over at least 64)"
@@ -297,9 +314,29 @@ pub enum FtpError {
         /// Required ratio.
         limit: f32,
     },
-    /// A parameter is out of range.
-    #[error("FTP: {0}")]
-    Parameter(String),
+    /// The margin is out of range.
+    #[error("FTP: margin {margin} must be between 0 and {MAX_MARGIN} of each side")]
+    Margin {
+        /// The margin asked for.
+        margin: f32,
+    },
+    /// The window centre is outside the half-plane of the spectrum.
+    #[error(
+        "FTP: window centre ({}, {}) must have 0 < u < {} and |v| < {}",
+        center[0], center[1], limit[0], limit[1]
+    )]
+    Center {
+        /// The centre asked for, bins.
+        center: [f32; 2],
+        /// The bounds of `u` and `|v|`.
+        limit: [usize; 2],
+    },
+    /// A window semi-axis is not positive.
+    #[error("FTP: window radius ({}, {}) must be positive", radius[0], radius[1])]
+    Radius {
+        /// The semi-axes asked for, bins.
+        radius: [f32; 2],
+    },
 }
 
 /// An FTP plan for one frame size: FFT plans and scratch sizes, reusable across frames.
@@ -486,10 +523,7 @@ impl Ftp {
         let second = second.map(|(s, _)| (s, scale_second));
         let (count, offset) = self.zero_order(frame, mask, second, saturation, &mut warnings)?;
         if !(0.0..=MAX_MARGIN).contains(&params.margin) {
-            return Err(FtpError::Parameter(format!(
-                "margin {} must be between 0 and {MAX_MARGIN} of each side",
-                params.margin
-            )));
+            return Err(FtpError::Margin { margin: params.margin });
         }
         let geom = Geometry::new(w, h, params.margin);
         let other;
@@ -558,17 +592,18 @@ impl Ftp {
     ) -> Result<(), FtpError> {
         let (w, h) = (self.width, self.height);
         let n = w * h;
-        if frame.len() != n {
-            return Err(FtpError::Shape(format!(
-                "frame has {} values, plan is {w}x{h} = {n}",
-                frame.len()
-            )));
-        }
-        if mask.is_some_and(|m| m.len() != n) || second.is_some_and(|(s, _)| s.len() != n) {
-            return Err(FtpError::Shape(format!("mask/second frame size differs from {w}x{h}")));
+        let lens = [
+            ("frame", Some(frame.len())),
+            ("mask", mask.map(<[bool]>::len)),
+            ("second frame", second.map(|(s, _)| s.len())),
+        ];
+        for (what, len) in lens {
+            if let Some(len) = len.filter(|&l| l != n) {
+                return Err(FtpError::Shape { what, len, width: w, height: h });
+            }
         }
         if w < 8 || h < 8 {
-            return Err(FtpError::Shape(format!("frame {w}x{h} is too small (need 8x8)")));
+            return Err(FtpError::TooSmall { width: w, height: h });
         }
         Ok(())
     }
@@ -623,13 +658,7 @@ impl Ftp {
         let (center, peak_ratio) = match params.center {
             Some(c) => {
                 if !(c[0] > 0.0 && c[0] < (w / 2 + 1) as f32 && c[1].abs() < h as f32 / 2.0) {
-                    return Err(FtpError::Parameter(format!(
-                        "window centre ({}, {}) must have 0 < u < {} and |v| < {}",
-                        c[0],
-                        c[1],
-                        w / 2 + 1,
-                        h / 2
-                    )));
+                    return Err(FtpError::Center { center: c, limit: [w / 2 + 1, h / 2] });
                 }
                 ([c[0] * scale[0], c[1] * scale[1]], f32::INFINITY)
             }
@@ -638,10 +667,7 @@ impl Ftp {
         let radius = match params.radius {
             Some(r) => {
                 if !(r[0] > 0.0 && r[1] > 0.0 && r[0].is_finite() && r[1].is_finite()) {
-                    return Err(FtpError::Parameter(format!(
-                        "window radius ({}, {}) must be positive",
-                        r[0], r[1]
-                    )));
+                    return Err(FtpError::Radius { radius: r });
                 }
                 [r[0] * scale[0], r[1] * scale[1]]
             }

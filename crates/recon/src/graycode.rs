@@ -25,7 +25,6 @@
 //! ```
 
 use std::f32::consts::TAU;
-use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -48,6 +47,47 @@ struct GrayOnly {
     gray: Option<GraySpec>,
 }
 
+/// A `[gray]` table that cannot describe a Gray code.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum GrayTableError {
+    /// The table does not parse (the TOML parser's message).
+    #[error("[gray]: {message}")]
+    Malformed {
+        /// What the parser said.
+        message: String,
+    },
+    /// Frequency or bit count out of range.
+    #[error("[gray] needs frequency > 0 and 1..=16 bits (got {frequency} and {bits})")]
+    Range {
+        /// The frequency given.
+        frequency: u32,
+        /// The bits given.
+        bits: u32,
+    },
+    /// Too few bits to number the half periods.
+    #[error(
+        "[gray] {bits} bits cannot number the {} half periods of frequency {frequency} (need {need})",
+        2 * frequency
+    )]
+    TooFewBits {
+        /// The frequency.
+        frequency: u32,
+        /// The bits given.
+        bits: u32,
+        /// The bits needed.
+        need: u32,
+    },
+    /// Not two files (pattern and inverse) per bit.
+    #[error("[gray] lists {files} files but {bits} bits need {} (pattern + inverse each)", 2 * bits)]
+    FileCount {
+        /// Files listed.
+        files: usize,
+        /// The bits.
+        bits: u32,
+    },
+}
+
 impl GraySpec {
     /// Bits needed for `frequency`: `ceil(log2(2f))`.
     pub fn bits_for(frequency: u32) -> u32 {
@@ -65,36 +105,20 @@ impl GraySpec {
     }
 
     /// Reads the optional `[gray]` table from a `capture.toml` text.
-    pub fn from_capture_toml(text: &str, path: &Path) -> Result<Option<Self>, String> {
+    pub fn from_capture_toml(text: &str) -> Result<Option<Self>, GrayTableError> {
         let g: GrayOnly = toml::from_str(text)
-            .map_err(|e| format!("{}: [gray]: {}", path.display(), e.message()))?;
+            .map_err(|e| GrayTableError::Malformed { message: e.message().to_owned() })?;
         if let Some(spec) = &g.gray {
-            if spec.frequency == 0 || spec.bits == 0 || spec.bits > 16 {
-                return Err(format!(
-                    "{}: [gray] needs frequency > 0 and 1..=16 bits (got {} and {})",
-                    path.display(),
-                    spec.frequency,
-                    spec.bits
-                ));
+            let (frequency, bits) = (spec.frequency, spec.bits);
+            if frequency == 0 || bits == 0 || bits > 16 {
+                return Err(GrayTableError::Range { frequency, bits });
             }
-            if spec.bits < Self::bits_for(spec.frequency) {
-                return Err(format!(
-                    "{}: [gray] {} bits cannot number the {} half periods of frequency {} (need {})",
-                    path.display(),
-                    spec.bits,
-                    2 * spec.frequency,
-                    spec.frequency,
-                    Self::bits_for(spec.frequency)
-                ));
+            let need = Self::bits_for(frequency);
+            if bits < need {
+                return Err(GrayTableError::TooFewBits { frequency, bits, need });
             }
-            if spec.files.len() != 2 * spec.bits as usize {
-                return Err(format!(
-                    "{}: [gray] lists {} files but {} bits need {} (pattern + inverse each)",
-                    path.display(),
-                    spec.files.len(),
-                    spec.bits,
-                    2 * spec.bits
-                ));
+            if spec.files.len() != 2 * bits as usize {
+                return Err(GrayTableError::FileCount { files: spec.files.len(), bits });
             }
         }
         Ok(g.gray)
@@ -404,7 +428,7 @@ mod tests {
         let written = set.write_with_gray(dir.path(), Some(&spec)).unwrap();
         let path = dir.path().join("capture.toml");
         let text = std::fs::read_to_string(&path).unwrap();
-        assert_eq!(GraySpec::from_capture_toml(&text, &path).unwrap(), Some(spec.clone()));
+        assert_eq!(GraySpec::from_capture_toml(&text).unwrap(), Some(spec.clone()));
         assert!(text.contains("[gray]") && text.contains("frequency = 6"), "{text}");
         // The other readers still see the fringes only.
         let capture = CaptureSpec::load(dir.path()).unwrap();
@@ -421,16 +445,15 @@ mod tests {
         // Without a code the folder is the plain set, and the table is gone.
         set.write(dir.path()).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
-        assert_eq!(GraySpec::from_capture_toml(&text, &path).unwrap(), None);
+        assert_eq!(GraySpec::from_capture_toml(&text).unwrap(), None);
     }
 
     #[test]
     fn gray_table_is_checked() {
-        let p = Path::new("capture.toml");
         let ok = "[pattern]\nx=1\n[gray]\nfrequency = 4\nbits = 3\nfiles = [\"a\",\"b\",\"c\",\"d\",\"e\",\"f\"]\n";
-        assert_eq!(GraySpec::from_capture_toml(ok, p).unwrap().unwrap().bits, 3);
+        assert_eq!(GraySpec::from_capture_toml(ok).unwrap().unwrap().bits, 3);
         let few = ok.replace("bits = 3", "bits = 2");
-        assert!(GraySpec::from_capture_toml(&few, p).unwrap_err().contains("need 3"));
-        assert!(GraySpec::from_capture_toml("[pattern]\n", p).unwrap().is_none());
+        assert!(GraySpec::from_capture_toml(&few).unwrap_err().to_string().contains("need 3"));
+        assert!(GraySpec::from_capture_toml("[pattern]\n").unwrap().is_none());
     }
 }

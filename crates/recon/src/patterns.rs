@@ -160,12 +160,12 @@ pub enum PatternError {
         source: std::io::Error,
     },
     /// PNG encoding failed.
-    #[error("{path}: cannot encode PNG: {message}")]
+    #[error("{path}: cannot encode PNG: {source}")]
     Encode {
         /// The file.
         path: PathBuf,
         /// What the encoder said.
-        message: String,
+        source: image::ImageError,
     },
 }
 
@@ -458,14 +458,14 @@ impl PatternSet {
         jobs.par_iter().try_for_each(|&(f, k, name)| {
             let path = dir.join(name);
             let png = encode_png(&self.render(f, k))
-                .map_err(|message| PatternError::Encode { path: path.clone(), message })?;
+                .map_err(|source| PatternError::Encode { path: path.clone(), source })?;
             crate::io::atomic_write(&path, &png).map_err(io(&path))
         })?;
         if let Some(g) = gray {
             g.files.par_iter().enumerate().try_for_each(|(j, name)| {
                 let path = dir.join(name);
                 let png = encode_png(&self.render_gray(g, j))
-                    .map_err(|message| PatternError::Encode { path: path.clone(), message })?;
+                    .map_err(|source| PatternError::Encode { path: path.clone(), source })?;
                 crate::io::atomic_write(&path, &png).map_err(io(&path))
             })?;
         }
@@ -476,12 +476,15 @@ impl PatternSet {
 }
 
 /// Encodes an 8-bit grey grid as PNG bytes.
-pub fn encode_png(img: &Grid<u8>) -> Result<Vec<u8>, String> {
+pub fn encode_png(img: &Grid<u8>) -> Result<Vec<u8>, image::ImageError> {
     use image::ImageEncoder;
     let mut out = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut out)
-        .write_image(&img.data, img.width as u32, img.height as u32, image::ExtendedColorType::L8)
-        .map_err(|e| e.to_string())?;
+    image::codecs::png::PngEncoder::new(&mut out).write_image(
+        &img.data,
+        img.width as u32,
+        img.height as u32,
+        image::ExtendedColorType::L8,
+    )?;
     Ok(out)
 }
 

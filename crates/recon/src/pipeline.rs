@@ -19,14 +19,12 @@
 
 use std::path::{Path, PathBuf};
 
-use serde_json::{Value, json};
-
 use crate::capture::{CAPTURE_FILE, CaptureSpec, RIG_FILE};
 use crate::decode::{DecodePlan, Decoded, Thresholds};
 use crate::error::ReconError;
 use crate::frames::{FrameData, FrameSet, load_frames_with};
 use crate::io::{self, npy, ply};
-use crate::manifest::{Manifest, PanelEntry};
+use crate::manifest::{Entries, Manifest, PanelEntry, TriangulationInfo};
 use crate::rig::{Rig, RigFile};
 use crate::triangulate::{Cloud, sensitivity, triangulate};
 use crate::unwrap::UnwrapMethod;
@@ -150,7 +148,8 @@ impl std::fmt::Display for ReconstructSummary {
 
 /// Wall-clock seconds of the stages of one reconstruction, as `reconstruction.json` lists them
 /// under `stage_seconds`.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct StageTimes {
     /// Reading and decoding the frames (PNG/BMP) into memory.
     pub read: f64,
@@ -168,12 +167,6 @@ impl StageTimes {
     /// The sum of every stage, seconds.
     pub fn total(&self) -> f64 {
         self.read + self.decode + self.unwrap.unwrap_or(0.0) + self.triangulate + self.write
-    }
-
-    /// The `stage_seconds` object of the manifest.
-    pub fn to_json(&self) -> Value {
-        json!({"read": self.read, "decode": self.decode, "unwrap": self.unwrap,
-               "triangulate": self.triangulate, "write": self.write})
     }
 }
 
@@ -220,8 +213,8 @@ pub struct DecodeResult {
     pub unwrap: String,
     /// Intermediate maps to write and list.
     pub panels: Vec<Panel>,
-    /// Extra top-level manifest entries (e.g. `ftp`).
-    pub extra: serde_json::Map<String, Value>,
+    /// The decoder's own manifest tables (e.g. `ftp`).
+    pub entries: Entries,
     /// Warnings.
     pub warnings: Vec<String>,
 }
@@ -300,19 +293,19 @@ fn check_rig_fits(
     spec: &CaptureSpec,
     allow_outside_files: bool,
 ) -> Result<(), ReconError> {
-    let mismatch = |message: String| ReconError::Mismatch { path: rig_path.to_owned(), message };
     let p = &spec.pattern;
-    rig.check_pattern(p.width, p.height).map_err(|m| {
-        mismatch(format!("{m} (pattern.width and pattern.height of {})", CAPTURE_FILE))
-    })?;
+    rig.check_pattern(p.width, p.height)
+        .map_err(|source| ReconError::ProjectorSize { path: rig_path.to_owned(), source })?;
     let Some(first) = spec.images.files.first() else { return Ok(()) };
     let (_, h) = crate::frames::frame_header(dir, first, allow_outside_files)?;
     let cam = &rig.rig.camera;
     if (cam.width, cam.height) != (h.width, h.height) {
-        return Err(mismatch(format!(
-            "camera is {}x{} but the frames are {}x{} ({first})",
-            cam.width, cam.height, h.width, h.height
-        )));
+        return Err(ReconError::CameraSize {
+            path: rig_path.to_owned(),
+            camera: [cam.width, cam.height],
+            frames: [h.width, h.height],
+            first: first.clone(),
+        });
     }
     Ok(())
 }
@@ -398,7 +391,7 @@ pub fn decode_phase_shift(
         unwrap: scheme.method_name().into(),
         decoded,
         panels,
-        extra: serde_json::Map::new(),
+        entries: Entries::default(),
         warnings,
     })
 }
@@ -543,7 +536,7 @@ pub fn finish_timed(
     let names = output_names(&result, cloud.is_some());
     let valid_fraction = result.decoded.valid_fraction();
     let mut manifest = manifest(capture, &result, opts, &names, cloud.as_ref());
-    manifest.extra.insert("stage_seconds".into(), timings.to_json());
+    manifest.stage_seconds = Some(timings);
     let manifest_bytes = manifest.to_json();
     staged.write(MANIFEST_FILE, &manifest_bytes)?;
     staged.commit()?;
@@ -570,7 +563,7 @@ fn check_valid(
 ) -> Result<(), ReconError> {
     if d.valid_fraction() == 0.0 {
         let saturation = opts.saturation.unwrap_or(capture.frames.full_scale());
-        return Err(ReconError::NoValidPixels(crate::validity::explain_no_valid(
+        return Err(ReconError::NoValidPixels(crate::validity::NoValidPixels::count(
             &capture.frames,
             &d.modulation,
             saturation,
@@ -595,12 +588,14 @@ fn triangulate_result(
     let c = triangulate(rig, pattern, result.frequency, w, h, &d.phase, &d.modulation);
     let vertical = pattern.orientation == crate::Orientation::Vertical;
     if let Some(s) = sensitivity(rig, vertical, &c.points) {
-        result.extra.insert(
-            "triangulation".into(),
-            json!({"depth_mm_per_mrad": s.depth_mm_per_mrad,
-                   "other_orientation_depth_mm_per_mrad": s.other_orientation_depth_mm_per_mrad,
-                   "definition": "median depth change per milliradian of projector angle across the fringes"}),
-        );
+        result.entries.triangulation = Some(TriangulationInfo {
+            depth_mm_per_mrad: Some(s.depth_mm_per_mrad),
+            other_orientation_depth_mm_per_mrad: Some(s.other_orientation_depth_mm_per_mrad),
+            definition: Some(
+                "median depth change per milliradian of projector angle across the fringes".into(),
+            ),
+            ..Default::default()
+        });
         if s.ratio() > SENSITIVITY_WARN_RATIO {
             let (this, other) =
                 if vertical { ("vertical", "horizontal") } else { ("horizontal", "vertical") };
@@ -732,9 +727,9 @@ fn manifest(
             .map(|p| PanelEntry::new(&p.file, &p.kind, &p.title, &p.equation))
             .collect(),
         warnings: result.warnings.clone(),
-        ftp: None,
-        timings: None,
-        extra: result.extra.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+        stage_seconds: None,
+        entries: result.entries.clone(),
+        extra: Default::default(),
     }
 }
 
@@ -885,7 +880,7 @@ mod tests {
         let pts = ply::decode(&std::fs::read(out.join("points.ply")).unwrap()).unwrap();
         assert_eq!(pts.len(), 48 * 32);
         assert!((pts[0].quality - 25000.0).abs() < 5.0);
-        let m: Value =
+        let m: serde_json::Value =
             serde_json::from_slice(&std::fs::read(out.join(MANIFEST_FILE)).unwrap()).unwrap();
         assert_eq!(m["phase_reference"], "absolute");
         assert!(m.get("truth").is_none(), "{m}");

@@ -91,6 +91,14 @@ pub enum RigError {
     /// The file is not a regular file, too large, or not UTF-8 (the message names the limit).
     #[error(transparent)]
     Input(#[from] crate::io::safe_read::InputError),
+    /// A model or the pose is invalid.
+    #[error("{}: malformed rig description: {source}", path.display())]
+    Model {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        source: ModelError,
+    },
     /// The TOML is malformed or a value is invalid.
     #[error("{path}: malformed rig description: {message}")]
     Malformed {
@@ -101,23 +109,76 @@ pub enum RigError {
     },
 }
 
+/// A camera or projector model, or a pose, that no real rig has.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ModelError {
+    /// A zero width or height.
+    #[error("{model}.width/height must be positive (got {width}x{height})")]
+    Size {
+        /// `camera` or `projector`.
+        model: &'static str,
+        /// The width given.
+        width: u32,
+        /// The height given.
+        height: u32,
+    },
+    /// A focal length that is not a positive number.
+    #[error("{model}.{field} must be a positive number of pixels (got {value})")]
+    FocalLength {
+        /// `camera` or `projector`.
+        model: &'static str,
+        /// `fx` or `fy`.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A principal point or distortion coefficient that is not finite.
+    #[error("{model}: principal point and distortion must be finite")]
+    NotFinite {
+        /// `camera` or `projector`.
+        model: &'static str,
+    },
+    /// Rows of the rotation that are not orthonormal.
+    #[error(
+        "pose.rotation is not orthonormal: rows {} and {} have dot product {dot} (R·Rᵀ must be I to 1e-6)",
+        rows[0], rows[1]
+    )]
+    NotOrthonormal {
+        /// The two rows.
+        rows: [usize; 2],
+        /// Their dot product.
+        dot: f64,
+    },
+    /// A rotation with determinant other than +1 (a reflection).
+    #[error("pose.rotation has determinant {det}, not +1")]
+    Determinant {
+        /// The determinant.
+        det: f64,
+    },
+    /// A translation that is not finite.
+    #[error("pose.translation must be finite (got {translation:?})")]
+    Translation {
+        /// The translation given.
+        translation: [f64; 3],
+    },
+}
+
 impl Intrinsics {
-    /// Checks positivity and finiteness.
-    pub fn check(&self, name: &str) -> Result<(), String> {
+    /// Checks positivity and finiteness; `model` (`camera`, `projector`) names it in errors.
+    pub fn check(&self, model: &'static str) -> Result<(), ModelError> {
         if self.width == 0 || self.height == 0 {
-            return Err(format!("{name}.width/height must be positive"));
+            return Err(ModelError::Size { model, width: self.width, height: self.height });
         }
-        for (field, v) in [("fx", self.fx), ("fy", self.fy)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!(
-                    "{name}.{field} must be a positive number of pixels (got {v})"
-                ));
+        for (field, value) in [("fx", self.fx), ("fy", self.fy)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ModelError::FocalLength { model, field, value });
             }
         }
         if !(self.cx.is_finite() && self.cy.is_finite())
             || self.distortion.iter().any(|d| !d.is_finite())
         {
-            return Err(format!("{name}: principal point and distortion must be finite"));
+            return Err(ModelError::NotFinite { model });
         }
         Ok(())
     }
@@ -237,14 +298,14 @@ impl Pose {
     }
 
     /// Checks that the rotation is orthonormal with determinant +1 (to 1e-6).
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), ModelError> {
         let r = &self.rotation;
         for i in 0..3 {
             for j in 0..3 {
                 let dot: f64 = (0..3).map(|k| r[i][k] * r[j][k]).sum();
                 let want = if i == j { 1.0 } else { 0.0 };
                 if (dot - want).abs() > 1e-6 {
-                    return Err("pose.rotation is not orthonormal (R·Rᵀ ≠ I to 1e-6)".into());
+                    return Err(ModelError::NotOrthonormal { rows: [i, j], dot });
                 }
             }
         }
@@ -252,10 +313,10 @@ impl Pose {
             - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
             + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
         if (det - 1.0).abs() > 1e-6 {
-            return Err(format!("pose.rotation has determinant {det}, not +1"));
+            return Err(ModelError::Determinant { det });
         }
         if self.translation.iter().any(|t| !t.is_finite()) {
-            return Err("pose.translation must be finite".into());
+            return Err(ModelError::Translation { translation: self.translation });
         }
         Ok(())
     }
@@ -276,7 +337,7 @@ impl Rig {
     }
 
     /// Checks the models and the pose on their own (no plausibility checks across them).
-    fn check_models(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), ModelError> {
         self.camera.check("camera")?;
         self.projector.check("projector")?;
         self.pose.check()
@@ -297,7 +358,7 @@ impl Rig {
 }
 
 mod file;
-pub use file::{Addressing, Response, RigFile};
+pub use file::{Addressing, ProjectorSizeError, Response, RigFile};
 
 #[cfg(test)]
 mod tests {

@@ -37,9 +37,28 @@ pub fn wrapped_diff(d: f32) -> f32 {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum UnwrapError {
-    /// Sizes disagree.
-    #[error("unwrap: {0}")]
-    Shape(String),
+    /// An input does not hold one value per pixel of the image.
+    #[error("unwrap: {what} has {len} values, not the {width}x{height} image's {}", width * height)]
+    Shape {
+        /// `phase`, `mask`, `weights` or `quality`.
+        what: &'static str,
+        /// Values it holds.
+        len: usize,
+        /// Image width.
+        width: usize,
+        /// Image height.
+        height: usize,
+    },
+    /// A solver planned for one size was given an image of another.
+    #[error("unwrap: the solver is planned for {planned:?} but the image is {width}x{height}")]
+    SolverSize {
+        /// The solver's width and height.
+        planned: [usize; 2],
+        /// Image width.
+        width: usize,
+        /// Image height.
+        height: usize,
+    },
     /// The mask leaves nothing to unwrap.
     #[error("unwrap: the mask has no valid pixels ({width}x{height} image)")]
     EmptyMask {
@@ -179,9 +198,24 @@ fn make_congruent(phi: &mut [f32], psi: &[f32], mask: Option<&[bool]>) {
     });
 }
 
+/// Fails unless `len` is one value per pixel of a `width × height` image.
+fn check_len(
+    what: &'static str,
+    len: usize,
+    width: usize,
+    height: usize,
+) -> Result<(), UnwrapError> {
+    if len == width * height {
+        Ok(())
+    } else {
+        Err(UnwrapError::Shape { what, len, width, height })
+    }
+}
+
 fn check(psi: &[f32], w: usize, h: usize, mask: Option<&[bool]>) -> Result<(), UnwrapError> {
-    if psi.len() != w * h || mask.is_some_and(|m| m.len() != w * h) {
-        return Err(UnwrapError::Shape(format!("phase/mask size differs from {w}x{h}")));
+    check_len("phase", psi.len(), w, h)?;
+    if let Some(m) = mask {
+        check_len("mask", m.len(), w, h)?;
     }
     let any = match mask {
         Some(m) => m.iter().zip(psi).any(|(&v, p)| v && p.is_finite()),
@@ -205,7 +239,8 @@ pub fn least_squares(
 ) -> Result<Vec<f32>, UnwrapError> {
     check(psi, width, height, None)?;
     if solver.width != width || solver.height != height {
-        return Err(UnwrapError::Shape("solver planned for another size".into()));
+        let planned = [solver.width, solver.height];
+        return Err(UnwrapError::SolverSize { planned, width, height });
     }
     let mut phi = divergence(psi, width, height, None, None);
     solver.solve(&mut phi);
@@ -244,8 +279,8 @@ pub fn weighted_least_squares(
 ) -> Result<WlsResult, UnwrapError> {
     let (w, h) = (width, height);
     check(psi, w, h, mask)?;
-    if weights.is_some_and(|q| q.len() != w * h) {
-        return Err(UnwrapError::Shape("weights size differs from the phase".into()));
+    if let Some(q) = weights {
+        check_len("weights", q.len(), w, h)?;
     }
     let pix_w = |i: usize| -> f32 {
         if mask.is_some_and(|m| !m[i]) || !psi[i].is_finite() {
@@ -328,8 +363,8 @@ pub fn quality_guided(
 ) -> Result<Vec<f32>, UnwrapError> {
     let (w, h) = (width, height);
     check(psi, w, h, mask)?;
-    if quality.is_some_and(|q| q.len() != w * h) {
-        return Err(UnwrapError::Shape("quality size differs from the phase".into()));
+    if let Some(q) = quality {
+        check_len("quality", q.len(), w, h)?;
     }
     let valid: Vec<bool> =
         (0..w * h).map(|i| mask.is_none_or(|m| m[i]) && psi[i].is_finite()).collect();

@@ -18,7 +18,7 @@ use crate::guard;
 use crate::html::{CloudHtml, FigureHtml, PageHtml};
 use crate::kinds::{self, Context, Section};
 use crate::manifest::{self, FtpWindow, Manifest};
-use crate::maps::{self, Map};
+use crate::maps::{self, Map, MapError};
 
 /// What the sections collect: the panels in page order, and notes on what is not shown.
 struct Page<'a> {
@@ -148,8 +148,7 @@ fn frames(page: &mut Page<'_>) -> (Option<(Map, String)>, Option<Rig>) {
     let mut first = None;
     for (i, file) in spec.images.files.iter().enumerate().take(max) {
         let path = dir.join(file);
-        let img =
-            std::fs::read(&path).map_err(|e| e.to_string()).and_then(|b| maps::decode_image(&b));
+        let img = std::fs::read(&path).map_err(MapError::from).and_then(|b| maps::decode_image(&b));
         let img = match img {
             Ok(g) => g,
             Err(e) => {
@@ -182,23 +181,20 @@ fn frames(page: &mut Page<'_>) -> (Option<(Map, String)>, Option<Rig>) {
 fn window_overlay(m: &Manifest, w: &FtpWindow, width: usize, height: usize) -> Overlay {
     // DC pixel of the shifted spectrum: `ftp.spectrum_dc` when the writer states it, else
     // `(W/2, H/2)` (the output folder's fft-shift convention).
-    let dc = m.ftp.as_ref().and_then(|f| f.extra.get("spectrum_dc")).and_then(|v| {
-        let a = v.as_array()?;
-        Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?])
-    });
+    let dc = m.entries.ftp.as_ref().and_then(|f| f.spectrum_dc).map(|d| d.map(|x| x as f64));
     Overlay::Window {
         rect: w.shape.starts_with("rect"),
-        cx: dc.map_or((width / 2) as f64, |d| d[0]) + w.center[0],
-        cy: dc.map_or((height / 2) as f64, |d| d[1]) + w.center[1],
-        rx: w.radius[0].abs(),
-        ry: w.radius[1].abs(),
+        cx: dc.map_or((width / 2) as f64, |d| d[0]) + f64::from(w.center[0]),
+        cy: dc.map_or((height / 2) as f64, |d| d[1]) + f64::from(w.center[1]),
+        rx: f64::from(w.radius[0].abs()),
+        ry: f64::from(w.radius[1].abs()),
         label: format!("{} window", w.shape),
     }
 }
 
 /// The panels the manifest lists, rendered generically by kind; returns their kinds.
 fn listed(page: &mut Page<'_>) -> Vec<String> {
-    let window = page.m.ftp.as_ref().and_then(|f| f.window.clone());
+    let window = page.m.entries.ftp.as_ref().and_then(|f| f.window.clone());
     let mut kinds_listed = Vec::new();
     if page.m.panels.is_empty() {
         page.notes.push(
@@ -242,7 +238,7 @@ fn listed(page: &mut Page<'_>) -> Vec<String> {
 
 /// The spectrum: from the manifest's `ftp` table, or computed here from the first frame.
 fn spectrum(page: &mut Page<'_>, first_frame: Option<(Map, String)>) {
-    let ftp_spec = page.m.ftp.as_ref().and_then(|f| f.spectrum.clone());
+    let ftp_spec = page.m.entries.ftp.as_ref().and_then(|f| f.spectrum.clone());
     let from_file = ftp_spec.and_then(|f| match maps::read_map(&page.out_dir.join(&f)) {
         Ok(map) => Some((map, f)),
         Err(e) => {
@@ -254,7 +250,7 @@ fn spectrum(page: &mut Page<'_>, first_frame: Option<(Map, String)>) {
         let mut info = kinds::describe("spectrum", &file, &page.ctx);
         info.title = "Log-magnitude spectrum with the FTP filter window".into();
         let mut p = page.plain(info, "spectrum", file, map);
-        if let Some(w) = page.m.ftp.as_ref().and_then(|f| f.window.as_ref()) {
+        if let Some(w) = page.m.entries.ftp.as_ref().and_then(|f| f.window.as_ref()) {
             p.overlays.push(window_overlay(&page.m, w, p.map.width, p.map.height));
         }
         page.panels.push(p);
@@ -446,6 +442,14 @@ fn depth_error(page: &mut Page<'_>, depth: Option<&Map>, error_listed: bool) {
     }
 }
 
+/// The fields of a typed manifest table as `(key, value)`, in key order.
+fn object_entries(t: serde_json::Result<serde_json::Value>) -> Vec<(String, serde_json::Value)> {
+    match t {
+        Ok(serde_json::Value::Object(o)) => o.into_iter().collect(),
+        _ => Vec::new(),
+    }
+}
+
 /// The page's sections: each with its introduction and figures.
 type Sections = Vec<(Section, String, Vec<FigureHtml>)>;
 
@@ -505,14 +509,16 @@ fn point_cloud(
         let why = "No point cloud: the OUT folder has no points.ply (reconstruct with a rig.toml to get one).";
         return Ok((Err(why.to_owned()), (0, 0)));
     }
-    let all =
-        match std::fs::read(&ply_path).map_err(|e| e.to_string()).and_then(|b| ply::decode(&b)) {
-            Err(e) => return Ok((Err(format!("points.ply could not be read: {e}")), (0, 0))),
-            Ok(all) if all.is_empty() => {
-                return Ok((Err("points.ply holds no points.".into()), (0, 0)));
-            }
-            Ok(all) => all,
-        };
+    let all = match std::fs::read(&ply_path)
+        .map_err(|e| e.to_string())
+        .and_then(|b| ply::decode(&b).map_err(|e| e.to_string()))
+    {
+        Err(e) => return Ok((Err(format!("points.ply could not be read: {e}")), (0, 0))),
+        Ok(all) if all.is_empty() => {
+            return Ok((Err("points.ply holds no points.".into()), (0, 0)));
+        }
+        Ok(all) => all,
+    };
     let c = Cloud::new(&all, page.opts.max_points);
     let points = (c.points.len(), c.total);
     let number = page.panels.len() + 1;
@@ -610,27 +616,31 @@ fn summary(out_dir: &Path, m: &Manifest) -> Vec<(String, String)> {
             row(&format!("truth: {}", k.replace('_', " ")), Some(json_short(v)));
         }
     }
-    if let Some(f) = &m.ftp {
-        if let Some(w) = &f.window {
-            row(
-                "FTP window",
-                Some(format!(
-                    "{} centre (u, v) = ({}, {}) bins, semi-axes ({}, {}) bins",
-                    w.shape,
-                    fmt_value(w.center[0]),
-                    fmt_value(w.center[1]),
-                    fmt_value(w.radius[0]),
-                    fmt_value(w.radius[1])
-                )),
-            );
-        }
-        for (k, v) in &f.extra {
-            row(&format!("FTP {}", k.replace('_', " ")), Some(json_short(v)));
+    if let Some(w) = m.entries.ftp.as_ref().and_then(|f| f.window.as_ref()) {
+        let v = |x: f32| fmt_value(x.into());
+        let (c, r) = (w.center, w.radius);
+        let text = format!(
+            "{} centre (u, v) = ({}, {}) bins, semi-axes ({}, {}) bins",
+            w.shape,
+            v(c[0]),
+            v(c[1]),
+            v(r[0]),
+            v(r[1])
+        );
+        row("FTP window", Some(text));
+    }
+    for (table, v) in object_entries(serde_json::to_value(&m.entries)) {
+        for (k, v) in v.as_object().into_iter().flatten() {
+            if table == "ftp" && matches!(k.as_str(), "window" | "spectrum") {
+                continue;
+            }
+            let name = if table == "ftp" { format!("FTP {k}") } else { format!("{table} {k}") };
+            row(&name.replace('_', " "), Some(json_short(v)));
         }
     }
-    if let Some(t) = &m.timings {
-        for (k, v) in t {
-            row(&format!("time: {}", k.replace('_', " ")), Some(format!("{} s", fmt_value(*v))));
+    for (k, v) in object_entries(serde_json::to_value(m.stage_seconds)) {
+        if let Some(s) = v.as_f64() {
+            row(&format!("time: {k}"), Some(format!("{} s", fmt_value(s))));
         }
     }
     for (k, v) in m.extra.iter().filter(|(k, _)| *k != "truth") {

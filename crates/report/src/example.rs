@@ -9,7 +9,7 @@
 use std::f64::consts::{PI, TAU};
 use std::path::{Path, PathBuf};
 
-use crate::manifest::{Manifest, PanelEntry};
+use crate::manifest::{FtpInfo, FtpWindow, Manifest, PanelEntry};
 use fringe_recon::capture::{CaptureSpec, ImagesSpec, Orientation, PatternSpec};
 use fringe_recon::io::{self, npy, ply};
 
@@ -307,7 +307,7 @@ pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<Path
         "",
         &error,
     )?;
-    let mut ftp = serde_json::Value::Null;
+    let mut ftp = None;
     if opts.ftp {
         let frame = crate::maps::Map {
             width: w,
@@ -318,8 +318,10 @@ pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<Path
         let [u, v] = crate::maps::first_order_peak(&spec).unwrap_or([10.0, 0.0]);
         let r = (u * u + v * v).sqrt() / 2.0;
         npy::write(&out.join("intermediate/spectrum.npy"), &[h, w], &spec.data)?;
-        ftp = serde_json::json!({"window": {"shape": "hann", "center": [u, v], "radius": [r, r]},
-                                  "spectrum": "intermediate/spectrum.npy"});
+        let mut info = FtpInfo::default();
+        info.window = Some(FtpWindow::new("hann", [u as f32, v as f32], [r as f32, r as f32]));
+        info.spectrum = Some("intermediate/spectrum.npy".into());
+        ftp = Some(info);
     }
     npy::write(&out.join("phase.npy"), &[h, w], &phase)?;
     npy::write(&out.join("modulation.npy"), &[h, w], &modulation)?;
@@ -358,9 +360,7 @@ pub fn write_example(root: &Path, opts: &ExampleOptions) -> std::io::Result<Path
         "truth".into(),
         serde_json::json!({"rms_phase_error_rad": rms, "wrong_order_fraction": 0.0}),
     );
-    if opts.ftp {
-        m.extra.insert("ftp".into(), ftp);
-    }
+    m.entries.ftp = ftp;
     io::atomic_write(&out.join(crate::manifest::MANIFEST_FILE), &m.to_json())?;
     Ok(out)
 }

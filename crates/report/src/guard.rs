@@ -9,6 +9,7 @@ use fringe_recon::io::safe_read::{confined, open_regular};
 
 use crate::ReportError;
 use crate::manifest::Manifest;
+use crate::maps::MapError;
 
 /// Most panels a manifest may list; a reconstruction writes about a dozen.
 pub const MAX_PANELS: usize = 64;
@@ -36,12 +37,12 @@ pub fn check_panel_count(m: &Manifest, manifest_path: &Path) -> Result<(), Repor
 
 /// The path of panel `file` when it may be read: inside `out_dir`, a regular file, within
 /// [`max_panel_bytes`]; else why not (for the report's notes).
-pub fn panel_path(out_dir: &Path, file: &str, m: &Manifest) -> Result<PathBuf, String> {
-    let path = confined(out_dir, Path::new(file), false).map_err(|e| e.to_string())?;
-    let (_, size) = open_regular(&path).map_err(|e| e.to_string())?;
+pub fn panel_path(out_dir: &Path, file: &str, m: &Manifest) -> Result<PathBuf, MapError> {
+    let path = confined(out_dir, Path::new(file), false)?;
+    let (_, size) = open_regular(&path)?;
     let limit = max_panel_bytes(m);
     if size > limit {
-        return Err(format!("{size} bytes, more than the {limit} bytes of one map of this size"));
+        return Err(MapError::TooLarge { size, limit });
     }
     Ok(path)
 }

@@ -4,7 +4,7 @@
 //! an older report.
 
 pub use fringe_recon::manifest::{
-    FtpInfo, FtpWindow, MANIFEST_FILE, Manifest, ManifestError, PanelEntry,
+    Entries, FtpInfo, FtpWindow, MANIFEST_FILE, Manifest, ManifestError, PanelEntry,
 };
 
 #[cfg(test)]
@@ -28,10 +28,11 @@ mod tests {
         assert_eq!(m.frequencies, [73, 64, 56]);
         assert_eq!(m.panels[0].kind, "wrapped_phase");
         assert_eq!(m.panels[0].equation.as_deref(), Some("eq. 10"));
-        let w = m.ftp.as_ref().unwrap().window.as_ref().unwrap();
+        let w = m.entries.ftp.as_ref().unwrap().window.as_ref().unwrap();
         assert_eq!((w.shape.as_str(), w.center, w.radius), ("hann", [40.5, -1.0], [20.0, 18.0]));
         assert!(m.is_ftp());
-        assert!(m.extra.contains_key("gamma"));
+        assert_eq!(m.entries.gamma.as_ref().unwrap().estimated, Some(2.2));
+        assert!(!m.extra.contains_key("gamma"));
         assert_eq!(m.extra["truth"]["rms_phase_error_rad"], 0.0061);
     }
 

@@ -35,10 +35,45 @@ impl Map {
     }
 }
 
-fn from_shape(shape: &[usize], data: Vec<f32>) -> Result<Map, String> {
+/// Why a map file cannot be shown.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum MapError {
+    /// The file could not be read.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// Not a `.npy` file this reader knows.
+    #[error(transparent)]
+    Npy(#[from] npy::NpyError),
+    /// A `.npy` file of another element type.
+    #[error("unsupported dtype (need f4, f8, u1, u2, i4 or u4)")]
+    Dtype,
+    /// Not a 2-D array.
+    #[error("expected a 2-D H×W array, got shape {shape:?}")]
+    Shape {
+        /// The array's shape.
+        shape: Vec<usize>,
+    },
+    /// The image could not be decoded.
+    #[error(transparent)]
+    Image(#[from] image::ImageError),
+    /// The file is refused (outside the folder, not a regular file).
+    #[error(transparent)]
+    Refused(#[from] fringe_recon::io::safe_read::InputError),
+    /// The file is larger than a map of the manifest's size can be.
+    #[error("{size} bytes, more than the {limit} bytes of one map of this size")]
+    TooLarge {
+        /// The file's size.
+        size: u64,
+        /// The largest size accepted.
+        limit: u64,
+    },
+}
+
+fn from_shape(shape: &[usize], data: Vec<f32>) -> Result<Map, MapError> {
     match *shape {
         [h, w] if h > 0 && w > 0 => Ok(Map { width: w, height: h, data }),
-        _ => Err(format!("expected a 2-D H×W array, got shape {shape:?}")),
+        _ => Err(MapError::Shape { shape: shape.to_vec() }),
     }
 }
 
@@ -46,15 +81,15 @@ fn from_shape(shape: &[usize], data: Vec<f32>) -> Result<Map, String> {
 type Decoded = (Vec<usize>, Vec<f32>);
 
 /// Decodes a 2-D `.npy` map of dtype f4, f8, u1, u2, i4 or u4 into `f32`.
-pub fn decode_npy(bytes: &[u8]) -> Result<Map, String> {
+pub fn decode_npy(bytes: &[u8]) -> Result<Map, MapError> {
     fn conv<T: npy::NpyElement>(
         bytes: &[u8],
         f: impl Fn(T) -> f32,
-    ) -> Option<Result<Decoded, String>> {
+    ) -> Option<Result<Decoded, MapError>> {
         match npy::decode::<T>(bytes) {
             Ok((shape, data)) => Some(Ok((shape, data.into_iter().map(f).collect()))),
             Err(npy::NpyError::Dtype { .. }) => None,
-            Err(e) => Some(Err(e.to_string())),
+            Err(e) => Some(Err(e.into())),
         }
     }
     let r = conv::<f32>(bytes, |v| v)
@@ -63,7 +98,7 @@ pub fn decode_npy(bytes: &[u8]) -> Result<Map, String> {
         .or_else(|| conv::<u16>(bytes, f32::from))
         .or_else(|| conv::<i32>(bytes, |v| v as f32))
         .or_else(|| conv::<u32>(bytes, |v| v as f32))
-        .unwrap_or_else(|| Err("unsupported dtype (need f4, f8, u1, u2, i4 or u4)".into()))?;
+        .unwrap_or(Err(MapError::Dtype))?;
     from_shape(&r.0, r.1)
 }
 
@@ -77,8 +112,8 @@ pub struct GreyImage {
 }
 
 /// Decodes a PNG/BMP image to grey (Rec. 709 luma for colour), keeping 16-bit precision.
-pub fn decode_image(bytes: &[u8]) -> Result<GreyImage, String> {
-    let img = image::load_from_memory(bytes).map_err(|e| e.to_string())?;
+pub fn decode_image(bytes: &[u8]) -> Result<GreyImage, MapError> {
+    let img = image::load_from_memory(bytes)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     let sixteen = matches!(
         img.color(),
@@ -96,8 +131,8 @@ pub fn decode_image(bytes: &[u8]) -> Result<GreyImage, String> {
 }
 
 /// Reads a map from an `.npy` or image file.
-pub fn read_map(path: &Path) -> Result<Map, String> {
-    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+pub fn read_map(path: &Path) -> Result<Map, MapError> {
+    let bytes = std::fs::read(path)?;
     let is_npy = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy"));
     if is_npy { decode_npy(&bytes) } else { decode_image(&bytes).map(|g| g.map) }
 }
@@ -202,7 +237,7 @@ mod tests {
         let b = npy::encode(&[1, 2], &[-3i32, 7]);
         assert_eq!(decode_npy(&b).unwrap().data, [-3.0, 7.0]);
         let b = npy::encode(&[4], &[1f32, 2.0, 3.0, 4.0]);
-        assert!(decode_npy(&b).unwrap_err().contains("2-D"));
+        assert!(decode_npy(&b).unwrap_err().to_string().contains("2-D"));
         assert!(decode_npy(b"garbage").is_err());
     }
 

@@ -487,7 +487,7 @@ fn quantise(linear: &[f32], w: usize, h: usize, sigma: f64, seed: u64) -> Grid<u
 
 fn write_png(path: &Path, img: &Grid<u8>) -> Result<(), SimError> {
     let png =
-        encode_png(img).map_err(|message| SimError::Encode { path: path.to_owned(), message })?;
+        encode_png(img).map_err(|source| SimError::Encode { path: path.to_owned(), source })?;
     atomic_write(path, &png).map_err(|source| SimError::Io { path: path.to_owned(), source })
 }
 

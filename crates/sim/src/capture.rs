@@ -215,14 +215,14 @@ impl Simulator {
             spec.images.files.par_iter().enumerate().try_for_each(|(i, name)| {
                 let path = staging.join(name);
                 let png = fringe_recon::patterns::encode_png(&self.render(i))
-                    .map_err(|message| SimError::Encode { path: path.clone(), message })?;
+                    .map_err(|source| SimError::Encode { path: path.clone(), source })?;
                 atomic_write(&path, &png).map_err(io(path.clone()))
             })?;
             let gray_files = gray.as_ref().map_or(&[][..], |g| &g.files[..]);
             gray_files.par_iter().enumerate().try_for_each(|(j, name)| {
                 let path = staging.join(name);
                 let png = fringe_recon::patterns::encode_png(&self.render_gray(j))
-                    .map_err(|message| SimError::Encode { path: path.clone(), message })?;
+                    .map_err(|source| SimError::Encode { path: path.clone(), source })?;
                 atomic_write(&path, &png).map_err(io(path.clone()))
             })?;
             self.write_truth(staging, &truth, &info)?;

@@ -12,8 +12,7 @@ use serde_json::json;
 use crate::eval::{ErrorStats, Evaluation};
 use crate::{SimError, TruthInfo};
 
-/// Modulation above which the demo expects zero wrong fringe orders (at σ = 2).
-pub const STRONG_MODULATION: f64 = 60.0;
+pub use crate::eval::STRONG_MODULATION;
 
 /// The lines printed before the demo runs: the scene, the rig and the patterns.
 pub fn intro([w, h]: [u32; 2], noise: f64) -> String {

@@ -247,6 +247,10 @@ fn truth_noise_sigma(capture_dir: &Path) -> Result<f64, SimError> {
         .ok_or_else(|| missing(path, "noise_sigma"))
 }
 
+/// True modulation (grey levels) above which pixels are "strong": the figures of
+/// [`Evaluation::strong`], where the demo and a scan expect no wrong fringe order at σ = 2.
+pub const STRONG_MODULATION: f64 = 60.0;
+
 /// Compares the reconstruction folder `recon_dir` (its `phase.npy`, `depth.npy` when present
 /// and `reconstruction.json`) with the truth of the capture folder `capture_dir`.
 pub fn evaluate(

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use fringe_calib::detect::Image;
-use fringe_calib::guided::PoseSource;
+use fringe_calib::guided::{PoseSource, SourceError};
 use fringe_recon::rig::{Pose, Rig};
 
 use crate::calib::CalibSim;
@@ -34,7 +34,7 @@ impl SimulatedUser {
 }
 
 impl PoseSource for SimulatedUser {
-    fn grab(&mut self) -> Result<Image, String> {
+    fn grab(&mut self) -> Result<Image, SourceError> {
         let k = self.next;
         let pose = self.poses.get(k).ok_or("the simulated user has no more poses")?;
         self.next += 1;
@@ -44,8 +44,8 @@ impl PoseSource for SimulatedUser {
         Ok(Image { width: g.width, height: g.height, data })
     }
 
-    fn capture_pose(&mut self, dir: &Path) -> Result<(), String> {
+    fn capture_pose(&mut self, dir: &Path) -> Result<(), SourceError> {
         let k = self.current.ok_or("no live frame yet")?;
-        self.sim.write_pose(&self.rig, &self.poses[k], k, dir).map_err(|e| e.to_string())
+        Ok(self.sim.write_pose(&self.rig, &self.poses[k], k, dir)?)
     }
 }

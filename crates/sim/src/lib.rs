@@ -68,9 +68,9 @@ pub enum SimError {
     /// The pattern set (or its Gray code) cannot be displayed.
     #[error(transparent)]
     Patterns(#[from] fringe_recon::patterns::PatternError),
-    /// The camera, projector or pose model is invalid (the model's own message).
-    #[error("{0}")]
-    RigModel(String),
+    /// The camera, projector or pose model is invalid.
+    #[error(transparent)]
+    RigModel(#[from] fringe_recon::rig::ModelError),
     /// The pattern size differs from the projector's.
     #[error(
         "pattern size {}x{} does not match the projector's {}x{}",
@@ -98,12 +98,12 @@ pub enum SimError {
         max_pixels: u64,
     },
     /// An image could not be encoded.
-    #[error("{}: {message}", path.display())]
+    #[error("{}: cannot encode PNG: {source}", path.display())]
     Encode {
         /// The file.
         path: PathBuf,
-        /// The encoder's message.
-        message: String,
+        /// What the encoder said.
+        source: image::ImageError,
     },
     /// A TOML file does not parse.
     #[error("{}: {source}", path.display())]

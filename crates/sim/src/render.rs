@@ -335,9 +335,7 @@ impl Simulator {
     ) -> Result<Self, SimError> {
         options.check()?;
         patterns.check()?;
-        rig.camera.check("camera").map_err(SimError::RigModel)?;
-        rig.projector.check("projector").map_err(SimError::RigModel)?;
-        rig.pose.check().map_err(SimError::RigModel)?;
+        rig.check()?;
         let projector = (rig.projector.width, rig.projector.height);
         if (patterns.width, patterns.height) != projector {
             return Err(SimError::PatternSize {

@@ -13,10 +13,11 @@ use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use fringe_recon::io::{npy, ply};
-use fringe_recon::pipeline::{MANIFEST_FILE, Progress, ReconstructSummary};
+use fringe_recon::manifest::{Manifest, PanelEntry};
+use fringe_recon::pipeline::{Progress, ReconstructSummary};
 use fringe_recon::rig::Rig;
-use serde::Serialize;
-use serde_json::{Value, json};
+use fringe_sim::eval::STRONG_MODULATION;
+use serde::{Deserialize, Serialize};
 
 use crate::error::StudioError;
 use crate::method::{Method, reconstruct};
@@ -24,15 +25,61 @@ use crate::method::{Method, reconstruct};
 /// Manifest of a scan folder.
 pub const SCAN_FILE: &str = "scan.json";
 
+/// `scan.json`, written last into a scan folder: what was scanned and how it came out.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScanManifest {
+    /// Seconds since the Unix epoch when the scan finished.
+    pub created_unix: u64,
+    /// `capture` (the scan's own folder) or the path of the capture folder reconstructed.
+    pub capture: String,
+    /// The reconstruction asked for.
+    pub method: Method,
+    /// Map width, pixels.
+    pub width: usize,
+    /// Map height, pixels.
+    pub height: usize,
+    /// The phase method that ran (`phase-shift`, `ftp`).
+    pub decoder: String,
+    /// The unwrapping that ran.
+    pub unwrap: String,
+    /// Fraction of valid pixels.
+    pub valid_fraction: f64,
+    /// Triangulated points.
+    pub points: usize,
+    /// Warnings of the reconstruction.
+    pub warnings: Vec<String>,
+    /// Errors against the simulator's truth (simulated captures only).
+    pub truth: Option<TruthErrors>,
+}
+
+/// Errors of a scan against the truth of its simulated capture.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruthErrors {
+    /// RMS phase error over the compared pixels, radians.
+    pub rms_phase_error_rad: f64,
+    /// RMS depth error, mm (with a rig).
+    pub rms_depth_error_mm: Option<f64>,
+    /// Share of the compared pixels with a wrong fringe order.
+    pub wrong_order_fraction: f64,
+    /// The phase error the noise alone explains, radians.
+    pub theory_rms_phase_rad: f64,
+}
+
 /// One entry of the scan history.
 #[derive(Debug, Clone, Serialize)]
 pub struct ScanRecord {
     /// Folder name under the scans folder.
     pub name: String,
     /// The scan manifest.
-    pub scan: Value,
+    pub scan: ScanManifest,
     /// Its maps, in reading order (see [`panels`]).
-    pub panels: Value,
+    pub panels: Vec<PanelEntry>,
+}
+
+/// Reads the `scan.json` of scan folder `dir` (`None`: absent or not a scan manifest).
+fn read_manifest(dir: &Path) -> Option<ScanManifest> {
+    let text = std::fs::read_to_string(dir.join(SCAN_FILE)).ok()?;
+    serde_json::from_str(&text).ok()
 }
 
 /// Lists the complete scans, newest first.
@@ -45,9 +92,8 @@ pub fn history(scans: &Path) -> Vec<ScanRecord> {
             if name.starts_with('.') {
                 return None;
             }
-            let text = std::fs::read_to_string(e.path().join(SCAN_FILE)).ok()?;
-            let panels = panels(&e.path());
-            Some(ScanRecord { name, scan: serde_json::from_str(&text).ok()?, panels })
+            let scan = read_manifest(&e.path())?;
+            Some(ScanRecord { name, scan, panels: panels(&e.path()) })
         })
         .collect();
     out.sort_by(|a, b| b.name.cmp(&a.name));
@@ -85,7 +131,7 @@ pub fn run(
     capture: Capture<'_>,
     method: &Method,
     progress: &mut dyn Progress,
-) -> Result<(String, ReconstructSummary, Option<Value>), StudioError> {
+) -> Result<(String, ReconstructSummary, Option<TruthErrors>), StudioError> {
     let name = next_name(scans);
     let partial = scans.join(format!(".{name}.partial"));
     let _ = std::fs::remove_dir_all(&partial);
@@ -99,19 +145,19 @@ pub fn run(
         }
     };
     let created = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
-    let manifest = json!({
-        "created_unix": created,
-        "capture": capture_dir,
-        "method": method,
-        "width": summary.width,
-        "height": summary.height,
-        "decoder": summary.method,
-        "unwrap": summary.unwrap,
-        "valid_fraction": summary.valid_fraction,
-        "points": summary.points,
-        "warnings": summary.warnings,
-        "truth": truth,
-    });
+    let manifest = ScanManifest {
+        created_unix: created,
+        capture: capture_dir,
+        method: method.clone(),
+        width: summary.width,
+        height: summary.height,
+        decoder: summary.method.clone(),
+        unwrap: summary.unwrap.clone(),
+        valid_fraction: summary.valid_fraction,
+        points: summary.points,
+        warnings: summary.warnings.clone(),
+        truth,
+    };
     let path = partial.join(SCAN_FILE);
     let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
     fringe_recon::io::atomic_write(&path, text.as_bytes())
@@ -126,7 +172,7 @@ fn fill(
     capture: Capture<'_>,
     method: &Method,
     progress: &mut dyn Progress,
-) -> Result<(String, ReconstructSummary, Option<Value>), StudioError> {
+) -> Result<(String, ReconstructSummary, Option<TruthErrors>), StudioError> {
     let (capture_dir, shown) = match capture {
         Capture::Simulated(sim) => {
             progress.stage("capturing", 1);
@@ -142,60 +188,61 @@ fn fill(
     Ok((shown, summary, evaluation(&recon_dir, &capture_dir)))
 }
 
-/// Pixels whose true modulation is at least this many grey levels count as strongly lit (as
-/// in `fringe demo`).
-const STRONG_MODULATION: f64 = 60.0;
-
 /// Errors against the truth of a simulated capture (`None` for a capture without `truth/`),
 /// measured by the simulator's evaluator after the reconstruction, never inside it.
-fn evaluation(recon_dir: &Path, capture_dir: &Path) -> Option<Value> {
+fn evaluation(recon_dir: &Path, capture_dir: &Path) -> Option<TruthErrors> {
     if !capture_dir.join("truth").is_dir() {
         return None;
     }
     let e = fringe_sim::eval::evaluate(recon_dir, capture_dir, STRONG_MODULATION).ok()?;
-    Some(json!({
-        "rms_phase_error_rad": e.all.rms_phase_error_rad,
-        "rms_depth_error_mm": e.all.rms_depth_error_mm,
-        "wrong_order_fraction": e.all.wrong_order_fraction,
-        "theory_rms_phase_rad": e.all.theory_rms_phase_rad,
-    }))
+    Some(TruthErrors {
+        rms_phase_error_rad: e.all.rms_phase_error_rad,
+        rms_depth_error_mm: e.all.rms_depth_error_mm,
+        wrong_order_fraction: e.all.wrong_order_fraction,
+        theory_rms_phase_rad: e.all.theory_rms_phase_rad,
+    })
 }
 
 /// The capture folder of scan folder `scan_dir` (from its manifest).
 pub fn capture_dir(scan_dir: &Path) -> PathBuf {
-    let manifest: Option<Value> = std::fs::read_to_string(scan_dir.join(SCAN_FILE))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
-    match manifest.as_ref().and_then(|m| m["capture"].as_str()) {
+    match read_manifest(scan_dir).as_ref().map(|m| m.capture.as_str()) {
         Some("capture") | None => scan_dir.join("capture"),
         Some(other) => PathBuf::from(other),
     }
 }
 
-/// The panels (maps in reading order) of a scan, from its reconstruction manifest.
-pub fn panels(scan_dir: &Path) -> Value {
+/// The panels (maps in reading order) of a scan: its phase, modulation and depth, then the
+/// maps its reconstruction manifest lists (paths relative to the scan folder).
+pub fn panels(scan_dir: &Path) -> Vec<PanelEntry> {
     let recon = scan_dir.join("reconstruction");
-    let m: Value = std::fs::read_to_string(recon.join(MANIFEST_FILE))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(Value::Null);
     let mut list = vec![
-        json!({"file": "reconstruction/phase.npy", "kind": "unwrapped_phase", "title": "Unwrapped phase", "equation": "eqs. 15, 23, 25"}),
-        json!({"file": "reconstruction/modulation.npy", "kind": "modulation", "title": "Modulation B", "equation": "B of eq. 9"}),
+        PanelEntry::new(
+            "reconstruction/phase.npy",
+            "unwrapped_phase",
+            "Unwrapped phase",
+            "eqs. 15, 23, 25",
+        ),
+        PanelEntry::new(
+            "reconstruction/modulation.npy",
+            "modulation",
+            "Modulation B",
+            "B of eq. 9",
+        ),
     ];
     if recon.join("depth.npy").is_file() {
-        list.push(json!({"file": "reconstruction/depth.npy", "kind": "height", "title": "Height above the reference plane", "equation": "Fig. 4 (triangulation)"}));
+        list.push(PanelEntry::new(
+            "reconstruction/depth.npy",
+            "height",
+            "Height above the reference plane",
+            "Fig. 4 (triangulation)",
+        ));
     }
-    if let Some(ps) = m["panels"].as_array() {
-        for p in ps {
-            let mut p = p.clone();
-            if let Some(f) = p["file"].as_str() {
-                p["file"] = Value::from(format!("reconstruction/{f}"));
-            }
-            list.push(p);
-        }
-    }
-    Value::from(list)
+    let listed = Manifest::load(&recon).map(|m| m.panels).unwrap_or_default();
+    list.extend(listed.into_iter().map(|mut p| {
+        p.file = format!("reconstruction/{}", p.file);
+        p
+    }));
+    list
 }
 
 /// A map of a scan for display: values subsampled to at most `max_width` columns.
@@ -251,7 +298,7 @@ pub fn load_cloud(scan_dir: &Path, max_points: usize) -> Result<(usize, Vec<f32>
     let path = scan_dir.join("reconstruction/points.ply");
     let bytes = std::fs::read(&path).map_err(|e| StudioError::io(&path, e))?;
     let points =
-        ply::decode(&bytes).map_err(|m| StudioError::io(&path, std::io::Error::other(m)))?;
+        ply::decode(&bytes).map_err(|e| StudioError::io(&path, std::io::Error::other(e)))?;
     let step = points.len().div_ceil(max_points.max(1)).max(1);
     let mut out = Vec::with_capacity(4 * points.len() / step + 4);
     for p in points.iter().step_by(step) {

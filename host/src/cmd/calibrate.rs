@@ -66,7 +66,9 @@ impl Cmd {
     /// Runs the command.
     pub fn run(self) -> anyhow::Result<()> {
         let board = match &self.board {
-            Some(b) => Some(Board::from_args(b, self.square).map_err(anyhow::Error::msg)?),
+            Some(b) => {
+                Some(Board::from_args(b, self.square).context("invalid --board or --square")?)
+            }
             None => None,
         };
         let mut truth = None;
@@ -146,7 +148,7 @@ impl Cmd {
         }
         let board = match board {
             Some(b) => b.clone(),
-            None => Board::checkerboard(9, 7, self.square).map_err(anyhow::Error::msg)?,
+            None => Board::checkerboard(9, 7, self.square).context("invalid --square")?,
         };
         if board.kind != fringe_calib::BoardKind::Checkerboard {
             bail!("the simulated camera shows a checkerboard: give --board COLSxROWS --square MM");

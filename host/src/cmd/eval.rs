@@ -5,10 +5,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use fringe_sim::eval::{EVALUATION_FILE, Evaluation, evaluate};
-
-/// Modulation (true B, grey levels) above which strong pixels are counted separately.
-const STRONG_MODULATION: f64 = 60.0;
+use fringe_sim::eval::{EVALUATION_FILE, Evaluation, STRONG_MODULATION, evaluate};
 
 /// Arguments of `fringe eval`.
 #[derive(Debug, clap::Args)]

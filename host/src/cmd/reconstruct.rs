@@ -188,12 +188,7 @@ fn with_flag(e: ReconError) -> anyhow::Error {
             );
             anyhow::Error::new(e).context(hint)
         }
-        ReconError::NoValidPixels(why) => {
-            let named = fringe_recon::validity::OPTIONS.iter().fold(why.clone(), |s, o| {
-                s.replace(&format!("(option {o})"), &format!("(option {})", flag(o)))
-            });
-            anyhow::anyhow!("{named}")
-        }
+        ReconError::NoValidPixels(why) => anyhow::anyhow!("{}", why.describe(&flag)),
         _ => e.into(),
     }
 }

@@ -6,8 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use fringe_capture::CaptureOptions;
-use fringe_capture::scan::{STRONG_MODULATION, evaluate, reconstruct};
+use fringe_capture::scan::{evaluate, reconstruct};
 use fringe_capture::session::{self, Hooks};
+use fringe_sim::eval::STRONG_MODULATION;
 
 use fringe_capture::args::{PatternFlags, RigFlags, request};
 

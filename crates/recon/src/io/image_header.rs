@@ -84,6 +84,51 @@ impl std::fmt::Display for FrameHeader {
     }
 }
 
+/// A frame header the decoder refuses (module docs), each naming the limit.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FrameError {
+    /// No pixels, or more than [`MAX_FRAME_PIXELS`].
+    #[error(
+        "frame is {width}x{height} = {pixels} pixels; frames must have 1 to {MAX_FRAME_PIXELS} pixels"
+    )]
+    Size {
+        /// Width the header states.
+        width: u32,
+        /// Height the header states.
+        height: u32,
+        /// Their product.
+        pixels: u64,
+    },
+    /// A palette (indexed) image.
+    #[error(
+        "{header} image: palette values are table indices, not intensities; save the frames as 8- or 16-bit grey"
+    )]
+    Palette {
+        /// The frame's header.
+        header: FrameHeader,
+    },
+    /// Neither 8 nor 16 bits per sample.
+    #[error("{header} image: frames must have 8 or 16 bits per sample")]
+    BitDepth {
+        /// The frame's header.
+        header: FrameHeader,
+    },
+    /// Not the size, bit depth or colour type of the capture's first frame.
+    #[error(
+        "frame is {header} but {} is {first}; all frames of a capture must have the same size, bit depth and colour type",
+        first_path.display()
+    )]
+    Differs {
+        /// This frame's header.
+        header: FrameHeader,
+        /// The first frame's header.
+        first: FrameHeader,
+        /// The first frame.
+        first_path: PathBuf,
+    },
+}
+
 impl FrameHeader {
     /// Bytes the decoder needs for the whole frame.
     pub fn decoded_bytes(&self) -> u64 {
@@ -92,36 +137,28 @@ impl FrameHeader {
     }
 
     /// Checks the frame on its own: size limit and sample format (module docs).
-    pub fn check(&self) -> Result<(), String> {
-        let px = u64::from(self.width) * u64::from(self.height);
-        if px == 0 || px > MAX_FRAME_PIXELS {
-            return Err(format!(
-                "frame is {}x{} = {px} pixels; frames must have 1 to {MAX_FRAME_PIXELS} pixels",
-                self.width, self.height
-            ));
+    pub fn check(&self) -> Result<(), FrameError> {
+        let pixels = u64::from(self.width) * u64::from(self.height);
+        if pixels == 0 || pixels > MAX_FRAME_PIXELS {
+            return Err(FrameError::Size { width: self.width, height: self.height, pixels });
         }
         if self.colour == Colour::Palette {
-            return Err(format!(
-                "{self} image: palette values are table indices, not intensities; save the frames as 8- or 16-bit grey"
-            ));
+            return Err(FrameError::Palette { header: *self });
         }
         if self.bits != 8 && self.bits != 16 {
-            return Err(format!("{self} image: frames must have 8 or 16 bits per sample"));
+            return Err(FrameError::BitDepth { header: *self });
         }
         Ok(())
     }
 
     /// Checks that this frame fits `first`, the first frame of the capture (`first_path`).
-    pub fn check_against(&self, first: &FrameHeader, first_path: &Path) -> Result<(), String> {
+    pub fn check_against(&self, first: &FrameHeader, first_path: &Path) -> Result<(), FrameError> {
         let same = (self.width, self.height, self.bits) == (first.width, first.height, first.bits)
             && self.colour.is_grey() == first.colour.is_grey();
         if same {
             return Ok(());
         }
-        Err(format!(
-            "frame is {self} but {} is {first}; all frames of a capture must have the same size, bit depth and colour type",
-            first_path.display()
-        ))
+        Err(FrameError::Differs { header: *self, first: *first, first_path: first_path.into() })
     }
 
     /// The decoder limits for this frame: exactly its size, and its bytes plus a small margin.
@@ -246,16 +283,16 @@ mod tests {
     #[test]
     fn png_headers_are_read_and_judged_by_the_stated_rule() {
         let h = png_header(&png(20000, 20000, 8, 0)).unwrap();
-        assert!(h.check().unwrap_err().contains("400000000 pixels"));
+        assert!(h.check().unwrap_err().to_string().contains("400000000 pixels"));
         let h = png_header(&png(64, 48, 4, 3)).unwrap();
-        assert!(h.check().unwrap_err().contains("palette"));
+        assert!(h.check().unwrap_err().to_string().contains("palette"));
         let h = png_header(&png(64, 48, 4, 0)).unwrap();
-        assert!(h.check().unwrap_err().contains("8 or 16 bits"));
+        assert!(h.check().unwrap_err().to_string().contains("8 or 16 bits"));
         let grey = png_header(&png(64, 48, 8, 0)).unwrap();
         grey.check().unwrap();
         let rgb = png_header(&png(64, 48, 8, 2)).unwrap();
         rgb.check().unwrap();
-        let e = rgb.check_against(&grey, Path::new("a.png")).unwrap_err();
+        let e = rgb.check_against(&grey, Path::new("a.png")).unwrap_err().to_string();
         assert!(e.contains("8-bit RGB") && e.contains("a.png is 64x48 8-bit grey"), "{e}");
     }
 }

@@ -57,28 +57,60 @@ pub fn write(path: &Path, points: &[PlyPoint], comment: &str) -> std::io::Result
     super::atomic_write(path, &encode(points, comment))
 }
 
+/// A PLY file this reader does not take (it reads the layout [`encode`] writes).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlyError {
+    /// No `end_header` line.
+    #[error("no end_header line")]
+    NoHeaderEnd,
+    /// The header is not text.
+    #[error("header is not UTF-8")]
+    NotUtf8,
+    /// Another storage format than binary little endian.
+    #[error("not binary_little_endian")]
+    Format,
+    /// Other vertex properties than float x, y, z, quality.
+    #[error("unexpected vertex properties {found:?} (need float x, y, z, quality)")]
+    Properties {
+        /// The `property` lines found.
+        found: Vec<String>,
+    },
+    /// No `element vertex N` line.
+    #[error("no vertex count")]
+    NoVertexCount,
+    /// Fewer bytes than the vertex count needs.
+    #[error("truncated: {bytes} bytes for {vertices} vertices")]
+    Truncated {
+        /// Bytes after the header.
+        bytes: usize,
+        /// The vertex count of the header.
+        vertices: usize,
+    },
+}
+
 /// Reads back a file written by [`encode`] (vertex x, y, z, quality as float32).
-pub fn decode(bytes: &[u8]) -> Result<Vec<PlyPoint>, String> {
+pub fn decode(bytes: &[u8]) -> Result<Vec<PlyPoint>, PlyError> {
     let end =
-        bytes.windows(11).position(|w| w == b"end_header\n").ok_or("no end_header line")? + 11;
-    let header = std::str::from_utf8(&bytes[..end]).map_err(|_| "header is not UTF-8")?;
+        bytes.windows(11).position(|w| w == b"end_header\n").ok_or(PlyError::NoHeaderEnd)? + 11;
+    let header = std::str::from_utf8(&bytes[..end]).map_err(|_| PlyError::NotUtf8)?;
     if !header.contains("format binary_little_endian 1.0") {
-        return Err("not binary_little_endian".into());
+        return Err(PlyError::Format);
     }
     let props: Vec<&str> = header.lines().filter(|l| l.starts_with("property ")).collect();
     if props
         != ["property float x", "property float y", "property float z", "property float quality"]
     {
-        return Err(format!("unexpected vertex properties {props:?}"));
+        return Err(PlyError::Properties { found: props.iter().map(|s| s.to_string()).collect() });
     }
     let n: usize = header
         .lines()
         .find_map(|l| l.strip_prefix("element vertex "))
         .and_then(|s| s.trim().parse().ok())
-        .ok_or("no vertex count")?;
+        .ok_or(PlyError::NoVertexCount)?;
     let body = &bytes[end..];
-    if body.len() < n * 16 {
-        return Err(format!("truncated: {} bytes for {n} vertices", body.len()));
+    if body.len() < n.saturating_mul(16) {
+        return Err(PlyError::Truncated { bytes: body.len(), vertices: n });
     }
     let f = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
     Ok(body

@@ -1,14 +1,13 @@
 //! Fourier transform profilometry (paper §2.2.1) on one frame, then spatial unwrapping, and
 //! reference-plane heights when asked for.
 
-use serde_json::json;
-
 use super::heights::reference_heights;
 use super::{frame_f32, masked_share, panel, relative_phase};
 use crate::decode::Decoded;
 use crate::error::ReconError;
 use crate::frames::image_path;
 use crate::ftp::Ftp;
+use crate::manifest::{Entries, FtpInfo, FtpWindow};
 use crate::pipeline::{DecodeResult, INTERMEDIATE_DIR};
 use crate::plan::PlanError;
 use crate::spatial::wrapped_diff;
@@ -135,27 +134,26 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
     warnings.push(relative_phase());
     let (f, k) = (input.f, input.k);
     let win = r.window;
-    let mut extra = serde_json::Map::new();
-    extra.insert(
-        "ftp".into(),
-        json!({
-            "window": {"shape": win.shape.name(), "center": win.center, "radius": win.radius},
-            "spectrum": format!("{INTERMEDIATE_DIR}/spectrum.npy"),
-            "frame": k,
-            "frequency": f,
-            "carrier_cycles_per_pixel": r.carrier,
-            "peak_ratio": r.peak_ratio,
-            "spectrum_dc": [w / 2, h / 2],
-            "transposed": capture.spec.pattern.orientation == crate::Orientation::Horizontal,
-            "spatial_unwrap": method.name(),
-        }),
-    );
+    let window = FtpWindow::new(win.shape.name(), win.center, win.radius);
+    let ftp = FtpInfo {
+        window: Some(window),
+        spectrum: Some(format!("{INTERMEDIATE_DIR}/spectrum.npy")),
+        frame: Some(k),
+        frequency: Some(f),
+        carrier_cycles_per_pixel: Some(r.carrier),
+        peak_ratio: Some(r.peak_ratio),
+        spectrum_dc: Some([w / 2, h / 2]),
+        transposed: Some(capture.spec.pattern.orientation == crate::Orientation::Horizontal),
+        spatial_unwrap: Some(method.name().into()),
+        ..Default::default()
+    };
+    let mut entries = Entries { ftp: Some(ftp), ..Default::default() };
     let mut panels = Vec::new();
     if opts.intermediates {
         let shape = win.shape.name();
         panels = intermediate_panels(&input, spectrum, shape, &wrapped, &phase, method.name());
     }
-    let (p, e, w_) = (&mut panels, &mut extra, &mut warnings);
+    let (p, e, w_) = (&mut panels, &mut entries, &mut warnings);
     reference_heights(capture, suite, f, true, &phase, &valid, p, e, w_)?;
     let mask: Vec<u8> = phase.iter().map(|p| if p.is_finite() { 255 } else { 0 }).collect();
     let decoded = Decoded { width: w, height: h, phase, modulation, mask };
@@ -165,7 +163,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
         method: "ftp".into(),
         unwrap: method.name().into(),
         panels,
-        extra,
+        entries,
         warnings,
     })
 }

@@ -1,9 +1,8 @@
 //! Heights above a reference plane (paper Fig. 4 model), when asked for.
 
-use serde_json::json;
-
 use super::panel;
 use crate::error::ReconError;
+use crate::manifest::ReferencePlaneInfo;
 use crate::pipeline::{Capture, INTERMEDIATE_DIR, Panel};
 use crate::plan::{PlanError, SuiteOptions};
 use crate::refplane::RefPlaneError;
@@ -25,7 +24,7 @@ pub(crate) fn reference_heights(
     phase: &[f32],
     valid: &[bool],
     panels: &mut Vec<Panel>,
-    extra: &mut serde_json::Map<String, serde_json::Value>,
+    entries: &mut crate::manifest::Entries,
     _warnings: &mut Vec<String>,
 ) -> Result<(), ReconError> {
     if !suite.reference_plane {
@@ -50,13 +49,15 @@ pub(crate) fn reference_heights(
     if let Some(filt) = suite.height_filter {
         height = crate::filters::filter_values(&height, w, h, Some(valid), filt);
     }
-    extra.insert(
-        "reference_plane".into(),
-        json!({"distance_mm": rp.distance_mm, "baseline_mm": rp.baseline_mm, "pitch_mm": rp.pitch_mm,
-               "reference_phase": "the calibrated rig's phase of the plane z = distance_mm",
-               "aligned_periods": offset / std::f32::consts::TAU,
-               "formula": "h = L·Δφ / (Δφ + 2π d / p)"}),
-    );
+    entries.reference_plane = Some(ReferencePlaneInfo {
+        distance_mm: Some(rp.distance_mm),
+        baseline_mm: Some(rp.baseline_mm),
+        pitch_mm: Some(rp.pitch_mm),
+        reference_phase: Some("the calibrated rig's phase of the plane z = distance_mm".into()),
+        aligned_periods: Some(offset / std::f32::consts::TAU),
+        formula: Some("h = L·Δφ / (Δφ + 2π d / p)".into()),
+        ..Default::default()
+    });
     panels.push(panel(
         format!("{INTERMEDIATE_DIR}/height.npy"),
         "height",

@@ -87,14 +87,18 @@ pub(crate) fn ripple_entry(
     width: usize,
     steps: usize,
     gamma_corrected: bool,
-    extra: &mut serde_json::Map<String, serde_json::Value>,
+    entries: &mut crate::manifest::Entries,
 ) {
     if let Some(a) = crate::gamma::ripple_amplitude(phase, width, steps) {
-        extra.insert(
-            "ripple".into(),
-            serde_json::json!({"amplitude_rad": a, "gamma_corrected": gamma_corrected,
-                   "definition": "amplitude of the N·Φ component of the phase minus its one-period running mean"}),
-        );
+        entries.ripple = Some(crate::manifest::RippleInfo {
+            amplitude_rad: Some(a),
+            gamma_corrected: Some(gamma_corrected),
+            definition: Some(
+                "amplitude of the N·Φ component of the phase minus its one-period running mean"
+                    .into(),
+            ),
+            ..Default::default()
+        });
     }
 }
 

@@ -1,11 +1,10 @@
 //! Phase shifting of one frequency, then spatial unwrapping.
 
-use serde_json::json;
-
 use super::heights::reference_heights;
 use super::stage::{correct_gamma, wrapped_stage};
 use super::{highest, masked_share, panel, relative_phase, ripple_entry, wrapped_panel};
 use crate::error::ReconError;
+use crate::manifest::{Entries, SpatialInfo};
 use crate::pipeline::{DecodeResult, INTERMEDIATE_DIR};
 use crate::plan::PlanError;
 use crate::unwrapping::{Context, Spatial, decoded};
@@ -28,7 +27,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
     let f = freqs[hi];
     let mut st = wrapped_stage(capture, opts)?;
     let mut warnings = Vec::new();
-    let mut extra = serde_json::Map::new();
+    let mut entries = Entries::default();
     let nvalid = st.valid.iter().filter(|&&v| v).count();
     masked_share(nvalid, n, opts, &mut warnings)?;
     if freqs.len() > 1 {
@@ -40,7 +39,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
     }
     let corrected = suite.gamma_correct;
     if corrected {
-        correct_gamma(capture, &mut st, hi, &mut extra)?;
+        correct_gamma(capture, &mut st, hi, &mut entries)?;
     }
     let modulation = std::mem::take(&mut st.weight[hi]);
     let mut phase = method.unwrap(&st.wrapped[hi], &modulation, &st.valid, w, h)?;
@@ -48,11 +47,13 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
         phase = crate::filters::filter_phase(&phase, w, h, Some(&st.valid), filt, true);
     }
     warnings.push(relative_phase());
-    ripple_entry(&phase, w, pattern.steps as usize, corrected, &mut extra);
-    extra.insert(
-        "spatial".into(),
-        json!({"frequency": f, "spatial_unwrap": method.name(), "steps": pattern.steps}),
-    );
+    ripple_entry(&phase, w, pattern.steps as usize, corrected, &mut entries);
+    entries.spatial = Some(SpatialInfo {
+        frequency: Some(f),
+        spatial_unwrap: Some(method.name().into()),
+        steps: Some(pattern.steps),
+        ..Default::default()
+    });
     let mut panels = Vec::new();
     if opts.intermediates {
         panels.push(wrapped_panel(f, corrected, std::mem::take(&mut st.wrapped[hi])));
@@ -85,7 +86,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
         &phase,
         &valid,
         &mut panels,
-        &mut extra,
+        &mut entries,
         &mut warnings,
     )?;
     Ok(DecodeResult {
@@ -94,7 +95,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
         method: "phase-shift".into(),
         unwrap: method.name().into(),
         panels,
-        extra,
+        entries,
         warnings,
     })
 }

@@ -1,7 +1,6 @@
 //! The wrapped-phase stage shared by the phase-shift decoders, and gamma ripple removal.
 
 use rayon::prelude::*;
-use serde_json::json;
 
 use super::frame_f32;
 use crate::decode::{DecodePlan, Decoded, Thresholds};
@@ -118,7 +117,7 @@ pub(crate) fn correct_gamma(
     capture: &Capture,
     st: &mut Wrapped,
     hi: usize,
-    extra: &mut serde_json::Map<String, serde_json::Value>,
+    entries: &mut crate::manifest::Entries,
 ) -> Result<f64, ReconError> {
     let pattern = &capture.spec.pattern;
     let steps = pattern.steps as usize;
@@ -133,6 +132,10 @@ pub(crate) fn correct_gamma(
             *p = if c >= TAU { 0.0 } else { c };
         });
     }
-    extra.insert("gamma".into(), json!({"estimated": g, "harmonic_ratio_c2_c1": r}));
+    entries.gamma = Some(crate::manifest::GammaInfo {
+        estimated: Some(g),
+        harmonic_ratio_c2_c1: Some(r),
+        ..Default::default()
+    });
     Ok(g)
 }

@@ -7,6 +7,7 @@ use super::heights::reference_heights;
 use super::stage::correct_gamma;
 use super::{highest, masked_share, panel, ripple_entry, wrapped_panel};
 use crate::error::ReconError;
+use crate::manifest::Entries;
 use crate::pipeline::{DecodeResult, INTERMEDIATE_DIR, Panel};
 use crate::unwrapping::{Context, Orders, Stage, Temporal, decoded};
 
@@ -20,14 +21,14 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Temporal) -> Result<DecodeR
     let freqs = &capture.spec.pattern.frequencies;
     let mut st = method.stage(ctx)?;
     let mut warnings = Vec::new();
-    let mut extra = serde_json::Map::new();
+    let mut entries = Entries::default();
     masked_share(st.nvalid, w * h, ctx.opts, &mut warnings)?;
     let hi = highest(freqs);
     let corrected = ctx.suite.gamma_correct;
     if corrected {
-        correct_gamma(capture, &mut st.wrapped, hi, &mut extra)?;
+        correct_gamma(capture, &mut st.wrapped, hi, &mut entries)?;
     }
-    let mut o = method.orders(ctx, &mut st, &mut warnings, &mut extra)?;
+    let mut o = method.orders(ctx, &mut st, &mut warnings, &mut entries)?;
     if let Some(filt) = ctx.suite.phase_filter {
         o.phase = crate::filters::filter_phase(&o.phase, w, h, Some(&o.valid), filt, true);
     }
@@ -44,7 +45,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Temporal) -> Result<DecodeR
             min_confidence: ctx.suite.min_confidence,
         });
     }
-    ripple_entry(&o.phase, w, capture.spec.pattern.steps as usize, corrected, &mut extra);
+    ripple_entry(&o.phase, w, capture.spec.pattern.steps as usize, corrected, &mut entries);
     let mut panels = Vec::new();
     if ctx.opts.intermediates {
         panels = intermediates(ctx, method, &mut st, &mut o, corrected);
@@ -57,7 +58,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Temporal) -> Result<DecodeR
         &o.phase,
         &o.valid,
         &mut panels,
-        &mut extra,
+        &mut entries,
         &mut warnings,
     )?;
     let modulation = std::mem::take(&mut st.wrapped.modulation);
@@ -67,7 +68,7 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Temporal) -> Result<DecodeR
         method: "phase-shift".into(),
         unwrap: o.unwrap.into(),
         panels,
-        extra,
+        entries,
         warnings,
     })
 }

@@ -155,6 +155,23 @@ fn angle_deg(a: [f64; 3], b: [f64; 3]) -> f64 {
     (dot / (na * nb)).clamp(-1.0, 1.0).acos().to_degrees()
 }
 
+/// A projector model whose size does not address the patterns' pixels.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "projector is {}x{} in rig.toml but {}x{} patterns with {} addressing need {}x{}",
+    projector[0], projector[1], pattern[0], pattern[1], addressing.name(), need[0], need[1]
+)]
+pub struct ProjectorSizeError {
+    /// The projector's width and height in `rig.toml`.
+    pub projector: [u32; 2],
+    /// The patterns' columns and rows.
+    pub pattern: [u32; 2],
+    /// The addressing (stated, or native).
+    pub addressing: Addressing,
+    /// The projector size those patterns need.
+    pub need: [u32; 2],
+}
+
 impl RigFile {
     /// Parses and checks a `rig.toml` text; `path` only names the file in errors. A wrong type
     /// or an unknown field is named with its line.
@@ -178,7 +195,7 @@ impl RigFile {
             pose: raw.pose,
             reference_plane: raw.reference_plane,
         };
-        rig.check_models().map_err(malformed)?;
+        rig.check().map_err(|source| RigError::Model { path: path.to_owned(), source })?;
         let mut file =
             RigFile { rig, addressing: p.addressing, response: raw.response, warnings: Vec::new() };
         file.warnings = file.plausibility().map_err(malformed)?;
@@ -348,18 +365,18 @@ impl RigFile {
     /// Checks that patterns of `columns × rows` fit this projector: its width must be the
     /// pattern width times the addressing's column scale, and its height the pattern height.
     /// Without a stated addressing, a projector as wide as the pattern is native.
-    pub fn check_pattern(&self, columns: u32, rows: u32) -> Result<(), String> {
+    pub fn check_pattern(&self, columns: u32, rows: u32) -> Result<(), ProjectorSizeError> {
         let p = &self.rig.projector;
-        let a = self.addressing();
-        let want = (f64::from(columns) * a.column_scale()) as u32;
+        let addressing = self.addressing();
+        let want = (f64::from(columns) * addressing.column_scale()) as u32;
         let unstated_native = self.addressing.is_none() && p.width == columns;
         if (p.width != want && !unstated_native) || p.height != rows {
-            return Err(format!(
-                "projector is {}x{} in rig.toml but {columns}x{rows} patterns with {} addressing need {want}x{rows}",
-                p.width,
-                p.height,
-                a.name()
-            ));
+            return Err(ProjectorSizeError {
+                projector: [p.width, p.height],
+                pattern: [columns, rows],
+                addressing,
+                need: [want, rows],
+            });
         }
         Ok(())
     }
@@ -471,6 +488,8 @@ mod tests {
         let f = RigFile::parse(&r.to_toml(), Path::new("rig.toml")).unwrap();
         // fx ≈ fy / 2 says native: 1824 columns do not fit 912-column patterns.
         let e = f.check_pattern(912, 1140).unwrap_err();
+        assert_eq!((e.projector, e.need), ([1824, 1140], [912, 1140]));
+        let e = e.to_string();
         assert!(e.contains("1824x1140") && e.contains("need 912x1140"), "{e}");
         // Doubled addressing (stated, or suggested by fx ≈ fy) fits them.
         r.projector.fx = 2600.0;
@@ -517,7 +536,7 @@ mod tests {
         // The plain reader accepts the same file.
         assert_eq!(Rig::parse(&text, Path::new("rig.toml")).unwrap(), file.rig);
         assert!(back.check_pattern(912, 1140).is_ok());
-        assert!(back.check_pattern(456, 1140).unwrap_err().contains("need 456x1140"));
+        assert!(back.check_pattern(456, 1140).unwrap_err().to_string().contains("need 456x1140"));
     }
 
     #[test]

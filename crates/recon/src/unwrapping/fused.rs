@@ -8,7 +8,6 @@
 //! fused decoder rejects takes the general path, which reports why.
 
 use rayon::prelude::*;
-use serde_json::json;
 
 use super::{Context, Orders, Stage, Temporal};
 use crate::decode::{DecodePlan, Decoded, Thresholds};
@@ -61,7 +60,7 @@ impl Temporal for Fused {
         ctx: &Context<'_>,
         st: &mut Stage,
         warnings: &mut Vec<String>,
-        extra: &mut serde_json::Map<String, serde_json::Value>,
+        entries: &mut crate::manifest::Entries,
     ) -> Result<Orders, ReconError> {
         let plan = FusedPlan::new(&ctx.capture.spec.pattern.frequencies)?;
         let rate = test(ctx).max_wrong_rate;
@@ -80,15 +79,18 @@ impl Temporal for Fused {
             ));
         }
         let finite = |x: f32| x.is_finite().then_some(x);
-        extra.insert(
-            "fused".into(),
-            json!({"noise_sigma": s.sigma, "kappa": s.kappa, "flagged": s.flagged,
-                   "min_confidence": finite(s.min_llr), "max_wrong_rate": rate,
-                   "flagged_share": s.flagged_share(),
-                   "expected_wrong_share": s.expected_wrong,
-                   "expected_wrong_share_kept": s.expected_wrong_kept,
-                   "min_lattice_distance_cycles": plan.min_distance()}),
-        );
+        entries.fused = Some(crate::manifest::FusedInfo {
+            noise_sigma: Some(s.sigma),
+            kappa: Some(s.kappa),
+            flagged: Some(s.flagged),
+            min_confidence: finite(s.min_llr),
+            max_wrong_rate: Some(rate),
+            flagged_share: Some(s.flagged_share()),
+            expected_wrong_share: Some(s.expected_wrong),
+            expected_wrong_share_kept: Some(s.expected_wrong_kept),
+            min_lattice_distance_cycles: Some(plan.min_distance()),
+            ..Default::default()
+        });
         Ok(orders)
     }
 

@@ -30,7 +30,7 @@ impl Temporal for Gray {
         ctx: &Context<'_>,
         st: &mut Stage,
         warnings: &mut Vec<String>,
-        _extra: &mut serde_json::Map<String, serde_json::Value>,
+        _entries: &mut crate::manifest::Entries,
     ) -> Result<Orders, ReconError> {
         let (spec, frames) = load_gray(ctx.capture)?;
         let freqs = &ctx.capture.spec.pattern.frequencies;
@@ -79,8 +79,8 @@ fn load_gray(capture: &Capture) -> Result<(GraySpec, Vec<Vec<f32>>), ReconError>
     let path = capture.dir.join(CAPTURE_FILE);
     let text = std::fs::read_to_string(&path)
         .map_err(|e| ReconError::Mismatch { path: path.clone(), message: e.to_string() })?;
-    let spec = GraySpec::from_capture_toml(&text, &path)
-        .map_err(|m| ReconError::Mismatch { path: path.clone(), message: m })?
+    let spec = GraySpec::from_capture_toml(&text)
+        .map_err(|source| ReconError::GrayTable { path: path.clone(), source })?
         .ok_or(PlanError::NoGrayTable)?;
     let (w, h) = (capture.frames.width, capture.frames.height);
     let mut frames = Vec::new();

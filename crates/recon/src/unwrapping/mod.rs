@@ -255,7 +255,7 @@ pub(crate) trait Temporal: Sync {
         ctx: &Context<'_>,
         st: &mut Stage,
         warnings: &mut Vec<String>,
-        extra: &mut serde_json::Map<String, serde_json::Value>,
+        entries: &mut crate::manifest::Entries,
     ) -> Result<Orders, ReconError>;
 
     /// Title of the confidence panel.

@@ -22,7 +22,7 @@ impl Temporal for NumberTheoretic {
         ctx: &Context<'_>,
         st: &mut Stage,
         warnings: &mut Vec<String>,
-        _extra: &mut serde_json::Map<String, serde_json::Value>,
+        _entries: &mut crate::manifest::Entries,
     ) -> Result<Orders, ReconError> {
         let freqs = &ctx.capture.spec.pattern.frequencies;
         let plan = NumberTheoreticPlan::new(freqs)?;

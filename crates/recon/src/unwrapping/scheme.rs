@@ -51,7 +51,7 @@ impl Temporal for SchemeUnwrap {
         ctx: &Context<'_>,
         st: &mut Stage,
         _warnings: &mut Vec<String>,
-        _extra: &mut serde_json::Map<String, serde_json::Value>,
+        _entries: &mut crate::manifest::Entries,
     ) -> Result<Orders, ReconError> {
         let freqs = &ctx.capture.spec.pattern.frequencies;
         let n = ctx.capture.frames.width * ctx.capture.frames.height;
