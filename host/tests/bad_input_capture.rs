@@ -136,6 +136,23 @@ fn frequencies_beyond_nyquist_are_refused_before_any_allocation() {
 }
 
 #[test]
+fn pattern_sizes_and_step_counts_beyond_any_projector_are_refused() {
+    let (tmp, cap, out) = setup();
+    let files = write_capture(&cap);
+    let path = cap.join("capture.toml");
+    let good = std::fs::read_to_string(&path).unwrap();
+    for (from, to, needles) in [
+        ("width = 912", "width = 4294967295", ["pattern.width", "1..=16384", "4294967295x1140"]),
+        ("height = 1140", "height = 0", ["pattern.width", "1..=16384", "912x0"]),
+        ("steps = 4", "steps = 100000", ["pattern.steps", "1..=64", "100000"]),
+    ] {
+        std::fs::write(&path, good.replace(from, to)).unwrap();
+        refused(tmp.path(), &cap, &out, &[], &needles);
+    }
+    write_toml(&cap, "frequencies = [73, 64, 56]", &files);
+}
+
+#[test]
 fn oversized_frame_headers_are_refused_before_decoding() {
     let (tmp, cap, out) = setup();
     let files = write_capture(&cap);
@@ -181,6 +198,16 @@ fn palette_low_depth_colour_and_duplicate_frames_are_refused() {
         &[],
         &["images.files", "f73_s3.png", "twice", "entries 4 and 5"],
     );
+    // The same file under another name, or through a symbolic link.
+    dup[4] = format!("./{}", dup[3]);
+    write_toml(&cap, "frequencies = [73, 64, 56]", &dup);
+    let needles = ["images.files", "entries 4 (\"f73_s3.png\") and 5", "same file"];
+    refused(tmp.path(), &cap, &out, &[], &needles);
+    dup[4] = "link.png".into();
+    std::os::unix::fs::symlink(cap.join(&dup[3]), cap.join("link.png")).unwrap();
+    write_toml(&cap, "frequencies = [73, 64, 56]", &dup);
+    refused(tmp.path(), &cap, &out, &[], &["entries 4 (\"f73_s3.png\") and 5 (\"link.png\")"]);
+    std::fs::remove_file(cap.join("link.png")).unwrap();
 }
 
 #[test]

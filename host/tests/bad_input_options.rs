@@ -163,3 +163,45 @@ fn emulator_flash_images_are_checked_and_transcripts_never_replace_inputs() {
         );
     }
 }
+
+/// Reconstruction options the resolved method would ignore are refused, naming the flag and
+/// the methods that use it, before any frame is read (the capture has no frames at all).
+#[test]
+fn reconstruct_options_the_method_ignores_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = dir.path().join("cap");
+    std::fs::create_dir(&cap).unwrap();
+    let files: Vec<String> = [73, 64, 56]
+        .iter()
+        .flat_map(|f| (0..4).map(move |k| format!("\"f{f}_s{k}.png\"")))
+        .collect();
+    let toml = format!(
+        "[pattern]\nwidth = 912\nheight = 1140\norientation = \"vertical\"\nsteps = 4\n\
+         frequencies = [73, 64, 56]\nshift = 1\noffset = 0.0\n[images]\nfiles = [{}]\n",
+        files.join(", ")
+    );
+    std::fs::write(cap.join("capture.toml"), toml).unwrap();
+    let out = dir.path().join("out");
+    let base = ["reconstruct", p(&cap), "--out", p(&out)];
+    let cases: [(&[&str], &[&str]); 8] = [
+        (
+            &["--unwrap", "heterodyne", "--noise-sigma", "2"],
+            &["--noise-sigma", "phase-shift with heterodyne unwrapping", "only fused"],
+        ),
+        (&["--max-wrong-rate", "0.001"], &["--max-wrong-rate", "only fused"]),
+        (&["--unwrap", "quality", "--min-confidence", "0.5"], &["--min-confidence", "gray"]),
+        (&["--method", "phase-shift", "--window", "hann"], &["--window", "only method ftp"]),
+        (&["--method", "phase-shift", "--frame", "2"], &["--frame", "only method ftp"]),
+        (&["--method", "ftp", "--gamma-correct"], &["--gamma-correct", "ftp with"]),
+        (&["--height-filter", "median:2"], &["--height-filter", "reference_plane"]),
+        (&["--second-kind", "pi"], &["--second-frame"]),
+    ];
+    for (extra, needles) in cases {
+        let args: Vec<&str> = base.iter().chain(extra).copied().collect();
+        refused(&args, needles);
+    }
+    // The same options where they apply pass the plan and stop at the missing frames.
+    let (ok, text) = fringe(&[&base[..], &["--unwrap", "fused", "--noise-sigma", "2"]].concat());
+    assert!(!ok && text.contains("f73_s0.png") && !text.contains("not used"), "{text}");
+    assert!(!out.exists(), "an output folder was written");
+}

@@ -40,8 +40,7 @@ fn code_bit(f: u32, b: u32, inverse: bool, x: u32, w: u32) -> u8 {
 }
 
 fn read_gray(dir: &Path) -> Option<GraySpec> {
-    let path = dir.join("capture.toml");
-    GraySpec::from_capture_toml(&std::fs::read_to_string(&path).unwrap()).unwrap()
+    fringe_recon::CaptureSpec::load(dir).unwrap().gray
 }
 
 #[test]

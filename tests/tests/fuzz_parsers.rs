@@ -265,6 +265,7 @@ fn capture_folders_survive_mutated_frames_and_descriptions() {
         images: fringe_recon::capture::ImagesSpec {
             files: (0..9).map(|i| format!("f{i}.png")).collect(),
         },
+        gray: None,
     };
     let text = spec.to_toml().into_bytes();
     let mut png = std::io::Cursor::new(Vec::new());

@@ -40,6 +40,7 @@ fn capture_dir(scene: &Path, width: u32, height: u32, offset: f64) -> tempfile::
             gamma: None,
         },
         images: ImagesSpec { files },
+        gray: None,
     };
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("capture.toml"), spec.to_toml()).unwrap();
@@ -192,7 +193,7 @@ fn decode(
     r.unwrap = unwrap;
     r.options = opts.clone();
     r.suite = suite;
-    Plan::resolve(&capture.spec, false, r).unwrap().decode(capture, &mut NoProgress).unwrap()
+    Plan::resolve(&capture.spec, r).unwrap().decode(capture, &mut NoProgress).unwrap()
 }
 
 fn suite_with(f: impl FnOnce(&mut SuiteOptions)) -> SuiteOptions {

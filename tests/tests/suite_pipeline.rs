@@ -23,7 +23,7 @@ fn decode(
     r.unwrap = unwrap;
     r.options = opts.clone();
     r.suite = suite;
-    Plan::resolve(&c.spec, false, r)?.decode(c, &mut NoProgress)
+    Plan::resolve(&c.spec, r)?.decode(c, &mut NoProgress)
 }
 
 fn ftp(

@@ -151,7 +151,7 @@ fn errors(
     request.unwrap = unwrap;
     request.options.intermediates = false;
     request.options.triangulate = false;
-    let plan = Plan::resolve(&capture.spec, false, request)?;
+    let plan = Plan::resolve(&capture.spec, request)?;
     let mut result = plan.decode(capture, &mut NoProgress)?;
     let extent = capture.spec.pattern.extent();
     let phase = &mut result.decoded.phase;

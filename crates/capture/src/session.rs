@@ -300,10 +300,11 @@ fn manifest(
     let spec = CaptureSpec {
         pattern: p.set.pattern_spec(),
         images: ImagesSpec { files: p.files[..n].to_vec() },
+        gray: p.gray.clone(),
     };
     let c = &plan.camera;
     let s = &plan.sync;
-    let mut text = format!(
+    format!(
         "{}\n[camera]\nvendor = {:?}\nmodel = {:?}\nserial = {:?}\npixel_format = \"{}\"\nbit_depth = {}\n\
          exposure_us = {:?}\ngain_db = {:?}\n\n[sync]\npattern_exposure_us = {}\nperiod_us = {}\n\
          trig_out1_rising = {}\ncamera_start_ns = {}\nattempts = {attempts}\nformat = \"{}\"\n\n{}",
@@ -321,10 +322,5 @@ fn manifest(
         s.camera_start_ns,
         request.format.extension(),
         p.sim.source_toml()
-    );
-    if let Some(g) = &p.gray {
-        text.push('\n');
-        text.push_str(&g.to_toml());
-    }
-    text
+    )
 }

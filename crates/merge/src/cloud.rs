@@ -117,17 +117,27 @@ pub(crate) fn temp_sibling(path: &Path) -> std::path::PathBuf {
     path.with_file_name(format!(".{name}.tmp-{}-{n}", std::process::id()))
 }
 
+/// Longest PLY header read, bytes (this crate writes about 250).
+const MAX_PLY_HEADER: u64 = 64 << 10;
+
 /// Reads a PLY written by [`write_ply`].
 pub fn read_ply(path: &Path) -> Result<View, MergeError> {
     let io = |source| MergeError::Io { path: path.to_path_buf(), source };
     let bad = |message: String| MergeError::Ply { path: path.to_path_buf(), message };
+    // A regular file only (a FIFO or a device would block or never end), its header read
+    // within a bound, and the vertex count checked against the file's size before allocating.
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(bad("not a regular file".into()));
+    }
     let mut r = BufReader::new(std::fs::File::open(path).map_err(io)?);
+    let mut header = (&mut r).take(MAX_PLY_HEADER);
     let mut count = None;
     let mut props = 0;
     loop {
         let mut line = String::new();
-        if r.read_line(&mut line).map_err(io)? == 0 {
-            return Err(bad("header has no end_header".into()));
+        if header.read_line(&mut line).map_err(io)? == 0 {
+            return Err(bad(format!("no end_header line in the first {MAX_PLY_HEADER} bytes")));
         }
         let line = line.trim();
         if let Some(n) = line.strip_prefix("element vertex ") {
@@ -144,7 +154,10 @@ pub fn read_ply(path: &Path) -> Result<View, MergeError> {
     if props != 7 {
         return Err(bad(format!("expected 7 float properties, found {props}")));
     }
-    let mut data = vec![0u8; count * 28];
+    let bytes = count.checked_mul(28).filter(|&b| b as u64 <= meta.len()).ok_or_else(|| {
+        bad(format!("{count} vertices need {count}x28 bytes but the file has {}", meta.len()))
+    })?;
+    let mut data = vec![0u8; bytes];
     r.read_exact(&mut data).map_err(|e| bad(format!("truncated vertex data: {e}")))?;
     let f = |i: usize| {
         f64::from(f32::from_le_bytes(data[i * 4..i * 4 + 4].try_into().unwrap_or([0; 4])))

@@ -21,6 +21,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::graycode::GraySpec;
+use crate::patterns::{MAX_SIDE, MAX_STEPS};
+
 /// File name of the capture description inside a capture folder.
 pub const CAPTURE_FILE: &str = "capture.toml";
 /// File name of the optional calibration inside a capture folder.
@@ -101,13 +104,16 @@ pub struct ImagesSpec {
 /// A whole `capture.toml`.
 ///
 /// Unknown top-level tables are kept out of the format on purpose: tools may add their own
-/// tables (e.g. `[source]`, `[gray]`), which are ignored by readers that do not know them.
+/// tables (e.g. `[source]`), which are ignored by readers that do not know them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaptureSpec {
     /// What was displayed.
     pub pattern: PatternSpec,
     /// The captured images.
     pub images: ImagesSpec,
+    /// The Gray-code frames that number the fringe periods (`fringe patterns --gray`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gray: Option<GraySpec>,
 }
 
 /// What can be wrong with a capture folder.
@@ -134,12 +140,12 @@ pub enum CaptureError {
         message: String,
     },
     /// A value is outside what the format allows.
-    #[error("{path}: {message}")]
+    #[error("{}: {source}", path.display())]
     Invalid {
         /// The file.
         path: PathBuf,
         /// What is wrong, naming the field and the limit.
-        message: String,
+        source: SpecError,
     },
 }
 
@@ -148,17 +154,20 @@ pub enum CaptureError {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum SpecError {
-    /// A zero pattern size.
-    #[error("pattern.width and pattern.height must be positive (got {width}x{height})")]
+    /// A pattern size of zero or beyond any projector ([`MAX_SIDE`]).
+    #[error("pattern.width and pattern.height must be 1..={MAX_SIDE} (got {width}x{height})")]
     Size {
         /// Columns.
         width: u32,
         /// Rows.
         height: u32,
     },
-    /// No steps.
-    #[error("pattern.steps must be at least 1")]
-    Steps,
+    /// No steps, or more than [`MAX_STEPS`].
+    #[error("pattern.steps must be 1..={MAX_STEPS} (got {steps})")]
+    Steps {
+        /// The steps given.
+        steps: u32,
+    },
     /// No frequency.
     #[error("pattern.frequencies must list at least one frequency")]
     NoFrequencies,
@@ -186,6 +195,9 @@ pub enum SpecError {
     /// A non-finite offset.
     #[error("pattern.offset must be a finite number of radians")]
     Offset,
+    /// The `[gray]` table cannot describe a Gray code.
+    #[error(transparent)]
+    Gray(#[from] crate::graycode::GrayTableError),
     /// A file listed twice.
     #[error(
         "images.files lists \"{file}\" twice (entries {first} and {second}); every frame is its \
@@ -232,11 +244,12 @@ impl PatternSpec {
 
     /// Checks the values against the format; the error names the field and the limit.
     pub fn check(&self) -> Result<(), SpecError> {
-        if self.width == 0 || self.height == 0 {
+        let side = 1..=MAX_SIDE;
+        if !side.contains(&self.width) || !side.contains(&self.height) {
             return Err(SpecError::Size { width: self.width, height: self.height });
         }
-        if self.steps == 0 {
-            return Err(SpecError::Steps);
+        if !(1..=MAX_STEPS).contains(&self.steps) {
+            return Err(SpecError::Steps { steps: self.steps });
         }
         if self.frequencies.is_empty() {
             return Err(SpecError::NoFrequencies);
@@ -280,8 +293,7 @@ impl CaptureSpec {
             path: path.to_owned(),
             message: crate::io::safe_read::toml_message(&e, text),
         })?;
-        spec.check()
-            .map_err(|e| CaptureError::Invalid { path: path.to_owned(), message: e.to_string() })?;
+        spec.check().map_err(|source| CaptureError::Invalid { path: path.to_owned(), source })?;
         Ok(spec)
     }
 
@@ -307,6 +319,9 @@ impl CaptureSpec {
             if let Some(j) = self.images.files[..i].iter().position(|g| g == f) {
                 return Err(SpecError::Duplicate { file: f.clone(), first: j + 1, second: i + 1 });
             }
+        }
+        if let Some(g) = &self.gray {
+            g.check()?;
         }
         Ok(())
     }

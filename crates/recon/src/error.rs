@@ -33,6 +33,20 @@ pub enum ReconError {
         /// What its header breaks.
         source: crate::io::image_header::FrameError,
     },
+    /// Two entries of `images.files` name one file.
+    #[error(
+        "{}: images.files entries {} (\"{}\") and {} (\"{}\") are the same file; every frame is \
+         its own file",
+        path.display(), entries[0], names[0], entries[1], names[1]
+    )]
+    SameFile {
+        /// The file.
+        path: PathBuf,
+        /// The two names.
+        names: [String; 2],
+        /// Their entries (1-based).
+        entries: [usize; 2],
+    },
     /// The frames together are too large to decode.
     #[error(
         "{}: cannot read image: the frames up to this one take {total} bytes decoded, above \
@@ -102,14 +116,6 @@ pub enum ReconError {
     /// Reference-plane heights could not be computed.
     #[error(transparent)]
     ReferencePlane(#[from] crate::refplane::RefPlaneError),
-    /// The `[gray]` table is invalid.
-    #[error("{}: {source}", path.display())]
-    GrayTable {
-        /// The `capture.toml`.
-        path: PathBuf,
-        /// What is wrong.
-        source: crate::graycode::GrayTableError,
-    },
     /// The `[gray]` table's frequency is not one of the capture's.
     #[error("[gray] frequency {frequency} is not one of the capture's frequencies {frequencies:?}")]
     GrayFrequency {

@@ -206,6 +206,30 @@ fn read_grey(path: &Path, header: &FrameHeader) -> Result<(usize, usize, Grey), 
     Ok((w, h, to_grey(img, path)?))
 }
 
+/// Reads image `name` of capture folder `dir` through the frames' own checks (inside the
+/// folder unless `allow_outside`, header read and checked first, the decoder limited to it):
+/// its samples as fractions of full scale, `width × height` = `size` (else an error naming
+/// both sizes, before anything is decoded).
+pub(crate) fn read_unit(
+    dir: &Path,
+    name: &str,
+    allow_outside: bool,
+    size: (usize, usize),
+) -> Result<Vec<f32>, ReconError> {
+    let (path, header) = frame_header(dir, name, allow_outside)?;
+    let (w, h) = (header.width as usize, header.height as usize);
+    if (w, h) != size {
+        return Err(ReconError::Mismatch {
+            path,
+            message: format!("image is {w}x{h} but the frames are {}x{}", size.0, size.1),
+        });
+    }
+    Ok(match read_grey(&path, &header)?.2 {
+        Grey::U8(d) => d.into_iter().map(|v| f32::from(v) / 255.0).collect(),
+        Grey::U16(d) => d.into_iter().map(|v| f32::from(v) / 65535.0).collect(),
+    })
+}
+
 /// Path of image `i` of `spec`, inside capture folder `dir` (absolute paths are kept).
 pub fn image_path(dir: &Path, spec: &CaptureSpec, i: usize) -> PathBuf {
     dir.join(&spec.images.files[i])
@@ -239,8 +263,16 @@ fn check_frames(
     let mut paths: Vec<PathBuf> = Vec::with_capacity(spec.images.files.len());
     let mut headers: Vec<FrameHeader> = Vec::with_capacity(paths.capacity());
     let mut total = 0u64;
-    for name in &spec.images.files {
+    let mut real: Vec<PathBuf> = Vec::with_capacity(paths.capacity());
+    for (i, name) in spec.images.files.iter().enumerate() {
         let (path, h) = frame_header(dir, name, allow_outside)?;
+        // The same file under two names (`f.png`, `./f.png`, a symbolic link) is one frame.
+        let resolved = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
+        if let Some(j) = real.iter().position(|r| *r == resolved) {
+            let names = [spec.images.files[j].clone(), name.clone()];
+            return Err(ReconError::SameFile { path, names, entries: [j + 1, i + 1] });
+        }
+        real.push(resolved);
         if let Some(first) = headers.first() {
             h.check_against(first, &paths[0])
                 .map_err(|source| ReconError::Frame { path: path.clone(), source })?;

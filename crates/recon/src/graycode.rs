@@ -42,21 +42,10 @@ pub struct GraySpec {
     pub files: Vec<String>,
 }
 
-#[derive(Deserialize)]
-struct GrayOnly {
-    gray: Option<GraySpec>,
-}
-
 /// A `[gray]` table that cannot describe a Gray code.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum GrayTableError {
-    /// The table does not parse (the TOML parser's message).
-    #[error("[gray]: {message}")]
-    Malformed {
-        /// What the parser said.
-        message: String,
-    },
     /// Frequency or bit count out of range.
     #[error("[gray] needs frequency > 0 and 1..=16 bits (got {frequency} and {bits})")]
     Range {
@@ -104,24 +93,21 @@ impl GraySpec {
         Self { frequency, bits, files }
     }
 
-    /// Reads the optional `[gray]` table from a `capture.toml` text.
-    pub fn from_capture_toml(text: &str) -> Result<Option<Self>, GrayTableError> {
-        let g: GrayOnly = toml::from_str(text)
-            .map_err(|e| GrayTableError::Malformed { message: e.message().to_owned() })?;
-        if let Some(spec) = &g.gray {
-            let (frequency, bits) = (spec.frequency, spec.bits);
-            if frequency == 0 || bits == 0 || bits > 16 {
-                return Err(GrayTableError::Range { frequency, bits });
-            }
-            let need = Self::bits_for(frequency);
-            if bits < need {
-                return Err(GrayTableError::TooFewBits { frequency, bits, need });
-            }
-            if spec.files.len() != 2 * bits as usize {
-                return Err(GrayTableError::FileCount { files: spec.files.len(), bits });
-            }
+    /// Checks the table on its own (the frequency is checked against the capture's when
+    /// decoding).
+    pub fn check(&self) -> Result<(), GrayTableError> {
+        let (frequency, bits) = (self.frequency, self.bits);
+        if frequency == 0 || bits == 0 || bits > 16 {
+            return Err(GrayTableError::Range { frequency, bits });
         }
-        Ok(g.gray)
+        let need = Self::bits_for(frequency);
+        if bits < need {
+            return Err(GrayTableError::TooFewBits { frequency, bits, need });
+        }
+        if self.files.len() != 2 * bits as usize {
+            return Err(GrayTableError::FileCount { files: self.files.len(), bits });
+        }
+        Ok(())
     }
 
     /// Number of code frames: `2 · bits` (each bit pattern and its inverse).
@@ -149,15 +135,6 @@ impl GraySpec {
         let h = self.half_period(x, extent);
         let g = h ^ (h >> 1);
         (g >> (self.bits - 1 - b)) & 1 == 1
-    }
-
-    /// The `[gray]` table as TOML text (ends with a newline).
-    pub fn to_toml(&self) -> String {
-        #[derive(Serialize)]
-        struct Table<'a> {
-            gray: &'a GraySpec,
-        }
-        toml::to_string(&Table { gray: self }).expect("a Gray-code table serialises")
     }
 
     /// Bit pattern `b` (MSB first) as 8-bit grey, `width × height`; `inverse` flips it.
@@ -428,11 +405,11 @@ mod tests {
         let written = set.write_with_gray(dir.path(), Some(&spec)).unwrap();
         let path = dir.path().join("capture.toml");
         let text = std::fs::read_to_string(&path).unwrap();
-        assert_eq!(GraySpec::from_capture_toml(&text).unwrap(), Some(spec.clone()));
         assert!(text.contains("[gray]") && text.contains("frequency = 6"), "{text}");
-        // The other readers still see the fringes only.
+        // The description holds the table.
         let capture = CaptureSpec::load(dir.path()).unwrap();
         assert_eq!(capture, written);
+        assert_eq!(capture.gray.as_ref(), Some(&spec));
         assert_eq!(capture.images.files.len(), 6);
         for (j, name) in spec.files.iter().enumerate() {
             let img = image::open(dir.path().join(name)).unwrap().to_luma8();
@@ -445,15 +422,21 @@ mod tests {
         // Without a code the folder is the plain set, and the table is gone.
         set.write(dir.path()).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
-        assert_eq!(GraySpec::from_capture_toml(&text).unwrap(), None);
+        assert_eq!(CaptureSpec::load(dir.path()).unwrap().gray, None, "{text}");
     }
 
     #[test]
     fn gray_table_is_checked() {
-        let ok = "[pattern]\nx=1\n[gray]\nfrequency = 4\nbits = 3\nfiles = [\"a\",\"b\",\"c\",\"d\",\"e\",\"f\"]\n";
-        assert_eq!(GraySpec::from_capture_toml(ok).unwrap().unwrap().bits, 3);
-        let few = ok.replace("bits = 3", "bits = 2");
-        assert!(GraySpec::from_capture_toml(&few).unwrap_err().to_string().contains("need 3"));
-        assert!(GraySpec::from_capture_toml("[pattern]\n").unwrap().is_none());
+        let files = ["a", "b", "c", "d", "e", "f"].map(String::from).to_vec();
+        let ok = GraySpec { frequency: 4, bits: 3, files };
+        assert_eq!(ok.check(), Ok(()));
+        let few = GraySpec { bits: 2, files: ok.files[..4].to_vec(), ..ok.clone() };
+        let e = few.check().unwrap_err();
+        assert_eq!(e, GrayTableError::TooFewBits { frequency: 4, bits: 2, need: 3 });
+        assert!(e.to_string().contains("need 3"), "{e}");
+        let odd = GraySpec { files: ok.files[..5].to_vec(), ..ok.clone() };
+        assert_eq!(odd.check(), Err(GrayTableError::FileCount { files: 5, bits: 3 }));
+        let zero = GraySpec { frequency: 0, ..ok };
+        assert!(matches!(zero.check(), Err(GrayTableError::Range { frequency: 0, .. })));
     }
 }

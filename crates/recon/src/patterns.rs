@@ -303,7 +303,7 @@ impl PatternSet {
             .iter()
             .flat_map(|&f| (0..self.steps).map(move |k| CaptureSpec::default_file_name(f, k)))
             .collect();
-        CaptureSpec { pattern: self.pattern_spec(), images: ImagesSpec { files } }
+        CaptureSpec { pattern: self.pattern_spec(), images: ImagesSpec { files }, gray: None }
     }
 
     /// The ideal (unrounded, uncompensated) value `255*(0.5+0.5cos(..))` at phase-axis
@@ -362,12 +362,7 @@ impl PatternSet {
 
     /// The `capture.toml` text, with a `[source]` table naming the generator and bit depth.
     pub fn capture_toml(&self) -> String {
-        format!(
-            "{}\n[source]\ngenerator = \"fringe patterns\"\nbit_depth = {}\ndither = \"{}\"\n",
-            self.capture_spec().to_toml(),
-            self.bit_depth,
-            if self.bit_depth == 1 { "bayer8" } else { "none" }
-        )
+        self.capture_toml_with_gray(None)
     }
 
     /// Writes the PNGs and `capture.toml` into `dir` (created if missing).
@@ -420,10 +415,13 @@ impl PatternSet {
 
     /// The `capture.toml` text with a `[gray]` table when `gray` is given.
     pub fn capture_toml_with_gray(&self, gray: Option<&GraySpec>) -> String {
-        match gray {
-            Some(g) => format!("{}\n{}", self.capture_toml(), g.to_toml()),
-            None => self.capture_toml(),
-        }
+        let spec = CaptureSpec { gray: gray.cloned(), ..self.capture_spec() };
+        format!(
+            "{}\n[source]\ngenerator = \"fringe patterns\"\nbit_depth = {}\ndither = \"{}\"\n",
+            spec.to_toml(),
+            self.bit_depth,
+            if self.bit_depth == 1 { "bayer8" } else { "none" }
+        )
     }
 
     /// [`PatternSet::write`], plus the Gray-code frames of `gray` (checked with
@@ -471,7 +469,7 @@ impl PatternSet {
         }
         crate::io::atomic_write(&manifest, self.capture_toml_with_gray(gray).as_bytes())
             .map_err(io(&manifest))?;
-        Ok(spec)
+        Ok(CaptureSpec { gray: gray.cloned(), ..spec })
     }
 }
 

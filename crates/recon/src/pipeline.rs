@@ -818,7 +818,7 @@ mod tests {
                 files.push(name);
             }
         }
-        let spec = CaptureSpec { pattern, images: ImagesSpec { files } };
+        let spec = CaptureSpec { pattern, images: ImagesSpec { files }, gray: None };
         std::fs::write(dir.join(CAPTURE_FILE), spec.to_toml()).unwrap();
         std::fs::write(dir.join(RIG_FILE), rig.to_toml()).unwrap();
         let t = dir.join("truth");

@@ -127,6 +127,16 @@ pub enum PlanError {
         /// The limit.
         max: usize,
     },
+    /// An option the resolved method does not use (it would be ignored silently).
+    #[error("{option} is not used by {used_by}: {hint}")]
+    NotUsed {
+        /// The option, in the library's words.
+        option: &'static str,
+        /// The method and unwrapping that run (`phase-shift with heterodyne unwrapping`).
+        used_by: String,
+        /// Which methods use it.
+        hint: &'static str,
+    },
     /// A numeric option is outside its limits.
     #[error("{option} must be {limit} (got {value})")]
     OutOfRange {
@@ -147,9 +157,9 @@ impl PlanError {
             PlanError::FtpNeedsSpatial { .. } | PlanError::NoGrayTable => "unwrap",
             PlanError::TooFewSteps { .. } | PlanError::TooManyFrequencies { .. } => "method",
             PlanError::NoReferencePlane => "reference_plane",
-            PlanError::FrameOutOfRange { option, .. } | PlanError::OutOfRange { option, .. } => {
-                option
-            }
+            PlanError::FrameOutOfRange { option, .. }
+            | PlanError::OutOfRange { option, .. }
+            | PlanError::NotUsed { option, .. } => option,
         }
     }
 }
@@ -243,7 +253,6 @@ pub struct Plan {
     /// The unwrapping that runs (never `Auto`).
     pub unwrap: Unwrap,
     kind: Kind,
-    gray: bool,
     request: Request,
 }
 
@@ -258,9 +267,8 @@ impl std::fmt::Debug for Plan {
 }
 
 impl Plan {
-    /// Resolves `request` for a capture described by `spec` (`gray`: its `capture.toml` has a
-    /// `[gray]` table, see [`has_gray_table`](crate::unwrapping::has_gray_table)).
-    pub fn resolve(spec: &CaptureSpec, gray: bool, request: Request) -> Result<Plan, ReconError> {
+    /// Resolves `request` for a capture described by `spec`.
+    pub fn resolve(spec: &CaptureSpec, request: Request) -> Result<Plan, ReconError> {
         request.suite.check()?;
         check_frames(spec, &request.suite)?;
         let steps = spec.pattern.steps;
@@ -271,7 +279,7 @@ impl Plan {
         };
         let unwrap = match request.unwrap {
             Unwrap::Auto if ftp => Unwrap::LeastSquares,
-            Unwrap::Auto => auto_unwrap(spec, gray),
+            Unwrap::Auto => auto_unwrap(spec),
             u => u,
         };
         let Some(kind) = unwrap.method() else { unreachable!("auto is resolved above") };
@@ -279,15 +287,17 @@ impl Plan {
             if !unwrap.is_spatial() {
                 return Err(PlanError::FtpNeedsSpatial { unwrap }.into());
             }
-            return Ok(Plan { method: Method::Ftp, unwrap, kind, gray, request });
+            check_used(Method::Ftp, unwrap, &request.suite)?;
+            return Ok(Plan { method: Method::Ftp, unwrap, kind, request });
         }
         if steps < 3 {
             return Err(PlanError::TooFewSteps { steps }.into());
         }
         if let Kind::Temporal(t) = kind {
-            t.check(spec, gray)?;
+            t.check(spec)?;
         }
-        Ok(Plan { method: Method::PhaseShift, unwrap, kind, gray, request })
+        check_used(Method::PhaseShift, unwrap, &request.suite)?;
+        Ok(Plan { method: Method::PhaseShift, unwrap, kind, request })
     }
 
     /// The request this plan resolved.
@@ -301,12 +311,7 @@ impl Plan {
         capture: &Capture,
         progress: &mut dyn Progress,
     ) -> Result<DecodeResult, ReconError> {
-        let ctx = Context {
-            capture,
-            opts: &self.request.options,
-            suite: &self.request.suite,
-            gray: self.gray,
-        };
+        let ctx = Context { capture, opts: &self.request.options, suite: &self.request.suite };
         progress.stage("decoding", 1);
         let result = match (self.method, self.kind) {
             (Method::Ftp, Kind::Spatial(s)) => methods::ftp::decode(&ctx, s)?,
@@ -332,9 +337,9 @@ impl Plan {
 }
 
 /// The `auto` unwrapping of a phase-shift capture (see the module docs).
-fn auto_unwrap(spec: &CaptureSpec, gray: bool) -> Unwrap {
+fn auto_unwrap(spec: &CaptureSpec) -> Unwrap {
     let freqs = &spec.pattern.frequencies;
-    if gray {
+    if spec.gray.is_some() {
         return Unwrap::Gray;
     }
     // One frequency of several periods: only spatial unwrapping orders its fringes.
@@ -345,6 +350,38 @@ fn auto_unwrap(spec: &CaptureSpec, gray: bool) -> Unwrap {
         Ok(s) if s.method_name() == "hierarchical" => Unwrap::Hierarchical,
         Ok(_) => Unwrap::Heterodyne,
         Err(_) => Unwrap::Fused,
+    }
+}
+
+/// Refuses an option that `method` with `unwrap` would ignore.
+fn check_used(method: Method, unwrap: Unwrap, s: &SuiteOptions) -> Result<(), PlanError> {
+    let ftp = method == Method::Ftp;
+    let fused = unwrap == Unwrap::Fused;
+    let confidence = matches!(unwrap, Unwrap::Fused | Unwrap::Gray | Unwrap::NumberTheoretic);
+    let unused: [(&'static str, bool, &'static str); 8] = [
+        ("noise_sigma", s.noise_sigma.is_some() && !fused, "only fused unwrapping"),
+        ("max_wrong_rate", s.max_wrong_rate.is_some() && !fused, "only fused unwrapping"),
+        (
+            "min_confidence",
+            s.min_confidence.is_some() && !confidence,
+            "fused, gray and number-theoretic unwrapping",
+        ),
+        ("frame", s.frame.is_some() && !ftp, "only method ftp"),
+        ("second_frame", s.second_frame.is_some() && !ftp, "only method ftp"),
+        ("window", s.ftp != crate::ftp::FtpParams::default() && !ftp, "only method ftp"),
+        ("gamma_correct", s.gamma_correct && ftp, "phase shifting (ftp decodes one frame)"),
+        (
+            "height_filter",
+            s.height_filter.is_some() && !s.reference_plane,
+            "reference-plane heights (reference_plane)",
+        ),
+    ];
+    match unused.into_iter().find(|u| u.1) {
+        Some((option, _, hint)) => {
+            let used_by = format!("{} with {} unwrapping", method.name(), unwrap.name());
+            Err(PlanError::NotUsed { option, used_by, hint })
+        }
+        None => Ok(()),
     }
 }
 
@@ -373,7 +410,7 @@ pub fn reconstruct(
 ) -> Result<ReconstructSummary, ReconError> {
     pipeline::check_output(dir, out)?;
     let spec = CaptureSpec::load(dir)?;
-    let plan = Plan::resolve(&spec, crate::unwrapping::has_gray_table(dir), request)?;
+    let plan = Plan::resolve(&spec, request)?;
     let capture = pipeline::load_capture_for(dir, &plan.request.options, progress)?;
     plan.run(&capture, out, progress)
 }
@@ -383,7 +420,7 @@ mod tests {
     use super::*;
     use crate::capture::{ImagesSpec, Orientation, PatternSpec};
 
-    fn spec(steps: u32, frequencies: &[u32]) -> CaptureSpec {
+    fn spec(steps: u32, frequencies: &[u32], gray: bool) -> CaptureSpec {
         CaptureSpec {
             pattern: PatternSpec {
                 width: 912,
@@ -396,6 +433,7 @@ mod tests {
                 gamma: None,
             },
             images: ImagesSpec { files: Vec::new() },
+            gray: gray.then(|| crate::graycode::GraySpec::new(frequencies[0])),
         }
     }
 
@@ -407,7 +445,7 @@ mod tests {
         u: Unwrap,
     ) -> Result<Plan, ReconError> {
         let r = Request { method: m, unwrap: u, ..Request::default() };
-        Plan::resolve(&spec(steps, f), gray, r)
+        Plan::resolve(&spec(steps, f, gray), r)
     }
 
     fn auto(steps: u32, f: &[u32], gray: bool) -> (Method, Unwrap) {
@@ -433,7 +471,7 @@ mod tests {
         assert!(matches!(e, ReconError::Plan(PlanError::NoGrayTable)), "{e}");
         let mut r = Request::default();
         r.suite.frame = Some(3);
-        let e = Plan::resolve(&spec(1, &[20]), false, r).unwrap_err();
+        let e = Plan::resolve(&spec(1, &[20], false), r).unwrap_err();
         let ReconError::Plan(p) = &e else { panic!("{e}") };
         assert_eq!(p, &PlanError::FrameOutOfRange { option: "frame", index: 3, frames: 0 });
         assert_eq!(p.option(), "frame");
@@ -459,7 +497,7 @@ mod tests {
         assert!(matches!(e, ReconError::Plan(PlanError::TooFewSteps { steps: 2 })), "{e}");
         let mut r = Request::default();
         r.suite.noise_sigma = Some(-1.0);
-        let e = Plan::resolve(&spec(4, &[73, 64, 56]), false, r).unwrap_err();
+        let e = Plan::resolve(&spec(4, &[73, 64, 56], false), r).unwrap_err();
         assert!(e.to_string().contains("noise_sigma") && e.to_string().contains("-1"), "{e}");
     }
 }

@@ -129,6 +129,7 @@ fn write_capture(
             gamma: None,
         },
         images: ImagesSpec { files },
+        gray: None,
     };
     io::atomic_write(&cap.join("capture.toml"), spec.to_toml().as_bytes())?;
     npy::write(&cap.join("truth/depth.npy"), &[h, w], z_true)?;

@@ -152,7 +152,11 @@ impl Simulator {
             .iter()
             .flat_map(|&f| (0..set.steps).map(move |k| CaptureSpec::default_file_name(f, k)))
             .collect();
-        CaptureSpec { pattern: self.pattern_spec(), images: ImagesSpec { files } }
+        CaptureSpec {
+            pattern: self.pattern_spec(),
+            images: ImagesSpec { files },
+            gray: self.gray().cloned(),
+        }
     }
 
     /// Writes `DIR/truth/` (depth, projector coordinate, modulation, points, truth.toml) and
@@ -204,12 +208,8 @@ impl Simulator {
         let spec = self.capture_spec();
         let truth = self.truth();
         let info = self.truth_info(&truth);
-        let mut manifest = format!("{}\n{}", spec.to_toml(), self.source_toml());
-        let gray = self.gray().cloned();
-        if let Some(g) = &gray {
-            manifest.push('\n');
-            manifest.push_str(&g.to_toml());
-        }
+        let manifest = format!("{}\n{}", spec.to_toml(), self.source_toml());
+        let gray = spec.gray.clone();
         write_folder(dir, |staging| {
             let io = |path: PathBuf| move |source| SimError::Io { path, source };
             spec.images.files.par_iter().enumerate().try_for_each(|(i, name)| {

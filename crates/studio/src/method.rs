@@ -126,8 +126,7 @@ pub fn reconstruct(
     request.options.intermediates = true;
     pipeline::check_output(capture_dir, out_dir)?;
     let spec = fringe_recon::CaptureSpec::load(capture_dir)?;
-    let plan =
-        Plan::resolve(&spec, fringe_recon::unwrapping::has_gray_table(capture_dir), request)?;
+    let plan = Plan::resolve(&spec, request)?;
     let capture = pipeline::load_capture_for(capture_dir, &plan.request().options, progress)?;
     if let Method::Ftp { window: Some(w), .. } = method {
         w.check(capture.frames.width, capture.frames.height)?;

@@ -33,7 +33,7 @@ pub struct Cmd {
     #[arg(long)]
     pub second_frame: Option<usize>,
     /// FTP: what the second frame is.
-    #[arg(long, value_enum, default_value_t = ZeroOrder::PiShifted)]
+    #[arg(long, value_enum, default_value_t = ZeroOrder::PiShifted, requires = "second_frame")]
     pub second_kind: ZeroOrder,
     /// FTP: filter window shape.
     #[arg(long, value_enum, default_value_t = WindowShape::Tukey)]

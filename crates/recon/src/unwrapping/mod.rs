@@ -22,8 +22,6 @@ mod number_theoretic;
 mod quality;
 mod scheme;
 
-pub use gray::has_gray_table;
-
 use crate::capture::CaptureSpec;
 use crate::decode::Decoded;
 use crate::error::ReconError;
@@ -194,8 +192,6 @@ pub(crate) struct Context<'a> {
     pub opts: &'a ReconstructOptions,
     /// Method options.
     pub suite: &'a SuiteOptions,
-    /// The capture's `capture.toml` has a `[gray]` table.
-    pub gray: bool,
 }
 
 /// A temporal method's result: the absolute phase and its fringe orders.
@@ -230,7 +226,7 @@ pub(crate) trait Temporal: Sync {
     fn name(&self) -> &'static str;
 
     /// Refuses a capture the method cannot decode, before anything is loaded.
-    fn check(&self, _spec: &CaptureSpec, _gray: bool) -> Result<(), PlanError> {
+    fn check(&self, _spec: &CaptureSpec) -> Result<(), PlanError> {
         Ok(())
     }
 

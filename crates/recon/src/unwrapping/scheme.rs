@@ -26,7 +26,7 @@ impl SchemeUnwrap {
         let s = ctx.suite;
         let general =
             s.gamma_correct || s.phase_filter.is_some() || s.reference_plane || s.frame.is_some();
-        !ctx.gray
+        ctx.capture.spec.gray.is_none()
             && !general
             && Scheme::plan(&ctx.capture.spec.pattern.frequencies, UnwrapMethod::Auto).is_ok()
     }
