@@ -299,3 +299,25 @@ fn axis_calibration_from_cluttered_scan_folders_is_stored_in_rig_toml() {
     let dir_z = back["turntable"]["axis_dir"][2].as_float().unwrap();
     assert!((dir_z - fit.axis.dir.z).abs() < 1e-12);
 }
+
+/// A PLY whose header promises more vertices than the file holds, one whose header never
+/// ends, and a FIFO are refused before anything is allocated or read for ever.
+#[test]
+fn damaged_ply_files_are_refused_without_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let header = "ply\nformat binary_little_endian 1.0\nelement vertex 2000000000\n\
+                  property float x\nproperty float y\nproperty float z\nproperty float nx\n\
+                  property float ny\nproperty float nz\nproperty float quality\nend_header\n";
+    let big = dir.path().join("big.ply");
+    std::fs::write(&big, format!("{header}{}", "\0".repeat(56))).unwrap();
+    let e = cloud::read_ply(&big).unwrap_err().to_string();
+    assert!(e.contains("2000000000 vertices") && e.contains("the file has"), "{e}");
+    let endless = dir.path().join("endless.ply");
+    std::fs::write(&endless, vec![b'x'; 100_000]).unwrap();
+    let e = cloud::read_ply(&endless).unwrap_err().to_string();
+    assert!(e.contains("no end_header line in the first 65536 bytes"), "{e}");
+    let fifo = dir.path().join("fifo.ply");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let e = cloud::read_ply(&fifo).unwrap_err().to_string();
+    assert!(e.contains("not a regular file"), "{e}");
+}

@@ -18,12 +18,69 @@ pub enum ReconError {
     #[error(transparent)]
     Rig(#[from] RigError),
     /// An image file could not be read or decoded.
-    #[error("{path}: cannot read image: {message}")]
+    #[error("{}: cannot read image: {source}", path.display())]
     Image {
         /// The image file.
         path: PathBuf,
-        /// What the decoder said.
-        message: String,
+        /// What failed.
+        source: crate::frames::ImageReadError,
+    },
+    /// A frame's header could not be read or is refused.
+    #[error(transparent)]
+    Header(#[from] crate::io::image_header::FrameHeaderError),
+    /// `images.files` lists no frame.
+    #[error("{}: images.files is empty", path.display())]
+    NoFrames {
+        /// The `capture.toml`.
+        path: PathBuf,
+    },
+    /// A decoded frame differs from the first in size or bit depth.
+    #[error(
+        "{}: image is {}x{} {}-bit but {} is {}x{} {}-bit; all frames must have the same size and \
+         bit depth",
+        path.display(), this.0, this.1, this.2, first.display(), that.0, that.1, that.2
+    )]
+    Decoded {
+        /// The frame.
+        path: PathBuf,
+        /// The first frame.
+        first: PathBuf,
+        /// Its width, height and bits.
+        this: (usize, usize, u8),
+        /// The first frame's.
+        that: (usize, usize, u8),
+    },
+    /// An image that must match the frames (a Gray-code frame) has another size.
+    #[error(
+        "{}: image is {}x{} but the frames are {}x{}",
+        path.display(), image[0], image[1], frames[0], frames[1]
+    )]
+    ImageSize {
+        /// The image.
+        path: PathBuf,
+        /// Its width and height.
+        image: [usize; 2],
+        /// The frames' width and height.
+        frames: [usize; 2],
+    },
+    /// FTP failed on a frame.
+    #[error("{}: {source}", path.display())]
+    Ftp {
+        /// The frame.
+        path: PathBuf,
+        /// What failed.
+        source: crate::ftp::FtpError,
+    },
+    /// No pixel of the FTP frame passes the modulation threshold.
+    #[error(
+        "{}: FTP: no pixel has modulation >= {min_modulation} (the mask has no valid pixels)",
+        path.display()
+    )]
+    FtpBelowModulation {
+        /// The frame.
+        path: PathBuf,
+        /// The threshold, grey levels.
+        min_modulation: f32,
     },
     /// A frame's header is refused: its size, sample format, or a mismatch with the first.
     #[error("{}: cannot read image: {source}", path.display())]
@@ -88,21 +145,13 @@ pub enum ReconError {
         /// The first frame's name.
         first: String,
     },
-    /// An image does not fit the others (size, bit depth) or the rig.
-    #[error("{path}: {message}")]
-    Mismatch {
-        /// The offending image (or file).
-        path: PathBuf,
-        /// What differs, with both values.
-        message: String,
-    },
     /// The frequency set cannot be unwrapped by the requested method.
-    #[error("cannot unwrap frequencies {frequencies:?}: {message}")]
+    #[error("cannot unwrap frequencies {frequencies:?}: {rule}")]
     Unwrap {
         /// The capture's frequencies.
         frequencies: Vec<u32>,
-        /// Why, naming the rule.
-        message: String,
+        /// The rule the set breaks.
+        rule: crate::unwrap::UnwrapRule,
     },
     /// The request cannot run on this capture ([`crate::plan`]).
     #[error(transparent)]

@@ -17,8 +17,8 @@ use rayon::prelude::*;
 
 use crate::capture::CaptureSpec;
 use crate::error::ReconError;
-use crate::io::image_header::{FrameHeader, read_header};
-use crate::io::safe_read::confined;
+use crate::io::image_header::{FrameHeader, FrameHeaderError, read_header};
+use crate::io::safe_read::{InputError, confined};
 
 /// The pixels of all frames of one capture, frame-major, each `width × height` row-major.
 #[derive(Debug, Clone, PartialEq)]
@@ -86,15 +86,56 @@ enum Grey {
     U16(Vec<u16>),
 }
 
+/// Why a frame's pixels could not be read (its header was read and accepted before).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ImageReadError {
+    /// Opening or reading the file failed.
+    #[error("{}", crate::io::safe_read::io_message(.0))]
+    Io(#[from] std::io::Error),
+    /// The PNG decoder failed (a damaged file fails its checksums).
+    #[error(transparent)]
+    Png(#[from] png::DecodingError),
+    /// The image decoder failed.
+    #[error(transparent)]
+    Decode(#[from] image::ImageError),
+    /// A sample format no phase can be computed from.
+    #[error("unsupported pixel format {format} (need 8- or 16-bit grey or colour)")]
+    PixelFormat {
+        /// The format.
+        format: &'static str,
+    },
+    /// The file changed between reading its header and its pixels.
+    #[error("PNG header changed between reads: now {width}x{height} {colour:?} {depth:?}")]
+    Changed {
+        /// Width now.
+        width: u32,
+        /// Height now.
+        height: u32,
+        /// Colour type now.
+        colour: png::ColorType,
+        /// Bit depth now.
+        depth: png::BitDepth,
+    },
+    /// The decoder returned another number of bytes than the frame holds.
+    #[error("PNG frame has {bytes} bytes, expected {expected}")]
+    Length {
+        /// Bytes decoded.
+        bytes: usize,
+        /// Bytes of the frame.
+        expected: usize,
+    },
+}
+
 /// Rec. 709 luma of one colour pixel.
 fn luma(r: f32, g: f32, b: f32) -> f32 {
     0.2126 * r + 0.7152 * g + 0.0722 * b
 }
 
 fn to_grey(img: DynamicImage, path: &Path) -> Result<Grey, ReconError> {
-    let unsupported = |what: &str| ReconError::Image {
+    let unsupported = |format: &'static str| ReconError::Image {
         path: path.to_owned(),
-        message: format!("unsupported pixel format {what} (need 8- or 16-bit grey or colour)"),
+        source: ImageReadError::PixelFormat { format },
     };
     Ok(match img {
         DynamicImage::ImageLuma8(b) => Grey::U8(b.into_raw()),
@@ -131,7 +172,7 @@ fn to_grey(img: DynamicImage, path: &Path) -> Result<Grey, ReconError> {
         ),
         DynamicImage::ImageRgb32F(_) => return Err(unsupported("RGB float32")),
         DynamicImage::ImageRgba32F(_) => return Err(unsupported("RGBA float32")),
-        _ => return Err(unsupported("(unknown)")),
+        _ => return Err(unsupported("of another kind")),
     })
 }
 
@@ -149,15 +190,15 @@ const PNG_READ_BUFFER: usize = 1 << 20;
 /// directly keeps the one buffer. Checksums (CRC and Adler-32) are verified, so a damaged file is
 /// an error, never a frame with wrong pixels.
 fn read_png_grey8(path: &Path, header: &FrameHeader) -> Result<Option<Vec<u8>>, ReconError> {
-    let err = |message: String| ReconError::Image { path: path.to_owned(), message };
+    let err = |source: ImageReadError| ReconError::Image { path: path.to_owned(), source };
     if header.colour != crate::io::image_header::Colour::Grey || header.bits != 8 {
         return Ok(None);
     }
-    let mut file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+    let mut file = std::fs::File::open(path).map_err(|e| err(e.into()))?;
     let mut signature = [0u8; 8];
     let is_png =
         std::io::Read::read_exact(&mut file, &mut signature).is_ok() && signature == PNG_SIGNATURE;
-    std::io::Seek::rewind(&mut file).map_err(|e| err(e.to_string()))?;
+    std::io::Seek::rewind(&mut file).map_err(|e| err(e.into()))?;
     if !is_png {
         return Ok(None);
     }
@@ -165,26 +206,21 @@ fn read_png_grey8(path: &Path, header: &FrameHeader) -> Result<Option<Vec<u8>>, 
     let reader = std::io::BufReader::with_capacity(PNG_READ_BUFFER, file);
     let mut decoder = png::Decoder::new_with_limits(reader, limits);
     decoder.set_transformations(png::Transformations::IDENTITY);
-    let mut reader = decoder.read_info().map_err(|e| err(e.to_string()))?;
+    let mut reader = decoder.read_info().map_err(|e| err(e.into()))?;
     let info = reader.info();
     let (w, h) = (info.width, info.height);
     if (w, h) != (header.width, header.height)
         || info.color_type != png::ColorType::Grayscale
         || info.bit_depth != png::BitDepth::Eight
     {
-        return Err(err(format!(
-            "PNG header changed between reads: now {w}x{h} {:?} {:?}",
-            info.color_type, info.bit_depth
-        )));
+        let (colour, depth) = (info.color_type, info.bit_depth);
+        return Err(err(ImageReadError::Changed { width: w, height: h, colour, depth }));
     }
     let mut frame = vec![0u8; w as usize * h as usize];
-    let out = reader.next_frame(&mut frame).map_err(|e| err(e.to_string()))?;
+    let out = reader.next_frame(&mut frame).map_err(|e| err(e.into()))?;
     if out.buffer_size() != frame.len() {
-        return Err(err(format!(
-            "PNG frame has {} bytes, expected {}",
-            out.buffer_size(),
-            frame.len()
-        )));
+        let (bytes, expected) = (out.buffer_size(), frame.len());
+        return Err(err(ImageReadError::Length { bytes, expected }));
     }
     Ok(Some(frame))
 }
@@ -195,13 +231,13 @@ fn read_grey(path: &Path, header: &FrameHeader) -> Result<(usize, usize, Grey), 
     if let Some(frame) = read_png_grey8(path, header)? {
         return Ok((header.width as usize, header.height as usize, Grey::U8(frame)));
     }
-    let err = |message: String| ReconError::Image { path: path.to_owned(), message };
+    let err = |source: ImageReadError| ReconError::Image { path: path.to_owned(), source };
     let mut reader = image::ImageReader::open(path)
-        .map_err(|e| err(e.to_string()))?
+        .map_err(|e| err(e.into()))?
         .with_guessed_format()
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(|e| err(e.into()))?;
     reader.limits(header.limits());
-    let img = reader.decode().map_err(|e| err(e.to_string()))?;
+    let img = reader.decode().map_err(|e| err(e.into()))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     Ok((w, h, to_grey(img, path)?))
 }
@@ -219,10 +255,7 @@ pub(crate) fn read_unit(
     let (path, header) = frame_header(dir, name, allow_outside)?;
     let (w, h) = (header.width as usize, header.height as usize);
     if (w, h) != size {
-        return Err(ReconError::Mismatch {
-            path,
-            message: format!("image is {w}x{h} but the frames are {}x{}", size.0, size.1),
-        });
+        return Err(ReconError::ImageSize { path, image: [w, h], frames: [size.0, size.1] });
     }
     Ok(match read_grey(&path, &header)?.2 {
         Grey::U8(d) => d.into_iter().map(|v| f32::from(v) / 255.0).collect(),
@@ -294,20 +327,19 @@ pub fn frame_header(
     name: &str,
     allow_outside: bool,
 ) -> Result<(PathBuf, FrameHeader), ReconError> {
-    let image_err =
-        |path: &Path, message: String| ReconError::Image { path: path.to_owned(), message };
-    let path = confined(dir, Path::new(name), allow_outside)
-        .map_err(|e| image_err(&dir.join(name), strip_path(e.to_string(), &dir.join(name))))?;
-    let h = read_header(&path).map_err(|e| image_err(&path, strip_path(e.to_string(), &path)))?;
+    // An unreadable frame is named as an image; a refused one (not a regular file, outside
+    // the folder) says why.
+    let input = |e: InputError| match e {
+        InputError::Io { path, source } => ReconError::Image { path, source: source.into() },
+        e => ReconError::Input(e),
+    };
+    let path = confined(dir, Path::new(name), allow_outside).map_err(input)?;
+    let h = read_header(&path).map_err(|e| match e {
+        FrameHeaderError::Input(e) => input(e),
+        e => ReconError::Header(e),
+    })?;
     h.check().map_err(|source| ReconError::Frame { path: path.clone(), source })?;
     Ok((path, h))
-}
-
-/// The message of an input error without its leading `PATH: ` (the caller names the path).
-fn strip_path(message: String, path: &Path) -> String {
-    let prefix = format!("{}: ", path.display());
-    let rest = message.strip_prefix(&prefix).unwrap_or(&message);
-    rest.strip_prefix("cannot read: ").unwrap_or(rest).to_owned()
 }
 
 /// [`load_frames`], optionally allowing `images.files` entries outside the capture folder.
@@ -346,32 +378,17 @@ pub fn load_frames_with(
     });
     let decoded: Vec<(usize, usize, Grey)> = decoded.into_iter().collect::<Result<_, _>>()?;
     let Some(&(width, height, ref first)) = decoded.first() else {
-        return Err(ReconError::Mismatch {
-            path: dir.join(crate::capture::CAPTURE_FILE),
-            message: "images.files is empty".into(),
-        });
+        return Err(ReconError::NoFrames { path: dir.join(crate::capture::CAPTURE_FILE) });
     };
     let first_is_8 = matches!(first, Grey::U8(_));
     for (i, (w, h, g)) in decoded.iter().enumerate() {
-        if (*w, *h) != (width, height) {
-            return Err(ReconError::Mismatch {
+        let bits = |g: &Grey| if matches!(g, Grey::U8(_)) { 8 } else { 16 };
+        if (*w, *h) != (width, height) || bits(g) != bits(first) {
+            return Err(ReconError::Decoded {
                 path: paths[i].clone(),
-                message: format!(
-                    "image is {w}x{h} but {} is {width}x{height}; all frames must have the same size",
-                    paths[0].display()
-                ),
-            });
-        }
-        if matches!(g, Grey::U8(_)) != first_is_8 {
-            let bits = |e: bool| if e { 8 } else { 16 };
-            return Err(ReconError::Mismatch {
-                path: paths[i].clone(),
-                message: format!(
-                    "image is {}-bit but {} is {}-bit; all frames must have the same bit depth",
-                    bits(matches!(g, Grey::U8(_))),
-                    paths[0].display(),
-                    bits(first_is_8)
-                ),
+                first: paths[0].clone(),
+                this: (*w, *h, bits(g)),
+                that: (width, height, bits(first)),
             });
         }
     }

@@ -42,6 +42,7 @@ use rayon::prelude::*;
 use crate::error::ReconError;
 use crate::fastmath::round;
 use crate::simd::SimdPath;
+use crate::unwrap::{UnwrapRule, unwrap_err};
 
 /// Most frequencies the fused decoder handles (3^(n−1) candidates per pixel).
 pub const MAX_FUSED: usize = 6;
@@ -74,10 +75,6 @@ pub struct FusedOut<'a> {
     pub resid: &'a mut [f32],
 }
 
-fn set_err(freqs: &[u32], message: String) -> ReconError {
-    ReconError::Unwrap { frequencies: freqs.to_vec(), message }
-}
-
 fn gcd(a: i64, b: i64) -> i64 {
     if b == 0 { a.abs() } else { gcd(b, a % b) }
 }
@@ -90,26 +87,19 @@ impl FusedPlan {
     pub fn new(freqs: &[u32]) -> Result<Self, ReconError> {
         let n = freqs.len();
         if !(2..=MAX_FUSED).contains(&n) {
-            return Err(set_err(
-                freqs,
-                format!("fused decoding needs 2 to {MAX_FUSED} frequencies (got {n})"),
-            ));
+            let method = "fused decoding";
+            let rule = UnwrapRule::Count { method, min: 2, max: Some(MAX_FUSED), count: n };
+            return Err(unwrap_err(freqs, rule));
         }
         let mut s = freqs.to_vec();
         s.sort_unstable();
         if s.windows(2).any(|w| w[0] == w[1]) || s[0] == 0 {
-            return Err(set_err(freqs, "frequencies must be distinct and positive".into()));
+            return Err(unwrap_err(freqs, UnwrapRule::NotDistinct));
         }
         let f: Vec<i64> = freqs.iter().map(|&x| i64::from(x)).collect();
         let g = f.iter().fold(0, |a, &b| gcd(a, b));
         if g != 1 {
-            return Err(set_err(
-                freqs,
-                format!(
-                    "the frequencies share the factor {g}, so every phase is ambiguous {g}-fold \
-                     (no combination has a unit beat)"
-                ),
-            ));
+            return Err(unwrap_err(freqs, UnwrapRule::CommonFactor { factor: g }));
         }
         // Unimodular M with first column f (M = U⁻¹ where U f = e₁ by integer row operations).
         let mut v = f.clone();
@@ -158,9 +148,8 @@ impl FusedPlan {
         let gram = nalgebra::DMatrix::from_fn(d, d, |a, b| {
             bvec[a].iter().zip(&bvec[b]).map(|(x, y)| x * y).sum::<f64>()
         });
-        let ginv = gram.clone().try_inverse().ok_or_else(|| {
-            set_err(freqs, "degenerate lattice (internal error: singular Gram matrix)".into())
-        })?;
+        let ginv =
+            gram.clone().try_inverse().ok_or_else(|| unwrap_err(freqs, UnwrapRule::Degenerate))?;
         // C = −G⁻¹ Bᵀ.
         let mut coord = vec![0f32; d * n];
         for a in 0..d {

@@ -14,6 +14,7 @@
 use std::f32::consts::TAU;
 
 use crate::error::ReconError;
+use crate::unwrap::UnwrapRule;
 
 /// A planned number-theoretic decoder.
 #[derive(Debug, Clone)]
@@ -31,9 +32,10 @@ fn gcd(a: u32, b: u32) -> u32 {
 impl NumberTheoreticPlan {
     /// Plans the decoder; every frequency must be coprime with the highest.
     pub fn new(freqs: &[u32]) -> Result<Self, ReconError> {
-        let err = |message: String| ReconError::Unwrap { frequencies: freqs.to_vec(), message };
+        let err = |rule| crate::unwrap::unwrap_err(freqs, rule);
         if freqs.len() < 2 {
-            return Err(err("number-theoretic decoding needs at least 2 frequencies".into()));
+            let method = "number-theoretic decoding";
+            return Err(err(UnwrapRule::Count { method, min: 2, max: None, count: freqs.len() }));
         }
         let hi = (0..freqs.len()).max_by_key(|&i| freqs[i]).expect("non-empty");
         let fh = freqs[hi];
@@ -43,13 +45,11 @@ impl NumberTheoreticPlan {
                 continue;
             }
             if fj == fh || fj == 0 {
-                return Err(err("frequencies must be distinct and positive".into()));
+                return Err(err(UnwrapRule::NotDistinct));
             }
             let g = gcd(fh, fj);
             if g != 1 {
-                return Err(err(format!(
-                    "number-theoretic decoding needs coprime frequencies, but gcd({fh}, {fj}) = {g}"
-                )));
+                return Err(err(UnwrapRule::NotCoprime { a: fh, b: fj, gcd: g }));
             }
             // Segments of t in [0, 1): breakpoints a/fh and b/fj (compare as integers a·fj, b·fh).
             let (fh64, fj64) = (i64::from(fh), i64::from(fj));
@@ -60,7 +60,7 @@ impl NumberTheoreticPlan {
                 let m = fh64 * b - fj64 * a;
                 let slot = &mut table[(m + off) as usize];
                 if *slot >= 0 && *slot != a as i32 {
-                    return Err(err(format!("orders of {fh} and {fj} are not unique")));
+                    return Err(err(UnwrapRule::NotUnique { a: fh, b: fj }));
                 }
                 *slot = a as i32;
                 // Next breakpoint: (a+1)/fh or (b+1)/fj.

@@ -270,12 +270,11 @@ pub fn load_capture_with(
     if let Some(r) = &rig
         && (r.camera.width as usize, r.camera.height as usize) != (frames.width, frames.height)
     {
-        return Err(ReconError::Mismatch {
+        return Err(ReconError::CameraSize {
             path: rig_path,
-            message: format!(
-                "camera is {}x{} but the frames are {}x{}",
-                r.camera.width, r.camera.height, frames.width, frames.height
-            ),
+            camera: [r.camera.width, r.camera.height],
+            frames: [frames.width as u32, frames.height as u32],
+            first: spec.images.files.first().cloned().unwrap_or_default(),
         });
     }
     let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_owned());

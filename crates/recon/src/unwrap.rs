@@ -87,8 +87,92 @@ pub enum Scheme {
     },
 }
 
-fn unwrap_err(freqs: &[u32], message: String) -> ReconError {
-    ReconError::Unwrap { frequencies: freqs.to_vec(), message }
+/// A rule of a temporal unwrapping method that a frequency set breaks, with the values.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum UnwrapRule {
+    /// Two frequencies are equal (or one is 0).
+    #[error("frequencies must be distinct and positive")]
+    NotDistinct,
+    /// Hierarchical unwrapping starts from one fringe across the pattern.
+    #[error(
+        "hierarchical unwrapping needs the unit frequency 1 (one fringe across the pattern) in \
+         the set"
+    )]
+    NoUnitFrequency,
+    /// Three frequencies whose beat of beats is not 1.
+    #[error(
+        "three-frequency heterodyne needs a final beat of 1, but f12 = {} − {} = {}, f23 = {} − \
+         {} = {}, f123 = {}",
+        f[0], f[1], beats[0], f[1], f[2], beats[1], beats[2]
+    )]
+    Beat3 {
+        /// The frequencies, descending.
+        f: [u32; 3],
+        /// `f12`, `f23` and `f123`.
+        beats: [u32; 3],
+    },
+    /// Two frequencies that differ by more than 1.
+    #[error("two-frequency heterodyne needs f1 − f2 = 1 (got {beat})")]
+    Beat2 {
+        /// `f1 − f2`.
+        beat: u32,
+    },
+    /// A method given too few or too many frequencies.
+    #[error("{method} needs {} frequencies (got {count})", count_range(*min, *max))]
+    Count {
+        /// `heterodyne unwrapping`, `number-theoretic decoding`, `fused decoding`.
+        method: &'static str,
+        /// Fewest frequencies.
+        min: usize,
+        /// Most frequencies (`None`: no limit).
+        max: Option<usize>,
+        /// Frequencies given.
+        count: usize,
+    },
+    /// Neither scheme of `auto` applies.
+    #[error("no unit frequency for hierarchical unwrapping, and heterodyne fails: {0}")]
+    NeitherScheme(Box<UnwrapRule>),
+    /// Two frequencies with a common factor (number-theoretic decoding).
+    #[error("number-theoretic decoding needs coprime frequencies, but gcd({a}, {b}) = {gcd}")]
+    NotCoprime {
+        /// The highest frequency.
+        a: u32,
+        /// The other.
+        b: u32,
+        /// Their greatest common divisor.
+        gcd: u32,
+    },
+    /// Two fringe orders with the same difference (number-theoretic decoding).
+    #[error("orders of {a} and {b} are not unique")]
+    NotUnique {
+        /// The highest frequency.
+        a: u32,
+        /// The other.
+        b: u32,
+    },
+    /// A factor common to every frequency (fused decoding).
+    #[error(
+        "the frequencies share the factor {factor}, so every phase is ambiguous {factor}-fold \
+         (no combination has a unit beat)"
+    )]
+    CommonFactor {
+        /// The factor.
+        factor: i64,
+    },
+    /// The fused lattice is degenerate (an internal error: a singular Gram matrix).
+    #[error("degenerate lattice (internal error: singular Gram matrix)")]
+    Degenerate,
+}
+
+/// `2 to 3`, or `at least 2` without an upper limit.
+fn count_range(min: usize, max: Option<usize>) -> String {
+    max.map_or_else(|| format!("at least {min}"), |max| format!("{min} to {max}"))
+}
+
+/// The error of frequency set `freqs` breaking `rule`.
+pub(crate) fn unwrap_err(freqs: &[u32], rule: UnwrapRule) -> ReconError {
+    ReconError::Unwrap { frequencies: freqs.to_vec(), rule }
 }
 
 impl Scheme {
@@ -97,7 +181,7 @@ impl Scheme {
         let mut sorted = freqs.to_vec();
         sorted.sort_unstable();
         if sorted.windows(2).any(|w| w[0] == w[1]) {
-            return Err(unwrap_err(freqs, "frequencies must be distinct".into()));
+            return Err(unwrap_err(freqs, UnwrapRule::NotDistinct));
         }
         match method {
             UnwrapMethod::Hierarchical => Self::hierarchical(freqs),
@@ -107,12 +191,9 @@ impl Scheme {
                     Self::hierarchical(freqs)
                 } else {
                     Self::heterodyne(freqs).map_err(|e| match e {
-                        ReconError::Unwrap { frequencies, message } => ReconError::Unwrap {
+                        ReconError::Unwrap { frequencies, rule } => ReconError::Unwrap {
                             frequencies,
-                            message: format!(
-                                "no unit frequency for hierarchical unwrapping, and heterodyne \
-                                 fails: {message}"
-                            ),
+                            rule: UnwrapRule::NeitherScheme(Box::new(rule)),
                         },
                         other => other,
                     })
@@ -125,12 +206,7 @@ impl Scheme {
         let mut levels: Vec<usize> = (0..freqs.len()).collect();
         levels.sort_by_key(|&i| freqs[i]);
         if freqs[levels[0]] != 1 {
-            return Err(unwrap_err(
-                freqs,
-                "hierarchical unwrapping needs the unit frequency 1 (one fringe across the \
-                 pattern) in the set"
-                    .into(),
-            ));
+            return Err(unwrap_err(freqs, UnwrapRule::NoUnitFrequency));
         }
         let sorted = levels.iter().map(|&i| freqs[i]).collect();
         Ok(Scheme::Hierarchical { levels, freqs: sorted })
@@ -145,30 +221,23 @@ impl Scheme {
                 let (f12, f23) = (f1 - f2, f2 - f3);
                 let f123 = f12.abs_diff(f23);
                 if f123 != 1 {
-                    return Err(unwrap_err(
-                        freqs,
-                        format!(
-                            "three-frequency heterodyne needs a final beat of 1, but \
-                             f12 = {f1} − {f2} = {f12}, f23 = {f2} − {f3} = {f23}, f123 = {f123}"
-                        ),
-                    ));
+                    let rule = UnwrapRule::Beat3 { f: [f1, f2, f3], beats: [f12, f23, f123] };
+                    return Err(unwrap_err(freqs, rule));
                 }
                 Ok(Scheme::Heterodyne3 { idx: [a, b, c], freqs: [f1, f2, f3], swap: f23 > f12 })
             }
             [a, b] => {
                 let (f1, f2) = (freqs[a], freqs[b]);
                 if f1 - f2 != 1 {
-                    return Err(unwrap_err(
-                        freqs,
-                        format!("two-frequency heterodyne needs f1 − f2 = 1 (got {})", f1 - f2),
-                    ));
+                    return Err(unwrap_err(freqs, UnwrapRule::Beat2 { beat: f1 - f2 }));
                 }
                 Ok(Scheme::Heterodyne2 { idx: [a, b], freqs: [f1, f2] })
             }
-            _ => Err(unwrap_err(
-                freqs,
-                format!("heterodyne unwrapping needs 2 or 3 frequencies (got {})", freqs.len()),
-            )),
+            _ => {
+                let method = "heterodyne unwrapping";
+                let rule = UnwrapRule::Count { method, min: 2, max: Some(3), count: freqs.len() };
+                Err(unwrap_err(freqs, rule))
+            }
         }
     }
 
@@ -292,6 +361,13 @@ mod tests {
 
     #[test]
     fn unsolvable_sets_say_why() {
+        // 73 − 64 = 9, 64 − 50 = 14, |9 − 14| = 5.
+        match Scheme::plan(&[73, 64, 50], UnwrapMethod::Heterodyne) {
+            Err(ReconError::Unwrap { frequencies, rule: UnwrapRule::Beat3 { f, beats } }) => {
+                assert_eq!((frequencies, f, beats), (vec![73, 64, 50], [73, 64, 50], [9, 14, 5]));
+            }
+            other => panic!("{other:?}"),
+        }
         let e = Scheme::plan(&[73, 64, 50], UnwrapMethod::Heterodyne).unwrap_err().to_string();
         assert!(e.contains("f123 = 5") && e.contains("[73, 64, 50]"), "{e}");
         let e = Scheme::plan(&[4, 16, 64], UnwrapMethod::Hierarchical).unwrap_err().to_string();

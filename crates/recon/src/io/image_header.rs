@@ -213,24 +213,23 @@ fn bmp_header(b: &[u8]) -> Option<FrameHeader> {
 
 /// Reads the header of the frame at `path` (a regular file) without decoding pixels.
 pub fn read_header(path: &Path) -> Result<FrameHeader, FrameHeaderError> {
-    let err = |message: String| FrameHeaderError::Header { path: path.to_owned(), message };
+    let read = |source| FrameHeaderError::Read { path: path.to_owned(), source };
+    let decode = |source| FrameHeaderError::Decode { path: path.to_owned(), source };
     let (mut file, _) = open_regular(path)?;
     let mut head = [0u8; 32];
-    let n = file.read(&mut head).map_err(|e| err(super::safe_read::io_message(&e)))?;
+    let n = file.read(&mut head).map_err(read)?;
     if let Some(h) = png_header(&head[..n]).or_else(|| bmp_header(&head[..n])) {
         return Ok(h);
     }
     // Other formats: the decoder's header parsing, under a size limit.
-    let mut reader = image::ImageReader::open(path)
-        .map_err(|e| err(e.to_string()))?
-        .with_guessed_format()
-        .map_err(|e| err(e.to_string()))?;
+    let mut reader =
+        image::ImageReader::open(path).map_err(read)?.with_guessed_format().map_err(read)?;
     let mut limits = image::Limits::default();
     let side = MAX_FRAME_PIXELS as u32;
     limits.max_image_width = Some(side);
     limits.max_image_height = Some(side);
     reader.limits(limits);
-    let decoder = reader.into_decoder().map_err(|e| err(e.to_string()))?;
+    let decoder = reader.into_decoder().map_err(decode)?;
     let (width, height) = image::ImageDecoder::dimensions(&decoder);
     use image::ColorType as C;
     let (bits, colour) = match image::ImageDecoder::color_type(&decoder) {
@@ -243,9 +242,7 @@ pub fn read_header(path: &Path) -> Result<FrameHeader, FrameHeaderError> {
         C::Rgb16 => (16, Colour::Rgb),
         C::Rgba16 => (16, Colour::Rgba),
         other => {
-            return Err(err(format!(
-                "unsupported pixel format {other:?} (need 8- or 16-bit grey or colour)"
-            )));
+            return Err(FrameHeaderError::PixelFormat { path: path.to_owned(), format: other });
         }
     };
     Ok(FrameHeader { width, height, bits, colour })
@@ -258,13 +255,33 @@ pub enum FrameHeaderError {
     /// The file is not a readable regular file.
     #[error(transparent)]
     Input(#[from] InputError),
-    /// The header is unreadable or refused.
-    #[error("{}: {message}", path.display())]
-    Header {
+    /// Reading the file failed.
+    #[error("{}: cannot read image: {}", path.display(), super::safe_read::io_message(source))]
+    Read {
         /// The frame.
         path: PathBuf,
-        /// What is wrong, with the values and the limit.
-        message: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The decoder cannot read the header.
+    #[error("{}: cannot read image: {source}", path.display())]
+    Decode {
+        /// The frame.
+        path: PathBuf,
+        /// What the decoder said.
+        source: image::ImageError,
+    },
+    /// A sample format no phase can be computed from.
+    #[error(
+        "{}: cannot read image: unsupported pixel format {format:?} (need 8- or 16-bit grey or \
+         colour)",
+        path.display()
+    )]
+    PixelFormat {
+        /// The frame.
+        path: PathBuf,
+        /// The image's colour type.
+        format: image::ColorType,
     },
 }
 

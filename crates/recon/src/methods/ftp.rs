@@ -81,9 +81,9 @@ fn wrapped(ctx: &Context<'_>, input: &Input, saturation: f32) -> Result<Wrapped,
     params.spectrum = ctx.opts.intermediates;
     let mut r = Ftp::new(fw, fh)
         .run(&frame, None, second.as_ref().map(|(s, k)| (s.as_slice(), *k)), saturation, &params)
-        .map_err(|e| ReconError::Mismatch {
+        .map_err(|source| ReconError::Ftp {
             path: image_path(&capture.dir, &capture.spec, input.k),
-            message: e.to_string(),
+            source,
         })?;
     if horizontal {
         let win = &mut r.window;
@@ -117,12 +117,9 @@ pub(crate) fn decode(ctx: &Context<'_>, method: &dyn Spatial) -> Result<DecodeRe
         .collect();
     let nvalid = valid.iter().filter(|&&v| v).count();
     if nvalid == 0 {
-        return Err(ReconError::Mismatch {
+        return Err(ReconError::FtpBelowModulation {
             path: image_path(&capture.dir, &capture.spec, input.k),
-            message: format!(
-                "FTP: no pixel has modulation >= {} (the mask has no valid pixels)",
-                opts.min_modulation
-            ),
+            min_modulation: opts.min_modulation,
         });
     }
     let mut warnings = r.warnings.clone();
