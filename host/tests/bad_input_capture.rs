@@ -368,6 +368,31 @@ fn report_panels_are_bounded_and_stay_inside_the_folder() {
         .collect();
     assert!(html.contains("lies outside"), "no note about the outside panels");
     assert!(!html.contains("secret.npy not shown") || html.contains("outside"));
+    let html_of = |out: &Path| -> String {
+        std::fs::read_dir(out)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "html"))
+            .map(|p| std::fs::read_to_string(p).unwrap())
+            .collect()
+    };
+    // The FTP spectrum is read as a panel is: outside the folder, a FIFO (which would block),
+    // or a PNG claiming 60000 x 60000 pixels (decoded within the map budget) is only a note.
+    let fifo = out.join("fifo.npy");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    std::fs::write(out.join("bomb.png"), png_header_only(60000, 60000, 8, 0)).unwrap();
+    for (file, needle) in [
+        ("../secret.npy", "lies outside"),
+        ("fifo.npy", "not a regular file"),
+        ("bomb.png", "FTP spectrum bomb.png not shown"),
+    ] {
+        let mut m = original.clone();
+        m["ftp"] = serde_json::json!({"spectrum": file});
+        let (ok, text) = report(&m);
+        assert!(ok, "{file}: {text}");
+        assert!(html_of(&out).contains(needle), "{file}: no note {needle:?}");
+    }
+    std::fs::remove_file(&fifo).unwrap();
 }
 
 /// A change to a rig.

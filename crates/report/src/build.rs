@@ -18,7 +18,7 @@ use crate::guard;
 use crate::html::{CloudHtml, FigureHtml, PageHtml};
 use crate::kinds::{self, Context, Section};
 use crate::manifest::{self, FtpWindow, Manifest};
-use crate::maps::{self, Map, MapError};
+use crate::maps::{self, Map};
 
 /// What the sections collect: the panels in page order, and notes on what is not shown.
 struct Page<'a> {
@@ -148,7 +148,7 @@ fn frames(page: &mut Page<'_>) -> (Option<(Map, String)>, Option<Rig>) {
     let mut first = None;
     for (i, file) in spec.images.files.iter().enumerate().take(max) {
         let path = dir.join(file);
-        let img = std::fs::read(&path).map_err(MapError::from).and_then(|b| maps::decode_image(&b));
+        let img = guard::read_image_inside(&dir, file, &page.m);
         let img = match img {
             Ok(g) => g,
             Err(e) => {
@@ -204,8 +204,7 @@ fn listed(page: &mut Page<'_>) -> Vec<String> {
         );
     }
     for entry in page.m.panels.clone() {
-        let map = guard::panel_path(page.out_dir, &entry.file, &page.m)
-            .and_then(|path| maps::read_map(&path));
+        let map = guard::read_inside(page.out_dir, &entry.file, &page.m);
         let map = match map {
             Ok(map) => map,
             Err(e) => {
@@ -239,7 +238,7 @@ fn listed(page: &mut Page<'_>) -> Vec<String> {
 /// The spectrum: from the manifest's `ftp` table, or computed here from the first frame.
 fn spectrum(page: &mut Page<'_>, first_frame: Option<(Map, String)>) {
     let ftp_spec = page.m.entries.ftp.as_ref().and_then(|f| f.spectrum.clone());
-    let from_file = ftp_spec.and_then(|f| match maps::read_map(&page.out_dir.join(&f)) {
+    let from_file = ftp_spec.and_then(|f| match guard::read_inside(page.out_dir, &f, &page.m) {
         Ok(map) => Some((map, f)),
         Err(e) => {
             page.notes.push(format!("FTP spectrum {f} not shown: {e}"));
@@ -290,7 +289,7 @@ fn add_file(page: &mut Page<'_>, kind: &str, file: &str, title: Option<String>) 
     if !path.is_file() {
         return None;
     }
-    match maps::read_map(&path) {
+    match guard::read_inside(page.out_dir, file, &page.m) {
         Ok(map) => {
             let mut info = kinds::describe(kind, file, &page.ctx);
             if let Some(t) = title {
@@ -333,7 +332,7 @@ fn depth_and_errors(page: &mut Page<'_>, listed: &[String], rig: Option<&Rig>) {
     let has = |k: &str| listed.iter().any(|l| l == k);
     let depth = page.out_dir.join("depth.npy");
     let depth = if depth.is_file() {
-        match maps::read_map(&depth) {
+        match guard::read_inside(page.out_dir, "depth.npy", &page.m) {
             Ok(d) => Some(d),
             Err(e) => {
                 page.notes.push(format!("depth.npy not used: {e}"));
@@ -395,7 +394,7 @@ fn eval_error(page: &mut Page<'_>, error_listed: bool) {
     if error_listed || !page.out_dir.join("evaluation.json").is_file() || !eval_map.is_file() {
         return;
     }
-    match maps::read_map(&eval_map) {
+    match guard::read_inside(page.out_dir, "phase_error.npy", &page.m) {
         Ok(map) => {
             let mut info = kinds::describe("error", "phase_error.npy", &page.ctx);
             info.title = "Phase error vs. ground truth (fringe eval)".into();
@@ -414,7 +413,11 @@ fn depth_error(page: &mut Page<'_>, depth: Option<&Map>, error_listed: bool) {
     let truth_depth =
         page.m.capture.as_ref().map(|d| PathBuf::from(d).join("truth").join("depth.npy"));
     match (depth, truth_depth.filter(|p| p.is_file())) {
-        (Some(d), Some(tp)) => match maps::read_map(&tp) {
+        (Some(d), Some(tp)) => match guard::read_inside(
+            tp.parent().and_then(Path::parent).unwrap_or(Path::new(".")),
+            "truth/depth.npy",
+            &page.m,
+        ) {
             Ok(t) if (t.width, t.height) == (d.width, d.height) => {
                 let data = d.data.iter().zip(&t.data).map(|(a, b)| a - b).collect();
                 let mut info = kinds::describe("error", "depth_error", &page.ctx);

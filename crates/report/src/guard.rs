@@ -3,13 +3,13 @@
 //! like any other: it must not make the report read any file on the disk (and embed it in the
 //! HTML), nor spend unbounded time, memory or disk.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use fringe_recon::io::safe_read::{confined, open_regular};
+use fringe_recon::io::safe_read::confined;
 
 use crate::ReportError;
 use crate::manifest::Manifest;
-use crate::maps::MapError;
+use crate::maps::{self, GreyImage, Map, MapError};
 
 /// Most panels a manifest may list; a reconstruction writes about a dozen.
 pub const MAX_PANELS: usize = 64;
@@ -35,14 +35,17 @@ pub fn check_panel_count(m: &Manifest, manifest_path: &Path) -> Result<(), Repor
     Ok(())
 }
 
-/// The path of panel `file` when it may be read: inside `out_dir`, a regular file, within
-/// [`max_panel_bytes`]; else why not (for the report's notes).
-pub fn panel_path(out_dir: &Path, file: &str, m: &Manifest) -> Result<PathBuf, MapError> {
-    let path = confined(out_dir, Path::new(file), false)?;
-    let (_, size) = open_regular(&path)?;
+/// Reads map `file` of folder `root` (a panel, an output, the spectrum, the truth) when it
+/// may be read: inside `root`, a regular file within [`max_panel_bytes`], decoded within that
+/// budget; else why not (for the report's notes).
+pub fn read_inside(root: &Path, file: &str, m: &Manifest) -> Result<Map, MapError> {
+    let path = confined(root, Path::new(file), false)?;
+    maps::read_map(&path, max_panel_bytes(m))
+}
+
+/// Reads image `file` of folder `root` (a captured frame) as [`read_inside`] does.
+pub fn read_image_inside(root: &Path, file: &str, m: &Manifest) -> Result<GreyImage, MapError> {
+    let path = confined(root, Path::new(file), false)?;
     let limit = max_panel_bytes(m);
-    if size > limit {
-        return Err(MapError::TooLarge { size, limit });
-    }
-    Ok(path)
+    maps::decode_image(&maps::read_bounded(&path, limit)?, limit)
 }

@@ -6,6 +6,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use fringe_recon::io::npy;
+use fringe_recon::io::safe_read::open_regular;
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 
@@ -111,9 +112,14 @@ pub struct GreyImage {
     pub full_scale: f32,
 }
 
-/// Decodes a PNG/BMP image to grey (Rec. 709 luma for colour), keeping 16-bit precision.
-pub fn decode_image(bytes: &[u8]) -> Result<GreyImage, MapError> {
-    let img = image::load_from_memory(bytes)?;
+/// Decodes a PNG/BMP image to grey (Rec. 709 luma for colour), keeping 16-bit precision; the
+/// decoder may allocate at most `max_alloc` bytes (a small file can claim a huge image).
+pub fn decode_image(bytes: &[u8], max_alloc: u64) -> Result<GreyImage, MapError> {
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format()?;
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(max_alloc);
+    reader.limits(limits);
+    let img = reader.decode()?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     let sixteen = matches!(
         img.color(),
@@ -130,11 +136,25 @@ pub fn decode_image(bytes: &[u8]) -> Result<GreyImage, MapError> {
     Ok(GreyImage { map: Map { width: w, height: h, data }, full_scale })
 }
 
-/// Reads a map from an `.npy` or image file.
-pub fn read_map(path: &Path) -> Result<Map, MapError> {
-    let bytes = std::fs::read(path)?;
+/// Reads a regular file of at most `limit` bytes (a FIFO, a device or a huge file is refused
+/// before anything is read).
+pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, MapError> {
+    use std::io::Read;
+    let (file, size) = open_regular(path)?;
+    if size > limit {
+        return Err(MapError::TooLarge { size, limit });
+    }
+    let mut bytes = Vec::with_capacity(size as usize);
+    file.take(limit).read_to_end(&mut bytes)?;
+    Ok(bytes)
+}
+
+/// Reads a map from an `.npy` or image file of at most `limit` bytes, decoded within the
+/// same budget.
+pub fn read_map(path: &Path, limit: u64) -> Result<Map, MapError> {
+    let bytes = read_bounded(path, limit)?;
     let is_npy = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy"));
-    if is_npy { decode_npy(&bytes) } else { decode_image(&bytes).map(|g| g.map) }
+    if is_npy { decode_npy(&bytes) } else { decode_image(&bytes, limit).map(|g| g.map) }
 }
 
 /// Tukey window of `n` samples with taper fraction `alpha` (cosine ramps over `alpha·n/2`
@@ -247,7 +267,7 @@ mod tests {
             .unwrap();
         let mut png = std::io::Cursor::new(Vec::new());
         img.write_to(&mut png, image::ImageFormat::Png).unwrap();
-        let g = decode_image(png.get_ref()).unwrap();
+        let g = decode_image(png.get_ref(), 1 << 20).unwrap();
         assert_eq!(g.full_scale, 65535.0);
         assert_eq!(g.map.data, [1000.0, 65535.0]);
     }
