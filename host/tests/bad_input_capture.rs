@@ -393,6 +393,18 @@ fn report_panels_are_bounded_and_stay_inside_the_folder() {
         assert!(html_of(&out).contains(needle), "{file}: no note {needle:?}");
     }
     std::fs::remove_file(&fifo).unwrap();
+    // The report never replaces an input: the manifest, an output it lists, a capture file.
+    std::fs::write(&manifest_path, serde_json::to_vec(&original).unwrap()).unwrap();
+    let before = snapshot(tmp.path());
+    for target in [manifest_path.clone(), out.join("phase.npy"), cap.join("report.html")] {
+        let o = Command::new(env!("CARGO_BIN_EXE_fringe"))
+            .args(["report", out.to_str().unwrap(), "--out", target.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && text.contains("an input of the report"), "{text}");
+    }
+    assert_eq!(snapshot(tmp.path()), before, "a refused report changed files");
 }
 
 /// A change to a rig.

@@ -148,6 +148,20 @@ fn emulator_flash_images_are_checked_and_transcripts_never_replace_inputs() {
         &["--record", "fw.bin", "input"],
     );
     assert_eq!(std::fs::read(&fw).unwrap(), original);
+    // The emulator's flash written over the image, the initial flash, or the image through a
+    // hard link: refused, every file intact.
+    let link = dir.path().join("link.bin");
+    std::fs::hard_link(&fw, &link).unwrap();
+    let emu = ["firmware", "flash", p(&other), "--device", "emulator"];
+    for extra in [
+        &["--emulator-flash-out", p(&other)][..],
+        &["--emulator-flash", p(&fw), "--emulator-flash-out", p(&fw)],
+        &["--emulator-flash", p(&fw), "--emulator-flash-out", p(&link)],
+    ] {
+        refused(&[&emu[..], extra].concat(), &["--emulator-flash-out", "input"]);
+    }
+    assert_eq!(std::fs::read(&fw).unwrap(), original);
+    assert_eq!(std::fs::read(&other).unwrap(), original);
     // A transcript that names a folder is refused before anything runs.
     refused(
         &["firmware", "flash", p(&fw), "--dry-run", "--transcript", p(dir.path())],

@@ -54,6 +54,8 @@ pub fn build(out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary, Repo
     }
     let m = Manifest::load(out_dir)?;
     guard::check_panel_count(&m, &out_dir.join(manifest::MANIFEST_FILE))?;
+    let html_path = opts.html.clone().unwrap_or_else(|| out_dir.join("report.html"));
+    guard::check_html_out(&html_path, out_dir, &m)?;
     let ctx = Context {
         ftp: m.is_ftp(),
         unwrap: m.unwrap.clone(),
@@ -98,7 +100,6 @@ pub fn build(out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary, Repo
             .into(),
     };
     let text = crate::html::page(&html);
-    let html_path = opts.html.clone().unwrap_or_else(|| out_dir.join("report.html"));
     fringe_recon::io::atomic_write(&html_path, text.as_bytes())
         .map_err(|source| ReportError::Write { path: html_path.clone(), source })?;
     Ok(ReportSummary {

@@ -3,7 +3,7 @@
 //! like any other: it must not make the report read any file on the disk (and embed it in the
 //! HTML), nor spend unbounded time, memory or disk.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use fringe_recon::io::safe_read::confined;
 
@@ -21,6 +21,27 @@ pub fn max_panel_bytes(m: &Manifest) -> u64 {
         (Some(w), Some(h)) => (w as u64).saturating_mul(h as u64).saturating_mul(8) + (64 << 10),
         _ => 512 << 20,
     }
+}
+
+/// Refuses a report file `html` that would replace an input: the manifest, a file or panel it
+/// lists, or anything inside the capture folder it names.
+pub fn check_html_out(html: &Path, out_dir: &Path, m: &Manifest) -> Result<(), ReportError> {
+    use fringe_recon::io::out_dir::{resolve_lenient, same_file};
+    let listed = m.files.iter().chain(m.panels.iter().map(|p| &p.file));
+    let inputs = std::iter::once(out_dir.join(crate::manifest::MANIFEST_FILE))
+        .chain(listed.map(|f| out_dir.join(f)));
+    let refuse = |input: PathBuf| ReportError::OutputIsInput { path: html.to_owned(), input };
+    for input in inputs {
+        if same_file(html, &input) {
+            return Err(refuse(input));
+        }
+    }
+    if let Some(capture) = m.capture.as_deref().map(Path::new)
+        && resolve_lenient(html).starts_with(resolve_lenient(capture))
+    {
+        return Err(refuse(capture.to_owned()));
+    }
+    Ok(())
 }
 
 /// Refuses a manifest listing more than [`MAX_PANELS`] panels.

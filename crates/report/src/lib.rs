@@ -41,6 +41,18 @@ use crate::maps::Map;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ReportError {
+    /// The report file would replace an input (the manifest, a file it lists, a capture file).
+    #[error(
+        "--out {} would replace {}, an input of the report; write the report elsewhere",
+        path.display(),
+        input.display()
+    )]
+    OutputIsInput {
+        /// The report file asked for.
+        path: PathBuf,
+        /// The input it names.
+        input: PathBuf,
+    },
     /// The OUT folder does not exist.
     #[error("{0}: not a folder (expected the OUT folder of `fringe reconstruct`)")]
     NotAFolder(PathBuf),

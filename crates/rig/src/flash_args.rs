@@ -11,7 +11,7 @@
 //! [`FlashArgs::run`] flashes it. The struct is a clap flag group with the feature `clap`.
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use fringe_firmware::image::sanity::{Finding, check_plausible};
 use fringe_firmware::image::{self, FlashImage, ImageError};
@@ -192,6 +192,7 @@ impl FlashArgs {
         let check =
             check_image::<std::convert::Infallible>(&bytes).map_err(|e| refused(e.to_string()))?;
         self.device.check_outputs(&[path])?;
+        self.check_flash_out(path)?;
         let parsed = FlashImage::parse(&bytes)
             .map_err(|source| FlashRunError::Invalid { path: path.clone(), source })?;
         let (mut fatal, mut warnings) = (None, Vec::new());
@@ -203,6 +204,22 @@ impl FlashArgs {
             return Err(refused(f.to_string()));
         }
         Ok(Prepared { bytes, check, warnings })
+    }
+
+    /// Refuses an `--emulator-flash-out` that is the image, the emulator's initial flash or a
+    /// transcript (it would replace what the run reads or records).
+    fn check_flash_out(&self, image: &Path) -> Result<(), OpenError> {
+        let Some(out) = &self.emulator_flash_out else { return Ok(()) };
+        let d = &self.device;
+        let others = [Some(image), d.emulator_flash.as_deref(), d.transcript.as_deref()];
+        let taken = others.into_iter().flatten().chain(d.record.as_deref());
+        for other in taken {
+            if fringe_recon::io::out_dir::same_file(out, other) {
+                let flag = "--emulator-flash-out";
+                return Err(OpenError::OutputIsInput { flag, path: out.clone() });
+            }
+        }
+        Ok(())
     }
 
     /// Flashes `image` (from [`FlashArgs::prepare`]) to the device the flags name.

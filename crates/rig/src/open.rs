@@ -105,13 +105,13 @@ pub enum OpenError {
         /// What is wrong with it.
         source: fringe_firmware::image::ImageError,
     },
-    /// A transcript output would replace one of the command's inputs.
+    /// An output would replace one of the command's inputs (or another output).
     #[error(
-        "{flag} {} is an input of this command; writing the transcript would replace it",
+        "{flag} {} is an input of this command; writing it would replace that file",
         path.display()
     )]
     OutputIsInput {
-        /// `--transcript` or `--record`.
+        /// `--transcript`, `--record` or `--emulator-flash-out`.
         flag: &'static str,
         /// The file.
         path: PathBuf,
@@ -158,13 +158,13 @@ impl DeviceArgs {
     /// Refuses a `--transcript`/`--record` file that is one of the command's `inputs` (or the
     /// `--emulator-flash` image): writing it would replace the input.
     pub fn check_outputs(&self, inputs: &[&Path]) -> Result<(), OpenError> {
-        use fringe_recon::io::out_dir::resolve_lenient;
+        use fringe_recon::io::out_dir::same_file;
         let outputs = [("--transcript", &self.transcript), ("--record", &self.record)];
         let flash = self.emulator_flash.as_deref();
         for (flag, out) in outputs {
             let Some(out) = out else { continue };
             for input in inputs.iter().copied().chain(flash) {
-                if resolve_lenient(out) == resolve_lenient(input) {
+                if same_file(out, input) {
                     return Err(OpenError::OutputIsInput { flag, path: out.clone() });
                 }
             }

@@ -76,6 +76,22 @@ pub fn resolve_lenient(path: &Path) -> PathBuf {
     }
 }
 
+/// True when `a` and `b` name one file: the same path once resolved, or (both existing) the
+/// same file under two names (a hard link).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    if resolve_lenient(a) == resolve_lenient(b) {
+        return true;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return (x.dev(), x.ino()) == (y.dev(), y.ino());
+        }
+    }
+    false
+}
+
 /// Refuses an output folder that is, contains or lies inside `input`.
 pub fn check_not_overlapping(out: &Path, input: &Path) -> Result<(), OutputError> {
     let (o, i) = (resolve_lenient(out), resolve_lenient(input));
