@@ -71,6 +71,10 @@ pub enum BuildError {
     /// A flag value or combination that cannot be built; the message names the flag.
     #[error("{0}")]
     Flags(String),
+    /// The output folder is refused (another folder, not writable) or could not be put in
+    /// place.
+    #[error(transparent)]
+    Output(#[from] fringe_recon::io::out_dir::OutputError),
     /// A file could not be read or written.
     #[error("{what} {}", path.display())]
     Io {

@@ -23,6 +23,16 @@ pub const QUANTISATION: Dither = Dither::FloydSteinberg;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum FolderError {
+    /// A listed pattern file is refused (outside the folder, not a regular file, a header
+    /// beyond the limits).
+    #[error("reading the capture folder {}", dir.display())]
+    Frame {
+        /// The folder.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: fringe_recon::ReconError,
+    },
     /// `capture.toml` is missing or invalid.
     #[error("reading the capture folder {}", dir.display())]
     Spec {
@@ -82,8 +92,9 @@ pub struct PatternFolder {
 }
 
 impl PatternFolder {
-    /// Reads `DIR/capture.toml` and checks that it declares DMD-sized patterns (the files are
-    /// read by [`Self::levels`]).
+    /// Reads `DIR/capture.toml` and checks that it declares DMD-sized patterns, and that
+    /// every file it lists lies inside `DIR` and is an image of the DMD's size (headers only:
+    /// the pixels are read by [`Self::levels`]).
     pub fn open(dir: &Path) -> Result<Self, FolderError> {
         let spec = fringe_recon::capture::CaptureSpec::load(dir)
             .map_err(|source| FolderError::Spec { dir: dir.to_owned(), source })?;
@@ -91,7 +102,20 @@ impl PatternFolder {
         if (width, height) != (DMD_WIDTH as u32, DMD_HEIGHT as u32) {
             return Err(FolderError::DeclaredSize { dir: dir.to_owned(), width, height });
         }
-        Ok(Self { files: spec.images.files.iter().map(|f| dir.join(f)).collect() })
+        let files = spec
+            .images
+            .files
+            .iter()
+            .map(|f| {
+                let (path, h) = fringe_recon::frames::frame_header(dir, f, false)
+                    .map_err(|source| FolderError::Frame { dir: dir.to_owned(), source })?;
+                if (h.width, h.height) != (DMD_WIDTH as u32, DMD_HEIGHT as u32) {
+                    return Err(FolderError::Size { path, width: h.width, height: h.height });
+                }
+                Ok(path)
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self { files })
     }
 
     /// The pattern files, in display order.

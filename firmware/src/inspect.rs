@@ -98,8 +98,9 @@ impl fmt::Display for Extracted {
 }
 
 impl ExtractArgs {
-    /// Writes every splash image as `DIR/splash_NNN.png` (RGB, atomically), handing each to
-    /// `done` once written.
+    /// Writes every splash image as `DIR/splash_NNN.png` (RGB), handing each to `done` once
+    /// written. The folder is written as a whole: an existing `DIR` must be empty or an earlier
+    /// extraction (it holds `splash_000.png`), and is replaced only when every image was written.
     pub fn run(
         &self,
         warnings: &mut Vec<String>,
@@ -108,24 +109,19 @@ impl ExtractArgs {
         let bytes = read(&self.image)?;
         let img = parse(&self.image, &bytes)?;
         check(&self.image, &img, warnings)?;
-        std::fs::create_dir_all(&self.dir).map_err(|source| BuildError::Io {
-            what: "creating",
-            path: self.dir.clone(),
-            source,
-        })?;
+        let out = &self.dir;
+        fringe_recon::io::out_dir::check_output_dir(out, &[&self.image], "splash_000.png")?;
+        let staged = fringe_recon::io::out_dir::StagedDir::new(out)?;
         let mut n = 0;
         for b in img.blobs() {
             let mut px = vec![0u8; b.header.decoded_len()];
             b.decode_into(&mut px)?;
             brg_to_rgb_in_place(&mut px);
-            let path = self.dir.join(format!("splash_{:03}.png", b.index));
+            let name = format!("splash_{:03}.png", b.index);
+            let path = out.join(&name);
             let (w, h) = (b.header.width, b.header.height);
             let png = encode_png(u32::from(w), u32::from(h), px, &path)?;
-            image::write_atomic(&path, &png).map_err(|source| BuildError::Io {
-                what: "writing",
-                path: path.clone(),
-                source,
-            })?;
+            staged.write(&name, &png)?;
             done(&Extracted {
                 path,
                 width: w,
@@ -134,6 +130,7 @@ impl ExtractArgs {
             });
             n += 1;
         }
+        staged.commit()?;
         Ok(n)
     }
 }

@@ -73,6 +73,8 @@ fn run(dir: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
         c.arg(format!("--as={MEMORY_LIMIT}")).arg(bin);
         c
     } else {
+        // Under CI (which has util-linux) a missing prlimit fails instead of testing less.
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "prlimit is missing under CI");
         eprintln!("prlimit not found: running without the memory limit");
         Command::new(bin)
     };
@@ -504,6 +506,7 @@ fn a_run_that_cannot_write_everything_leaves_the_previous_output_whole() {
     assert!(ok, "{text}");
     let before = snapshot(&out);
     if !Path::new("/usr/bin/prlimit").exists() {
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "prlimit is missing under CI");
         eprintln!("prlimit not found: the full-disk case is not run");
         return;
     }

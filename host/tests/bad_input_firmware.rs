@@ -15,6 +15,9 @@ fn fringe(args: &[&str]) -> (bool, String, String) {
         c.arg(format!("--as={MEMORY_LIMIT}")).arg(bin);
         c
     } else {
+        // Under CI (which has util-linux) a missing prlimit fails instead of testing less.
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "prlimit is missing under CI");
+        eprintln!("prlimit not found: running without the memory limit");
         Command::new(bin)
     };
     let o = cmd.args(args).output().unwrap();
@@ -118,6 +121,32 @@ fn build_validates_the_default_sequence_like_dlp_sequence() {
         seq.push("--plan-only");
         let (ok, _, _) = fringe(&seq);
         assert!(!ok, "dlp sequence accepted exposure {exp} period {period:?}");
+    }
+}
+
+/// A pattern folder whose `capture.toml` lists a file outside it, or a file of another size
+/// than the DMD, is refused from the headers before any pattern is decoded or image written.
+#[test]
+fn build_reads_only_dmd_sized_patterns_inside_their_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = new_image(dir.path(), "base.bin", |_| {});
+    let pats = dir.path().join("pats");
+    let (ok, _, err) =
+        fringe(&["patterns", "--out", p(&pats), "--frequencies", "16", "--steps", "3"]);
+    assert!(ok, "{err}");
+    let toml_path = pats.join("capture.toml");
+    let good = std::fs::read_to_string(&toml_path).unwrap();
+    let outside = dir.path().join("outside.png");
+    std::fs::copy(pats.join("f16_s0.png"), &outside).unwrap();
+    image::GrayImage::new(64, 48).save(pats.join("small.png")).unwrap();
+    let out = dir.path().join("new.bin");
+    for (name, needle) in [(p(&outside).to_owned(), "outside"), ("small.png".into(), "64×48")] {
+        std::fs::write(&toml_path, good.replacen("f16_s0.png", &name, 1)).unwrap();
+        let mut args = vec!["firmware", "build", "--base", p(&base), "--capture", p(&pats)];
+        args.extend(["--bit-depth", "8", "--exposure-us", "20000", "--out", p(&out)]);
+        let (ok, _, err) = fringe(&args);
+        assert!(!ok && err.contains(needle), "{name}: {err}");
+        assert!(!out.exists(), "an image was written");
     }
 }
 

@@ -219,3 +219,36 @@ fn reconstruct_options_the_method_ignores_are_refused() {
     assert!(!ok && text.contains("f73_s0.png") && !text.contains("not used"), "{text}");
     assert!(!out.exists(), "an output folder was written");
 }
+
+/// `simulate`, `patterns` and `firmware extract` write their folder as a whole: a non-empty
+/// folder that is not one of theirs is refused and left as it was; one of theirs is replaced,
+/// with no file of the previous run left behind.
+#[test]
+fn folder_writers_never_replace_a_foreign_folder_and_leave_nothing_stale() {
+    let dir = tempfile::tempdir().unwrap();
+    let fw = dir.path().join("fw.bin");
+    assert!(fringe(&["firmware", "new", p(&fw)]).0);
+    let foreign = dir.path().join("foreign");
+    std::fs::create_dir(&foreign).unwrap();
+    std::fs::write(foreign.join("notes.txt"), "keep me").unwrap();
+    let foreign_arg = p(&foreign).to_owned();
+    let runs: [Vec<&str>; 3] = [
+        vec!["simulate", "--scene", "plane", "--camera", "64x48", "--out", &foreign_arg],
+        vec!["patterns", "--out", &foreign_arg, "--frequencies", "8", "--steps", "3"],
+        vec!["firmware", "extract", p(&fw), &foreign_arg],
+    ];
+    for args in &runs {
+        refused(args, &["not empty", "refusing to replace it"]);
+        assert_eq!(std::fs::read_to_string(foreign.join("notes.txt")).unwrap(), "keep me");
+        assert_eq!(std::fs::read_dir(&foreign).unwrap().count(), 1, "{args:?} wrote into it");
+    }
+    // Its own folder is replaced whole: a stale file of the previous run is gone.
+    let pats = dir.path().join("pats");
+    let pats_arg = p(&pats);
+    for f in ["8", "16"] {
+        let (ok, text) =
+            fringe(&["patterns", "--out", pats_arg, "--frequencies", f, "--steps", "3"]);
+        assert!(ok, "{text}");
+    }
+    assert!(!pats.join("f8_s0.png").exists() && pats.join("f16_s0.png").exists());
+}

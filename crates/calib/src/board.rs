@@ -4,6 +4,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use fringe_recon::io::safe_read::InputError;
+
 use crate::CalibError;
 
 /// The kind of target.
@@ -135,12 +137,11 @@ impl Board {
     /// Reads the `[board]` table of `dir/calib.toml`.
     pub fn load(dir: &Path) -> Result<Self, CalibError> {
         let path = dir.join(CALIB_FILE);
-        let text = std::fs::read_to_string(&path).map_err(|e| {
-            if e.kind() == std::io::ErrorKind::NotFound {
+        let text = fringe_recon::io::safe_read::read_text(&path).map_err(|e| match e {
+            InputError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
                 CalibError::NoBoard { dir: dir.to_owned() }
-            } else {
-                CalibError::Io { path: path.clone(), source: e }
             }
+            e => CalibError::File(e),
         })?;
         let t: CalibToml = toml::from_str(&text).map_err(|e| CalibError::Input {
             path: path.clone(),

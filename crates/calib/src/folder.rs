@@ -290,15 +290,13 @@ pub fn calibrate(folder: &CalibFolder, opts: &CalibOptions) -> Result<Calibratio
     // The camera alone first: its distortion straightens the local homographies of the
     // projector corners.
     let cam_views: Vec<Vec<[f64; 2]>> = used.iter().map(|(_, o)| o.camera.clone()).collect();
-    let (cam_fit, _) = solve::calibrate_camera(&points, &cam_views, opts.camera_model)
-        .map_err(|e| CalibError::Degenerate(e.to_string()))?;
+    let (cam_fit, _) = solve::calibrate_camera(&points, &cam_views, opts.camera_model)?;
     projector_corners(&mut used, board, &cam_fit.params[..model::INTRINSICS]);
     let views: Vec<ViewCorners> = used
         .iter()
         .map(|(_, o)| ViewCorners { camera: o.camera.clone(), projector: o.projector.clone() })
         .collect();
-    let sol = solve::calibrate_stereo(&points, &views, opts.camera_model, opts.projector_model)
-        .map_err(|e| CalibError::Degenerate(e.to_string()))?;
+    let sol = solve::calibrate_stereo(&points, &views, opts.camera_model, opts.projector_model)?;
     let pattern = used.iter().find_map(|(_, o)| o.maps.as_ref().map(|m| m.pattern));
     let rig = build_rig(&sol, size, pattern, opts.decode.addressing)?;
     let poses: Vec<PoseResult> = used
@@ -342,8 +340,8 @@ fn build_rig(
     };
     let file = RigFile { rig, addressing: Some(addressing), response: None, warnings: vec![] };
     // Through the reader, so the checks a user's reconstruction will apply run now.
-    let checked = RigFile::parse(&file.to_toml(), Path::new("rig.toml"))
-        .map_err(|e| CalibError::Degenerate(format!("the estimated rig is implausible: {e}")))?;
+    let checked =
+        RigFile::parse(&file.to_toml(), Path::new("rig.toml")).map_err(CalibError::Implausible)?;
     Ok(Some(checked))
 }
 

@@ -69,6 +69,9 @@ pub enum CalibError {
         /// What is wrong.
         source: crate::board::BoardError,
     },
+    /// A file is refused (not a regular file, too large) or unreadable.
+    #[error(transparent)]
+    File(fringe_recon::io::safe_read::InputError),
     /// The folder names no board.
     #[error(
         "{dir}: no calib.toml describing the board: add one ([board] kind = \"checkerboard\", cols, rows, square_mm) or pass --board COLSxROWS --square MM"
@@ -115,7 +118,10 @@ pub enum CalibError {
     },
     /// The poses do not determine the parameters.
     #[error("degenerate pose set: {0}")]
-    Degenerate(String),
+    Degenerate(#[from] crate::zhang::ZhangError),
+    /// The estimated rig fails the checks a reconstruction applies to `rig.toml`.
+    #[error("the estimated rig is implausible: {0}")]
+    Implausible(#[source] fringe_recon::rig::RigError),
     /// No pose had fringes: the projector cannot be calibrated.
     #[error(
         "{dir}: fewer than 3 poses have both vertical/ and horizontal/ fringe folders: the projector cannot be calibrated"

@@ -11,7 +11,7 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use crate::lm::{self, Fit};
 use crate::model::{self, DistortionModel, INTRINSICS, POSE};
-use crate::zhang::{self, ZhangError};
+use crate::zhang::{self, Degeneracy, ZhangError};
 
 /// The corners of one view.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,12 +54,11 @@ fn board_point(board: &[[f64; 2]], k: usize) -> Vector3<f64> {
 
 /// Intrinsics and per-view poses from Zhang's closed form on `image` corners (per view).
 fn closed_form(
-    device: &str,
+    device: &'static str,
     board: &[[f64; 2]],
     image: &[&[[f64; 2]]],
 ) -> Result<([f64; INTRINSICS], Vec<[f64; POSE]>), ZhangError> {
-    closed_form_inner(board, image)
-        .map_err(|ZhangError::Degenerate(m)| ZhangError::Degenerate(format!("{device}: {m}")))
+    closed_form_inner(board, image).map_err(|e| ZhangError { device, ..e })
 }
 
 fn closed_form_inner(
@@ -75,8 +74,7 @@ fn closed_form_inner(
                 .filter(|(_, p)| p[0].is_finite() && p[1].is_finite())
                 .map(|(b, p)| (*b, *p))
                 .unzip();
-            zhang::homography(&b, &i)
-                .ok_or_else(|| ZhangError::Degenerate("a view has too few corners".into()))
+            zhang::homography(&b, &i).ok_or(ZhangError::from(Degeneracy::TooFewCorners))
         })
         .collect::<Result<_, _>>()?;
     let all: Vec<[f64; 2]> =
@@ -102,10 +100,7 @@ fn check_orientations(poses: &[[f64; POSE]]) -> Result<(), ZhangError> {
     let spread =
         normals.iter().flat_map(|a| normals.iter().map(move |b| a.angle(b))).fold(0.0f64, f64::max);
     if spread.to_degrees() < 5.0 {
-        return Err(ZhangError::Degenerate(format!(
-            "all boards within {:.1}° of one orientation",
-            spread.to_degrees()
-        )));
+        return Err(Degeneracy::Parallel { spread_deg: spread.to_degrees() }.into());
     }
     Ok(())
 }

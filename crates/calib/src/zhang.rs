@@ -8,15 +8,54 @@
 
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 
-/// Why the closed form failed.
+/// Why the closed form failed: the views do not constrain the intrinsics of `device` (e.g. all
+/// boards parallel).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "the poses do not constrain the {device} ({reason}): tilt the board differently between \
+     poses, by at least 10° about both axes"
+)]
+pub struct ZhangError {
+    /// `camera` or `projector`.
+    pub device: &'static str,
+    /// What the views lack.
+    pub reason: Degeneracy,
+}
+
+/// What a set of views lacks for the closed form.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
-pub enum ZhangError {
-    /// The views do not constrain the intrinsics (e.g. all boards parallel).
-    #[error(
-        "the poses do not constrain the camera ({0}): tilt the board differently between poses, by at least 10° about both axes"
-    )]
-    Degenerate(String),
+pub enum Degeneracy {
+    /// Fewer than three views.
+    #[error("{views} views, 3 needed")]
+    TooFewViews {
+        /// Views given.
+        views: usize,
+    },
+    /// A view with fewer than four usable corners.
+    #[error("a view has too few corners")]
+    TooFewCorners,
+    /// The constraints of the views are linearly dependent.
+    #[error("the views give dependent constraints")]
+    Dependent,
+    /// The constraint system has no null vector.
+    #[error("no null vector")]
+    NoNullVector,
+    /// The solution has an imaginary focal length.
+    #[error("the closed form gives no real focal length")]
+    NoRealFocal,
+    /// Every board faces (nearly) the same way.
+    #[error("all boards within {spread_deg:.1}° of one orientation")]
+    Parallel {
+        /// Largest angle between two board normals, degrees.
+        spread_deg: f64,
+    },
+}
+
+impl From<Degeneracy> for ZhangError {
+    fn from(reason: Degeneracy) -> Self {
+        ZhangError { device: "camera", reason }
+    }
 }
 
 /// The homography (normalised DLT, SVD) mapping board points `(X, Y)` to image points.
@@ -86,7 +125,7 @@ pub fn intrinsics_normalised(
 /// Intrinsics `(fx, fy, cx, cy)` from three or more homographies (skew dropped).
 pub fn intrinsics(hs: &[Matrix3<f64>]) -> Result<[f64; 4], ZhangError> {
     if hs.len() < 3 {
-        return Err(ZhangError::Degenerate(format!("{} views, 3 needed", hs.len())));
+        return Err(Degeneracy::TooFewViews { views: hs.len() }.into());
     }
     let v = |h: &Matrix3<f64>, i: usize, j: usize| {
         let (a, b) = (h.column(i), h.column(j));
@@ -116,16 +155,16 @@ pub fn intrinsics(hs: &[Matrix3<f64>]) -> Result<[f64; 4], ZhangError> {
     sorted.sort_by(f64::total_cmp);
     // The constraint matrix must have rank 5 (one null vector).
     if sorted.len() < 2 || sorted[1] < 1e-9 * smax {
-        return Err(ZhangError::Degenerate("the views give dependent constraints".into()));
+        return Err(Degeneracy::Dependent.into());
     }
     let svd = m.svd(false, true);
-    let vt = svd.v_t.ok_or_else(|| ZhangError::Degenerate("no null vector".into()))?;
+    let vt = svd.v_t.ok_or(Degeneracy::NoNullVector)?;
     let (kmin, _) = svd
         .singular_values
         .iter()
         .enumerate()
         .min_by(|a, b| a.1.total_cmp(b.1))
-        .ok_or_else(|| ZhangError::Degenerate("no null vector".into()))?;
+        .ok_or(Degeneracy::NoNullVector)?;
     let b: Vec<f64> = vt.row(kmin).iter().copied().collect();
     let (b11, b12, b22, b13, b23, b33) = (b[0], b[1], b[2], b[3], b[4], b[5]);
     let den = b11 * b22 - b12 * b12;
@@ -134,7 +173,7 @@ pub fn intrinsics(hs: &[Matrix3<f64>]) -> Result<[f64; 4], ZhangError> {
     let fx2 = lambda / b11;
     let fy2 = lambda * b11 / den;
     if !(fx2 > 0.0 && fy2 > 0.0 && fx2.is_finite() && fy2.is_finite()) {
-        return Err(ZhangError::Degenerate("the closed form gives no real focal length".into()));
+        return Err(Degeneracy::NoRealFocal.into());
     }
     let (fx, fy) = (fx2.sqrt(), fy2.sqrt());
     let skew = -b12 * fx2 * fy / lambda;

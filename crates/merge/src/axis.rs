@@ -7,7 +7,7 @@
 
 use nalgebra::{Matrix3, Matrix4, Rotation3, SymmetricEigen, Unit, Vector4};
 
-use crate::{MergeError, Vec3};
+use crate::{FitError, MergeError, Vec3};
 
 /// A rotation axis: a point on it and its unit direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,10 +46,7 @@ impl Axis {
 /// Sphere centre and radius, least squares (`|p|² = 2c·p + r² − |c|²`, linear).
 pub fn fit_sphere(points: &[Vec3]) -> Result<(Vec3, f64), MergeError> {
     if points.len() < 4 {
-        return Err(MergeError::Degenerate(format!(
-            "a sphere needs at least 4 points, got {}",
-            points.len()
-        )));
+        return Err(FitError::TooFewPoints { points: points.len() }.into());
     }
     let mut a = Matrix4::zeros();
     let mut b = Vector4::zeros();
@@ -58,10 +55,7 @@ pub fn fit_sphere(points: &[Vec3]) -> Result<(Vec3, f64), MergeError> {
         a += row * row.transpose();
         b += row * p.norm_squared();
     }
-    let x = a
-        .lu()
-        .solve(&b)
-        .ok_or_else(|| MergeError::Degenerate("sphere points are coplanar".into()))?;
+    let x = a.lu().solve(&b).ok_or(FitError::Coplanar)?;
     let c = Vec3::new(x[0], x[1], x[2]);
     Ok((c, (x[3] + c.norm_squared()).max(0.0).sqrt()))
 }
@@ -80,10 +74,7 @@ pub struct AxisFit {
 /// The axis from target centres `(table angle in degrees, centre)` at ≥ 3 angles.
 pub fn calibrate_axis(centres: &[(f64, Vec3)]) -> Result<AxisFit, MergeError> {
     if centres.len() < 3 {
-        return Err(MergeError::Degenerate(format!(
-            "axis calibration needs the target at 3 or more angles, got {}",
-            centres.len()
-        )));
+        return Err(FitError::TooFewAngles { angles: centres.len() }.into());
     }
     let n = centres.len() as f64;
     let mean = centres.iter().map(|c| c.1).sum::<Vec3>() / n;
@@ -116,10 +107,7 @@ pub fn calibrate_axis(centres: &[(f64, Vec3)]) -> Result<AxisFit, MergeError> {
         a += row * row.transpose();
         b += row * (x * x + y * y);
     }
-    let s = a
-        .lu()
-        .solve(&b)
-        .ok_or_else(|| MergeError::Degenerate("target centres are collinear".into()))?;
+    let s = a.lu().solve(&b).ok_or(FitError::Collinear)?;
     let centre = mean + u * s[0] + v * s[1];
     let radius = (s[2] + s[0] * s[0] + s[1] * s[1]).max(0.0).sqrt();
     let rms = (centres

@@ -12,7 +12,7 @@ use rand::{Rng, SeedableRng};
 
 use crate::axis::{AxisFit, calibrate_axis, fit_sphere};
 use crate::cloud::View;
-use crate::{MergeError, Vec3};
+use crate::{FitError, MergeError, Vec3};
 
 /// A sphere in a cluttered cloud: centre, radius, inlier count.
 pub fn find_sphere(
@@ -21,10 +21,7 @@ pub fn find_sphere(
     tol_mm: f64,
 ) -> Result<(Vec3, f64, usize), MergeError> {
     if points.len() < 4 {
-        return Err(MergeError::Degenerate(format!(
-            "{} points cannot hold a sphere",
-            points.len()
-        )));
+        return Err(FitError::TooFewPoints { points: points.len() }.into());
     }
     let mut rng = rand::rngs::StdRng::seed_from_u64(0x5F4E);
     let mut best: Option<(Vec3, f64, usize)> = None;
@@ -41,8 +38,7 @@ pub fn find_sphere(
             best = Some((c, r, inliers));
         }
     }
-    let (c, r, _) =
-        best.ok_or_else(|| MergeError::Degenerate("no sphere of that radius found".into()))?;
+    let (c, r, _) = best.ok_or(FitError::NoSphere)?;
     let inl: Vec<Vec3> =
         points.iter().copied().filter(|p| ((p - c).norm() - r).abs() < tol_mm).collect();
     let (c, r) = fit_sphere(&inl)?;
@@ -64,9 +60,12 @@ pub fn calibrate_from_views(
 
 /// Writes `fit` as the `[turntable]` table of `rig.toml` at `path`, keeping the rest of the
 /// file (created when missing); written to a temporary file and renamed.
+///
+/// The existing file is read only when it is a regular file of at most 16 MiB (a FIFO would
+/// block, a device never end).
 pub fn store_axis(path: &Path, fit: &AxisFit) -> Result<(), MergeError> {
     let io = |source| MergeError::Io { path: path.to_path_buf(), source };
-    let mut doc: toml::Table = match std::fs::read_to_string(path) {
+    let mut doc: toml::Table = match read_rig_text(path) {
         Ok(text) => text
             .parse()
             .map_err(|source| MergeError::RigFileSyntax { path: path.to_path_buf(), source })?,
@@ -92,6 +91,20 @@ pub fn store_axis(path: &Path, fit: &AxisFit) -> Result<(), MergeError> {
         let _ = std::fs::remove_file(&tmp);
     }
     written.map_err(io)
+}
+
+/// The text of an existing rig file: a regular file of at most 16 MiB.
+fn read_rig_text(path: &Path) -> std::io::Result<String> {
+    use std::io::Read;
+    const LIMIT: u64 = 16 << 20;
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() || meta.len() > LIMIT {
+        let what = if meta.is_file() { "larger than 16 MiB" } else { "not a regular file" };
+        return Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, what));
+    }
+    let mut text = String::new();
+    std::fs::File::open(path)?.take(LIMIT).read_to_string(&mut text)?;
+    Ok(text)
 }
 
 /// Reads the views of a scan folder: every complete `angle_NNN/view.ply`, with its angle.

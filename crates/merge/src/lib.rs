@@ -35,6 +35,33 @@ pub use fuse::{FuseOptions, fuse};
 pub use icp::{IcpOptions, icp_point_to_plane};
 pub use scan::{AnglePlan, MergeOptions, ScanSummary, merge_views, run_multi_angle};
 
+/// Data a geometric fit cannot use, with the counts.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FitError {
+    /// Fewer points than a sphere needs.
+    #[error("a sphere needs at least 4 points, got {points}")]
+    TooFewPoints {
+        /// Points given.
+        points: usize,
+    },
+    /// All points on one plane.
+    #[error("sphere points are coplanar")]
+    Coplanar,
+    /// No sphere of the asked radius among the points.
+    #[error("no sphere of that radius found")]
+    NoSphere,
+    /// The target seen at fewer than 3 table angles.
+    #[error("axis calibration needs the target at 3 or more angles, got {angles}")]
+    TooFewAngles {
+        /// Angles given.
+        angles: usize,
+    },
+    /// The target centres lie on one line.
+    #[error("target centres are collinear")]
+    Collinear,
+}
+
 /// What can go wrong merging or scanning.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -76,8 +103,8 @@ pub enum MergeError {
         source: toml::ser::Error,
     },
     /// Too few or degenerate data for a fit.
-    #[error("{0}")]
-    Degenerate(String),
+    #[error(transparent)]
+    Degenerate(#[from] FitError),
     /// A file could not be read or written (the OS error is the source).
     #[error("{path}")]
     Io {

@@ -159,6 +159,10 @@ pub enum PatternError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The output folder is refused (another folder, not writable) or could not be put in
+    /// place.
+    #[error(transparent)]
+    Output(#[from] crate::io::out_dir::OutputError),
     /// PNG encoding failed.
     #[error("{path}: cannot encode PNG: {source}")]
     Encode {
@@ -439,12 +443,12 @@ impl PatternSet {
             let path = path.to_owned();
             move |source| PatternError::Io { path, source }
         };
-        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        // Written as a whole: an existing folder must be a pattern folder (or empty), and is
+        // replaced only when every file was written.
+        crate::io::out_dir::check_output_dir(dir, &[], CAPTURE_FILE)?;
+        let staged = crate::io::out_dir::StagedDir::new(dir)?;
+        let dir = staged.path();
         let manifest = dir.join(CAPTURE_FILE);
-        match std::fs::remove_file(&manifest) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&manifest)(e)),
-            _ => {}
-        }
         let spec = self.capture_spec();
         let jobs: Vec<(u32, u32, &String)> = self
             .frequencies
@@ -469,6 +473,7 @@ impl PatternSet {
         }
         crate::io::atomic_write(&manifest, self.capture_toml_with_gray(gray).as_bytes())
             .map_err(io(&manifest))?;
+        staged.commit()?;
         Ok(CaptureSpec { gray: gray.cloned(), ..spec })
     }
 }

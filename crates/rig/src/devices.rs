@@ -131,14 +131,9 @@ pub struct DevicesConfig {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum DevicesError {
-    /// The file could not be read.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: std::path::PathBuf,
-        /// The OS error.
-        source: std::io::Error,
-    },
+    /// The file is refused (not a regular file, too large) or unreadable.
+    #[error(transparent)]
+    Input(#[from] fringe_recon::io::safe_read::InputError),
     /// Malformed or missing section, or a bad value.
     #[error("{path}: [devices]: {message}")]
     Invalid {
@@ -152,9 +147,7 @@ pub enum DevicesError {
 impl DevicesConfig {
     /// Reads the `[devices]` section of `rig.toml` at `path`.
     pub fn load(path: &Path) -> Result<Self, DevicesError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| DevicesError::Io { path: path.to_owned(), source })?;
-        Self::parse(&text, path)
+        Self::parse(&fringe_recon::io::safe_read::read_text(path)?, path)
     }
 
     /// Parses the `[devices]` section of a `rig.toml` text (`path` names it in errors).

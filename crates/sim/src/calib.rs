@@ -364,7 +364,7 @@ impl CalibSim {
             let path = path.to_owned();
             move |source| SimError::Io { path, source }
         };
-        write_folder(dir, |staging| {
+        write_folder(dir, fringe_calib::board::CALIB_FILE, |staging| {
             for (k, pose) in boards.iter().enumerate() {
                 self.write_pose(rig, pose, k, &staging.join(format!("pose_{k:02}")))?;
             }

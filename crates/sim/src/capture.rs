@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 
 use fringe_recon::capture::{CAPTURE_FILE, CaptureSpec, ImagesSpec, RIG_FILE};
 use fringe_recon::graycode::GraySpec;
+use fringe_recon::io::out_dir::StagedDir;
 use fringe_recon::io::{atomic_write, npy, ply};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -89,8 +90,7 @@ impl TruthInfo {
     /// Reads `DIR/truth/truth.toml`.
     pub fn load(capture_dir: &Path) -> Result<Self, SimError> {
         let path = capture_dir.join(TRUTH_DIR).join("truth.toml");
-        let text = std::fs::read_to_string(&path)
-            .map_err(|source| SimError::Io { path: path.clone(), source })?;
+        let text = fringe_recon::io::safe_read::read_text(&path)?;
         toml::from_str(&text).map_err(|source| SimError::Toml { path, source })
     }
 }
@@ -210,7 +210,7 @@ impl Simulator {
         let info = self.truth_info(&truth);
         let manifest = format!("{}\n{}", spec.to_toml(), self.source_toml());
         let gray = spec.gray.clone();
-        write_folder(dir, |staging| {
+        write_folder(dir, CAPTURE_FILE, |staging| {
             let io = |path: PathBuf| move |source| SimError::Io { path, source };
             spec.images.files.par_iter().enumerate().try_for_each(|(i, name)| {
                 let path = staging.join(name);
@@ -233,41 +233,17 @@ impl Simulator {
     }
 }
 
-/// Fills folder `dir` through `fill(staging)`, atomically as far as the file system allows:
-/// a missing `dir` is built under a temporary sibling name and renamed into place; an existing
-/// one loses its `capture.toml` first (`fill` writes the new one last).
+/// Fills folder `dir` through `fill(staging)` and puts it in place as a whole
+/// ([`StagedDir`]): a failed run leaves the previous folder as it was. An existing `dir` must
+/// be empty or hold `marker` (a folder this simulator wrote: `capture.toml`, `calib.toml`),
+/// so no other folder is ever replaced.
 pub fn write_folder(
     dir: &Path,
+    marker: &str,
     fill: impl FnOnce(&Path) -> Result<(), SimError>,
 ) -> Result<(), SimError> {
-    let io = |path: &Path| {
-        let path = path.to_owned();
-        move |source| SimError::Io { path, source }
-    };
-    if dir.exists() {
-        if !dir.is_dir() {
-            return Err(SimError::NotAFolder { path: dir.to_owned() });
-        }
-        let manifest = dir.join(CAPTURE_FILE);
-        match std::fs::remove_file(&manifest) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&manifest)(e)),
-            _ => {}
-        }
-        return fill(dir);
-    }
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_owned(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent).map_err(io(&parent))?;
-    let staging = fringe_recon::io::temp_name(dir);
-    if staging.exists() {
-        std::fs::remove_dir_all(&staging).map_err(io(&staging))?;
-    }
-    std::fs::create_dir(&staging).map_err(io(&staging))?;
-    let result = fill(&staging).and_then(|()| std::fs::rename(&staging, dir).map_err(io(dir)));
-    if result.is_err() {
-        let _ = std::fs::remove_dir_all(&staging);
-    }
-    result
+    fringe_recon::io::out_dir::check_output_dir(dir, &[], marker)?;
+    let staged = StagedDir::new(dir)?;
+    fill(staged.path())?;
+    Ok(staged.commit()?)
 }

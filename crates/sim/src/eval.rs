@@ -238,8 +238,7 @@ fn manifest_phase(recon_dir: &Path) -> Result<(u32, bool), SimError> {
 /// `noise_sigma` of the capture's `truth/truth.toml`.
 fn truth_noise_sigma(capture_dir: &Path) -> Result<f64, SimError> {
     let path = capture_dir.join(TRUTH_DIR).join("truth.toml");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|source| SimError::Io { path: path.clone(), source })?;
+    let text = fringe_recon::io::safe_read::read_text(&path)?;
     let t: toml::Table =
         text.parse().map_err(|source| SimError::Toml { path: path.clone(), source })?;
     t.get("noise_sigma")

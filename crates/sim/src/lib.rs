@@ -68,6 +68,13 @@ pub enum SimError {
     /// The pattern set (or its Gray code) cannot be displayed.
     #[error(transparent)]
     Patterns(#[from] fringe_recon::patterns::PatternError),
+    /// The output folder is refused (another folder, not writable) or could not be put in
+    /// place.
+    #[error(transparent)]
+    Output(#[from] fringe_recon::io::out_dir::OutputError),
+    /// A file is refused (not a regular file, too large) or unreadable.
+    #[error(transparent)]
+    Input(#[from] fringe_recon::io::safe_read::InputError),
     /// The camera, projector or pose model is invalid.
     #[error(transparent)]
     RigModel(#[from] fringe_recon::rig::ModelError),

@@ -106,6 +106,17 @@ pub enum NpyError {
     /// Reading failed.
     #[error("{0}")]
     Io(#[from] std::io::Error),
+    /// The file is refused (not a regular file) or unreadable.
+    #[error(transparent)]
+    Input(#[from] super::safe_read::InputError),
+    /// The file is larger than any map this toolchain reads.
+    #[error("{size} bytes, more than the {limit} bytes of the largest map")]
+    TooLarge {
+        /// The file's size.
+        size: u64,
+        /// [`MAX_NPY_BYTES`].
+        limit: u64,
+    },
     /// Not a version 1/2 `.npy` file.
     #[error("not a supported .npy file: {0}")]
     Format(String),
@@ -153,9 +164,14 @@ pub fn decode<T: NpyElement>(bytes: &[u8]) -> Result<(Vec<usize>, Vec<T>), NpyEr
         .filter(|s| !s.is_empty())
         .map(|s| s.parse::<usize>().map_err(|_| bad("bad shape")))
         .collect::<Result<_, _>>()?;
-    let n: usize = shape.iter().product();
+    // Checked: a header may claim any shape.
+    let n = shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+    let need = n.and_then(|n| n.checked_mul(T::SIZE));
+    let (Some(n), Some(need)) = (n, need) else {
+        return Err(NpyError::Format(format!("shape {shape:?} is larger than any array")));
+    };
     let body = &bytes[start + hlen..];
-    if body.len() < n * T::SIZE {
+    if body.len() < need {
         return Err(NpyError::Format(format!(
             "data truncated: {} bytes for {n} elements",
             body.len()
@@ -165,14 +181,39 @@ pub fn decode<T: NpyElement>(bytes: &[u8]) -> Result<(Vec<usize>, Vec<T>), NpyEr
     Ok((shape, data))
 }
 
-/// Reads an `.npy` file of element type `T`.
+/// Largest `.npy` file read, bytes: a map of the largest frame
+/// ([`MAX_FRAME_PIXELS`](super::image_header::MAX_FRAME_PIXELS)) in `f64`, and its header.
+pub const MAX_NPY_BYTES: u64 = super::image_header::MAX_FRAME_PIXELS * 8 + (1 << 20);
+
+/// Reads an `.npy` file of element type `T`: a regular file of at most [`MAX_NPY_BYTES`].
 pub fn read<T: NpyElement>(path: &Path) -> Result<(Vec<usize>, Vec<T>), NpyError> {
-    decode(&std::fs::read(path)?)
+    use std::io::Read;
+    let (file, size) = super::safe_read::open_regular(path)?;
+    if size > MAX_NPY_BYTES {
+        return Err(NpyError::TooLarge { size, limit: MAX_NPY_BYTES });
+    }
+    let mut bytes = Vec::with_capacity(size as usize);
+    file.take(MAX_NPY_BYTES).read_to_end(&mut bytes)?;
+    decode(&bytes)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn huge_or_overflowing_shapes_are_errors() {
+        let mut bytes = encode(&[2usize, 3], &[0f32; 6]);
+        let header = String::from_utf8_lossy(&bytes[10..]).into_owned();
+        let big = header.replace("(2, 3)", "(18446744073709551615, 3)");
+        bytes.truncate(10);
+        bytes[8..10].copy_from_slice(&(big.len() as u16).to_le_bytes());
+        bytes.extend_from_slice(big.as_bytes());
+        let e = decode::<f32>(&bytes).unwrap_err().to_string();
+        assert!(e.contains("larger than any array"), "{e}");
+        let e = read::<f32>(Path::new("/dev/zero")).unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+    }
 
     #[test]
     fn header_is_64_aligned_and_round_trips() {
