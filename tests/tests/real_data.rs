@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use fringe_recon::capture::{CaptureSpec, ImagesSpec, Orientation, PatternSpec};
 use fringe_recon::pipeline::{self, NoProgress, ReconstructOptions};
 use fringe_recon::plan::{Method, Plan, Request, SuiteOptions, Unwrap};
-use fringe_recon::unwrap::UnwrapMethod;
 
 /// Reads `layout.json` of a real scene.
 fn layout(scene: &Path) -> serde_json::Value {
@@ -105,10 +104,10 @@ fn cpsd_object_hierarchical_matches_reference_phase() {
     let l = layout(&scene);
     // Projector size is not stated (fringes_L = 1280 is the pattern extent); it does not
     // affect the phase.
-    let (_dir, capture, mut opts) =
+    let (_dir, capture, opts) =
         open_capture(&scene, &l, 1280, 800, -l["phase_offset"].as_f64().unwrap(), false);
-    opts.unwrap = UnwrapMethod::Hierarchical;
-    let result = pipeline::decode_phase_shift(&capture, &opts, &mut NoProgress).unwrap();
+    let suite = SuiteOptions::default();
+    let result = decode(&capture, Method::PhaseShift, Unwrap::Hierarchical, &opts, suite);
     assert_eq!(result.unwrap, "hierarchical");
     assert_eq!(result.frequency, 64);
     let d = &result.decoded;
@@ -155,7 +154,8 @@ fn slstudio_skull_decodes() {
     let l = layout(&scene);
     let (_dir, capture, opts) =
         open_capture(&scene, &l, 912, 1140, l["phase_offset"].as_f64().unwrap(), false);
-    let result = pipeline::decode_phase_shift(&capture, &opts, &mut NoProgress).unwrap();
+    let suite = SuiteOptions::default();
+    let result = decode(&capture, Method::PhaseShift, Unwrap::Hierarchical, &opts, suite);
     let d = &result.decoded;
     assert_eq!((d.width, d.height), (1688, 1352));
     let valid: Vec<f32> = d.phase.iter().copied().filter(|p| p.is_finite()).collect();
@@ -347,9 +347,8 @@ fn cpsd_plane_fit_residuals_rank_the_methods() {
     let (_dir, capture, opts) =
         open_capture(&scene, &l, 1280, 800, -l["phase_offset"].as_f64().unwrap(), false);
     let (w, h) = (capture.frames.width, capture.frames.height);
-    let mut o = opts.clone();
-    o.unwrap = UnwrapMethod::Hierarchical;
-    let hier = pipeline::decode_phase_shift(&capture, &o, &mut NoProgress).unwrap();
+    let suite = SuiteOptions::default();
+    let hier = decode(&capture, Method::PhaseShift, Unwrap::Hierarchical, &opts, suite);
     let fused = decode(&capture, Method::PhaseShift, Unwrap::Fused, &opts, SuiteOptions::default());
     let s = suite_with(|s| s.frame = Some(36));
     let ftp = decode(&capture, Method::Ftp, Unwrap::Quality, &opts, s);
@@ -479,7 +478,8 @@ fn slstudio_skull_triangulates_onto_the_gray_code_cloud() {
         pipeline::load_capture_with(dir.path(), Some(&rig_path), true, &mut NoProgress).unwrap();
     let rig = capture.rig.clone().expect("the rig.toml was read");
     assert_eq!(rig, file.rig);
-    let r = pipeline::decode_phase_shift(&capture, &opts, &mut NoProgress).unwrap();
+    let r =
+        decode(&capture, Method::PhaseShift, Unwrap::Hierarchical, &opts, SuiteOptions::default());
     let d = &r.decoded;
     let (w, h) = (d.width, d.height);
     let cloud = fringe_recon::triangulate::triangulate(

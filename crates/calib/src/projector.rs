@@ -17,7 +17,8 @@
 use std::path::Path;
 
 use fringe_recon::Orientation;
-use fringe_recon::pipeline::{self, NoProgress, ReconstructOptions};
+use fringe_recon::pipeline::{self, NoProgress};
+use fringe_recon::plan::{Method, Plan, Request};
 use nalgebra::{Matrix3, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -71,11 +72,15 @@ fn decode_one(dir: &Path, opts: &DecodeOptions) -> Result<OneFolder, CalibError>
         message: e.to_string(),
     };
     let capture = pipeline::load_capture(dir, None, &mut NoProgress).map_err(bad)?;
-    let mut ro = ReconstructOptions::default();
-    ro.min_modulation = opts.min_modulation;
-    ro.intermediates = false;
-    ro.triangulate = false;
-    let result = pipeline::decode_phase_shift(&capture, &ro, &mut NoProgress).map_err(bad)?;
+    // Through the library plan, as `fringe reconstruct` decodes (phase shifting, `auto`
+    // unwrapping of the folder's frequencies).
+    let mut request = Request::default();
+    request.method = Method::PhaseShift;
+    request.options.min_modulation = opts.min_modulation;
+    request.options.intermediates = false;
+    request.options.triangulate = false;
+    let plan = Plan::resolve(&capture.spec, request).map_err(bad)?;
+    let result = plan.decode(&capture, &mut NoProgress).map_err(bad)?;
     let p = &capture.spec.pattern;
     let extent = f64::from(p.extent());
     let scale = extent / (std::f64::consts::TAU * f64::from(result.frequency));

@@ -1,7 +1,7 @@
 //! The whole reconstruction of a capture folder into an output folder.
 //!
 //! The pieces of a reconstruction that [`crate::plan`] composes: [`load_capture`] →
-//! a decoder's [`DecodeResult`] ([`decode_phase_shift`] is the streaming one) → [`finish`]
+//! a decoder's [`DecodeResult`] (the streaming phase-shift decoder is one) → [`finish`]
 //! (triangulation and the output folder). Nothing here reads a capture's `truth/`.
 //!
 //! The output folder (`OUT`) is: `phase.npy`, `modulation.npy`, `mask.png`,
@@ -41,8 +41,8 @@ pub const INTERMEDIATE_DIR: &str = "intermediate";
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub struct ReconstructOptions {
-    /// Temporal unwrapping method.
-    pub unwrap: UnwrapMethod,
+    /// The streaming decoder's scheme; the plan sets it from its [`crate::plan::Unwrap`].
+    pub(crate) unwrap: UnwrapMethod,
     /// Minimum modulation `B` (grey levels) at every frequency for a valid pixel. Default 5.
     pub min_modulation: f32,
     /// Saturation level: a pixel with any sample at or above it is invalid. `None` (default)
@@ -309,8 +309,9 @@ fn check_rig_fits(
     Ok(())
 }
 
-/// Decodes a loaded capture with N-step phase shifting and temporal unwrapping.
-pub fn decode_phase_shift(
+/// Decodes a loaded capture with N-step phase shifting and temporal unwrapping (the streaming
+/// decoder the plan runs for heterodyne and hierarchical unwrapping).
+pub(crate) fn decode_phase_shift(
     capture: &Capture,
     opts: &ReconstructOptions,
     progress: &mut dyn Progress,

@@ -22,7 +22,11 @@ use std::f64::consts::TAU;
 
 use crate::error::ReconError;
 
-/// How to unwrap, as requested by the user.
+/// The scheme of the streaming kernel ([`crate::decode::DecodePlan`], [`Scheme::plan`]).
+///
+/// Callers choose an unwrapping with [`crate::plan::Unwrap`], whose `heterodyne` and
+/// `hierarchical` run this kernel; this type is the kernel's own parameter, for code that drives
+/// the kernel directly (benchmarks, the kernel's tests).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[non_exhaustive]
 pub enum UnwrapMethod {
@@ -36,24 +40,12 @@ pub enum UnwrapMethod {
 }
 
 impl UnwrapMethod {
-    /// The name used on the command line and in `reconstruction.json`.
+    /// The name in messages (the names of [`crate::plan::Unwrap`] for the two schemes).
     pub fn name(self) -> &'static str {
         match self {
             UnwrapMethod::Auto => "auto",
             UnwrapMethod::Heterodyne => "heterodyne",
             UnwrapMethod::Hierarchical => "hierarchical",
-        }
-    }
-}
-
-impl std::str::FromStr for UnwrapMethod {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "auto" => Ok(Self::Auto),
-            "heterodyne" => Ok(Self::Heterodyne),
-            "hierarchical" => Ok(Self::Hierarchical),
-            o => Err(format!("unwrap method must be auto, heterodyne or hierarchical, not '{o}'")),
         }
     }
 }
