@@ -10,6 +10,8 @@ use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 
+use fringe_recon::io::safe_read::{InputError, read_text};
+
 use crate::axis::{AxisFit, calibrate_axis, fit_sphere};
 use crate::cloud::View;
 use crate::{FitError, MergeError, Vec3};
@@ -61,16 +63,18 @@ pub fn calibrate_from_views(
 /// Writes `fit` as the `[turntable]` table of `rig.toml` at `path`, keeping the rest of the
 /// file (created when missing); written to a temporary file and renamed.
 ///
-/// The existing file is read only when it is a regular file of at most 16 MiB (a FIFO would
-/// block, a device never end).
+/// The existing file is read as every text input is ([`read_text`]: a regular file within
+/// the text limit).
 pub fn store_axis(path: &Path, fit: &AxisFit) -> Result<(), MergeError> {
     let io = |source| MergeError::Io { path: path.to_path_buf(), source };
-    let mut doc: toml::Table = match read_rig_text(path) {
+    let mut doc: toml::Table = match read_text(path) {
         Ok(text) => text
             .parse()
             .map_err(|source| MergeError::RigFileSyntax { path: path.to_path_buf(), source })?,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => toml::Table::new(),
-        Err(e) => return Err(io(e)),
+        Err(InputError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+            toml::Table::new()
+        }
+        Err(e) => return Err(e.into()),
     };
     let v = |x: Vec3| toml::Value::Array(vec![x.x.into(), x.y.into(), x.z.into()]);
     let mut t = toml::Table::new();
@@ -91,20 +95,6 @@ pub fn store_axis(path: &Path, fit: &AxisFit) -> Result<(), MergeError> {
         let _ = std::fs::remove_file(&tmp);
     }
     written.map_err(io)
-}
-
-/// The text of an existing rig file: a regular file of at most 16 MiB.
-fn read_rig_text(path: &Path) -> std::io::Result<String> {
-    use std::io::Read;
-    const LIMIT: u64 = 16 << 20;
-    let meta = std::fs::metadata(path)?;
-    if !meta.is_file() || meta.len() > LIMIT {
-        let what = if meta.is_file() { "larger than 16 MiB" } else { "not a regular file" };
-        return Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, what));
-    }
-    let mut text = String::new();
-    std::fs::File::open(path)?.take(LIMIT).read_to_string(&mut text)?;
-    Ok(text)
 }
 
 /// Reads the views of a scan folder: every complete `angle_NNN/view.ply`, with its angle.

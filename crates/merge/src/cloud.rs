@@ -126,11 +126,8 @@ pub fn read_ply(path: &Path) -> Result<View, MergeError> {
     let bad = |message: String| MergeError::Ply { path: path.to_path_buf(), message };
     // A regular file only (a FIFO or a device would block or never end), its header read
     // within a bound, and the vertex count checked against the file's size before allocating.
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if !meta.is_file() {
-        return Err(bad("not a regular file".into()));
-    }
-    let mut r = BufReader::new(std::fs::File::open(path).map_err(io)?);
+    let (file, size) = fringe_recon::io::safe_read::open_regular(path)?;
+    let mut r = BufReader::new(file);
     let mut header = (&mut r).take(MAX_PLY_HEADER);
     let mut count = None;
     let mut props = 0;
@@ -154,8 +151,8 @@ pub fn read_ply(path: &Path) -> Result<View, MergeError> {
     if props != 7 {
         return Err(bad(format!("expected 7 float properties, found {props}")));
     }
-    let bytes = count.checked_mul(28).filter(|&b| b as u64 <= meta.len()).ok_or_else(|| {
-        bad(format!("{count} vertices need {count}x28 bytes but the file has {}", meta.len()))
+    let bytes = count.checked_mul(28).filter(|&b| b as u64 <= size).ok_or_else(|| {
+        bad(format!("{count} vertices need {count}x28 bytes but the file has {size}"))
     })?;
     let mut data = vec![0u8; bytes];
     r.read_exact(&mut data).map_err(|e| bad(format!("truncated vertex data: {e}")))?;

@@ -113,6 +113,9 @@ pub enum MergeError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// A file is refused (not a regular file, too large) or unreadable.
+    #[error(transparent)]
+    Input(#[from] fringe_recon::io::safe_read::InputError),
     /// A PLY file is not one this crate wrote.
     #[error("{path}: {message}")]
     Ply {

@@ -68,5 +68,5 @@ pub fn read_inside(root: &Path, file: &str, m: &Manifest) -> Result<Map, MapErro
 pub fn read_image_inside(root: &Path, file: &str, m: &Manifest) -> Result<GreyImage, MapError> {
     let path = confined(root, Path::new(file), false)?;
     let limit = max_panel_bytes(m);
-    maps::decode_image(&maps::read_bounded(&path, limit)?, limit)
+    maps::decode_image(&fringe_recon::io::safe_read::read_bytes(&path, limit)?, limit)
 }

@@ -6,7 +6,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use fringe_recon::io::npy;
-use fringe_recon::io::safe_read::open_regular;
+use fringe_recon::io::safe_read::read_bytes;
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 
@@ -58,17 +58,10 @@ pub enum MapError {
     /// The image could not be decoded.
     #[error(transparent)]
     Image(#[from] image::ImageError),
-    /// The file is refused (outside the folder, not a regular file).
+    /// The file is refused (outside the folder, not a regular file, larger than a map of the
+    /// manifest's size can be) or unreadable.
     #[error(transparent)]
     Refused(#[from] fringe_recon::io::safe_read::InputError),
-    /// The file is larger than a map of the manifest's size can be.
-    #[error("{size} bytes, more than the {limit} bytes of one map of this size")]
-    TooLarge {
-        /// The file's size.
-        size: u64,
-        /// The largest size accepted.
-        limit: u64,
-    },
 }
 
 fn from_shape(shape: &[usize], data: Vec<f32>) -> Result<Map, MapError> {
@@ -136,23 +129,11 @@ pub fn decode_image(bytes: &[u8], max_alloc: u64) -> Result<GreyImage, MapError>
     Ok(GreyImage { map: Map { width: w, height: h, data }, full_scale })
 }
 
-/// Reads a regular file of at most `limit` bytes (a FIFO, a device or a huge file is refused
-/// before anything is read).
-pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, MapError> {
-    use std::io::Read;
-    let (file, size) = open_regular(path)?;
-    if size > limit {
-        return Err(MapError::TooLarge { size, limit });
-    }
-    let mut bytes = Vec::with_capacity(size as usize);
-    file.take(limit).read_to_end(&mut bytes)?;
-    Ok(bytes)
-}
-
-/// Reads a map from an `.npy` or image file of at most `limit` bytes, decoded within the
-/// same budget.
+/// Reads a map from an `.npy` or image file of at most `limit` bytes (a regular file: a FIFO,
+/// a device or a larger file is refused before anything is read), decoded within the same
+/// budget.
 pub fn read_map(path: &Path, limit: u64) -> Result<Map, MapError> {
-    let bytes = read_bounded(path, limit)?;
+    let bytes = read_bytes(path, limit)?;
     let is_npy = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy"));
     if is_npy { decode_npy(&bytes) } else { decode_image(&bytes, limit).map(|g| g.map) }
 }

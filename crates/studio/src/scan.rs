@@ -78,7 +78,7 @@ pub struct ScanRecord {
 
 /// Reads the `scan.json` of scan folder `dir` (`None`: absent or not a scan manifest).
 fn read_manifest(dir: &Path) -> Option<ScanManifest> {
-    let text = std::fs::read_to_string(dir.join(SCAN_FILE)).ok()?;
+    let text = fringe_recon::io::safe_read::read_text(&dir.join(SCAN_FILE)).ok()?;
     serde_json::from_str(&text).ok()
 }
 

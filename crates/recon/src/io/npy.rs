@@ -106,17 +106,9 @@ pub enum NpyError {
     /// Reading failed.
     #[error("{0}")]
     Io(#[from] std::io::Error),
-    /// The file is refused (not a regular file) or unreadable.
+    /// The file is refused (not a regular file, larger than [`MAX_NPY_BYTES`]) or unreadable.
     #[error(transparent)]
     Input(#[from] super::safe_read::InputError),
-    /// The file is larger than any map this toolchain reads.
-    #[error("{size} bytes, more than the {limit} bytes of the largest map")]
-    TooLarge {
-        /// The file's size.
-        size: u64,
-        /// [`MAX_NPY_BYTES`].
-        limit: u64,
-    },
     /// Not a version 1/2 `.npy` file.
     #[error("not a supported .npy file: {0}")]
     Format(String),
@@ -187,14 +179,7 @@ pub const MAX_NPY_BYTES: u64 = super::image_header::MAX_FRAME_PIXELS * 8 + (1 <<
 
 /// Reads an `.npy` file of element type `T`: a regular file of at most [`MAX_NPY_BYTES`].
 pub fn read<T: NpyElement>(path: &Path) -> Result<(Vec<usize>, Vec<T>), NpyError> {
-    use std::io::Read;
-    let (file, size) = super::safe_read::open_regular(path)?;
-    if size > MAX_NPY_BYTES {
-        return Err(NpyError::TooLarge { size, limit: MAX_NPY_BYTES });
-    }
-    let mut bytes = Vec::with_capacity(size as usize);
-    file.take(MAX_NPY_BYTES).read_to_end(&mut bytes)?;
-    decode(&bytes)
+    decode(&super::safe_read::read_bytes(path, MAX_NPY_BYTES)?)
 }
 
 #[cfg(test)]
