@@ -381,8 +381,8 @@ pub fn load_frames_with(
         return Err(ReconError::NoFrames { path: dir.join(crate::capture::CAPTURE_FILE) });
     };
     let first_is_8 = matches!(first, Grey::U8(_));
+    let bits = |g: &Grey| if matches!(g, Grey::U8(_)) { 8 } else { 16 };
     for (i, (w, h, g)) in decoded.iter().enumerate() {
-        let bits = |g: &Grey| if matches!(g, Grey::U8(_)) { 8 } else { 16 };
         if (*w, *h) != (width, height) || bits(g) != bits(first) {
             return Err(ReconError::Decoded {
                 path: paths[i].clone(),

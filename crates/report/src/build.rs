@@ -411,14 +411,11 @@ fn depth_error(page: &mut Page<'_>, depth: Option<&Map>, error_listed: bool) {
     if page.m.panels.iter().any(|p| p.kind == "error" && p.file.contains("depth")) {
         return;
     }
-    let truth_depth =
-        page.m.capture.as_ref().map(|d| PathBuf::from(d).join("truth").join("depth.npy"));
-    match (depth, truth_depth.filter(|p| p.is_file())) {
-        (Some(d), Some(tp)) => match guard::read_inside(
-            tp.parent().and_then(Path::parent).unwrap_or(Path::new(".")),
-            "truth/depth.npy",
-            &page.m,
-        ) {
+    const TRUTH_DEPTH: &str = "truth/depth.npy";
+    let capture =
+        page.m.capture.as_ref().map(PathBuf::from).filter(|c| c.join(TRUTH_DEPTH).is_file());
+    match (depth, capture) {
+        (Some(d), Some(capture)) => match guard::read_inside(&capture, TRUTH_DEPTH, &page.m) {
             Ok(t) if (t.width, t.height) == (d.width, d.height) => {
                 let data = d.data.iter().zip(&t.data).map(|(a, b)| a - b).collect();
                 let mut info = kinds::describe("error", "depth_error", &page.ctx);
@@ -430,7 +427,8 @@ fn depth_error(page: &mut Page<'_>, depth: Option<&Map>, error_listed: bool) {
                                 grain; masked pixels are grey."
                     .into();
                 let map = Map { width: d.width, height: d.height, data };
-                let p = page.plain(info, "error", format!("depth.npy − {}", tp.display()), map);
+                let truth = capture.join(TRUTH_DEPTH);
+                let p = page.plain(info, "error", format!("depth.npy − {}", truth.display()), map);
                 page.panels.push(p);
             }
             Ok(_) => page

@@ -23,7 +23,7 @@ use crate::flash::{
     FlashError, FlashMode, FlashOptions, FlashProgress, FlashReport, FlashTiming, ImageCheck,
     check_image, flash,
 };
-use crate::open::{DeviceArgs, DeviceKind, OpenError, open_transport};
+use crate::open::{DeviceArgs, DeviceKind, OpenError, open_transport, refuse_same};
 use crate::transport::Recorder;
 
 /// Re-enumeration waits (`--waits`).
@@ -211,15 +211,13 @@ impl FlashArgs {
     fn check_flash_out(&self, image: &Path) -> Result<(), OpenError> {
         let Some(out) = &self.emulator_flash_out else { return Ok(()) };
         let d = &self.device;
-        let others = [Some(image), d.emulator_flash.as_deref(), d.transcript.as_deref()];
-        let taken = others.into_iter().flatten().chain(d.record.as_deref());
-        for other in taken {
-            if fringe_recon::io::out_dir::same_file(out, other) {
-                let flag = "--emulator-flash-out";
-                return Err(OpenError::OutputIsInput { flag, path: out.clone() });
-            }
-        }
-        Ok(())
+        let taken = [
+            Some(image),
+            d.emulator_flash.as_deref(),
+            d.transcript.as_deref(),
+            d.record.as_deref(),
+        ];
+        refuse_same("--emulator-flash-out", out, taken.into_iter().flatten())
     }
 
     /// Flashes `image` (from [`FlashArgs::prepare`]) to the device the flags name.

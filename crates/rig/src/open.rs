@@ -158,18 +158,27 @@ impl DeviceArgs {
     /// Refuses a `--transcript`/`--record` file that is one of the command's `inputs` (or the
     /// `--emulator-flash` image): writing it would replace the input.
     pub fn check_outputs(&self, inputs: &[&Path]) -> Result<(), OpenError> {
-        use fringe_recon::io::out_dir::same_file;
         let outputs = [("--transcript", &self.transcript), ("--record", &self.record)];
         let flash = self.emulator_flash.as_deref();
         for (flag, out) in outputs {
-            let Some(out) = out else { continue };
-            for input in inputs.iter().copied().chain(flash) {
-                if same_file(out, input) {
-                    return Err(OpenError::OutputIsInput { flag, path: out.clone() });
-                }
+            if let Some(out) = out {
+                refuse_same(flag, out, inputs.iter().copied().chain(flash))?;
             }
         }
         Ok(())
+    }
+}
+
+/// Refuses output `out` (given with `flag`) when it is one of `taken` (an input, or another
+/// output) under any name, a hard link included.
+pub fn refuse_same<'a>(
+    flag: &'static str,
+    out: &Path,
+    taken: impl IntoIterator<Item = &'a Path>,
+) -> Result<(), OpenError> {
+    match taken.into_iter().find(|t| fringe_recon::io::out_dir::same_file(out, t)) {
+        Some(_) => Err(OpenError::OutputIsInput { flag, path: out.to_owned() }),
+        None => Ok(()),
     }
 }
 

@@ -20,7 +20,6 @@
 use std::path::{Path, PathBuf};
 
 use fringe_recon::capture::{CAPTURE_FILE, CaptureSpec, ImagesSpec, RIG_FILE};
-use fringe_recon::graycode::GraySpec;
 use fringe_recon::io::out_dir::StagedDir;
 use fringe_recon::io::{atomic_write, npy, ply};
 use rayon::prelude::*;
@@ -98,12 +97,11 @@ impl TruthInfo {
 /// Summary of a written capture.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Written {
-    /// The capture description.
+    /// The capture description (with the `[gray]` table of a Gray code written with the
+    /// frames).
     pub spec: CaptureSpec,
     /// The ground-truth parameters.
     pub info: TruthInfo,
-    /// The Gray code written with the frames (its `[gray]` table is in `capture.toml`).
-    pub gray: Option<GraySpec>,
 }
 
 fn stats(values: &mut [f32]) -> ModulationStats {
@@ -209,7 +207,6 @@ impl Simulator {
         let truth = self.truth();
         let info = self.truth_info(&truth);
         let manifest = format!("{}\n{}", spec.to_toml(), self.source_toml());
-        let gray = spec.gray.clone();
         write_folder(dir, CAPTURE_FILE, |staging| {
             let io = |path: PathBuf| move |source| SimError::Io { path, source };
             spec.images.files.par_iter().enumerate().try_for_each(|(i, name)| {
@@ -218,7 +215,7 @@ impl Simulator {
                     .map_err(|source| SimError::Encode { path: path.clone(), source })?;
                 atomic_write(&path, &png).map_err(io(path.clone()))
             })?;
-            let gray_files = gray.as_ref().map_or(&[][..], |g| &g.files[..]);
+            let gray_files = spec.gray.as_ref().map_or(&[][..], |g| &g.files[..]);
             gray_files.par_iter().enumerate().try_for_each(|(j, name)| {
                 let path = staging.join(name);
                 let png = fringe_recon::patterns::encode_png(&self.render_gray(j))
@@ -229,7 +226,7 @@ impl Simulator {
             let p = staging.join(CAPTURE_FILE);
             atomic_write(&p, manifest.as_bytes()).map_err(io(p))
         })?;
-        Ok(Written { spec, info, gray })
+        Ok(Written { spec, info })
     }
 }
 

@@ -107,7 +107,7 @@ impl Cmd {
             orientation_name(written.spec.pattern.orientation),
             written.spec.pattern.frequencies,
             written.spec.pattern.steps,
-            written.gray.as_ref().map(gray_summary).unwrap_or_default(),
+            written.spec.gray.as_ref().map(gray_summary).unwrap_or_default(),
             i.noise_sigma,
             i.seed
         );
